@@ -1,0 +1,27 @@
+"""parajax: JAX-differentiable, batched parachute dynamic stability (White & Wolf 1968)."""
+
+import jax as _jax
+
+# Float64 physics by default: a user in a fresh session gets the accurate
+# answer without touching JAX's configuration.
+_jax.config.update("jax_enable_x64", True)
+
+from . import presets as presets  # noqa: E402
+from ._aero import AbstractAero as AbstractAero  # noqa: E402
+from ._aero import LinearAero as LinearAero  # noqa: E402
+from ._aero import PolynomialAero as PolynomialAero  # noqa: E402
+from ._aero import TabulatedAero as TabulatedAero  # noqa: E402
+from ._classify import Motion as Motion  # noqa: E402
+from ._classify import classify as classify  # noqa: E402
+from ._dynamics import vector_field as vector_field  # noqa: E402
+from ._simulate import Result as Result  # noqa: E402
+from ._simulate import Trajectory as Trajectory  # noqa: E402
+from ._simulate import simulate as simulate  # noqa: E402
+from ._state import disturb as disturb  # noqa: E402
+from ._state import euler_to_quat as euler_to_quat  # noqa: E402
+from ._state import glide_state as glide_state  # noqa: E402
+from ._state import quat_to_euler as quat_to_euler  # noqa: E402
+from ._system import System as System  # noqa: E402
+from ._system import apparent_mass as apparent_mass  # noqa: E402
+
+__version__ = "0.1.0"

@@ -1,0 +1,434 @@
+"""Canopy aerodynamic models: C_N(alpha) and C_T(alpha).
+
+Every model is an `equinox.Module` whose numeric fields are JAX arrays, so a
+model is a pytree: it can be batched, vmapped and differentiated.
+
+Conventions shared by every model
+---------------------------------
+* ``alpha`` is the canopy angle of attack of Eq. 8, in radians, with
+  ``alpha >= 0``. The *direction* of the normal force comes from the canopy
+  cross-flow (u_c, v_c); ``C_N(alpha) > 0`` pushes the canopy back towards its
+  axis (restoring above the glide point, Fig. 2).
+* The tangent coefficient is given relative to its glide-point value,
+  ``delta_C_T(alpha) = C_T(alpha) - C_T(alpha0)``. The System adds its own
+  ``C_T0`` (Eq. 6): the glide speed V0 is *defined* by ``C_T(alpha0) = C_T0``,
+  so the two must be the same number, and keeping it in one place (the
+  System) makes that true by construction.
+* ``alpha_range`` is the interval of alpha where the model is valid. A
+  trajectory that leaves it ends with the result code ``left_alpha_range``
+  (reported as tumbling). Outside it the model is either extrapolated
+  nonsense or singular (a finite C_N at alpha = 180 deg has no direction).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from ._validate import check_finite, check_range, is_concrete
+
+__all__ = ["AbstractAero", "PolynomialAero", "LinearAero", "TabulatedAero"]
+
+# Below this angle C_N/sin(alpha) is replaced by its value at the threshold.
+# The double-`where` keeps both value and gradient finite at alpha = 0
+# (vertical descent). The error this introduces in the normal force is
+# O(_SMALL_ALPHA * C_N) -- far below any solver tolerance.
+_SMALL_ALPHA = 1e-8
+
+
+def _f(x: ArrayLike) -> Array:
+    return jnp.asarray(x, dtype=float)
+
+
+class AbstractAero(eqx.Module):
+    """Base class of the canopy force-coefficient models.
+
+    Subclasses implement `C_N`, `delta_C_T` and the glide-point properties
+    `alpha0` (stable zero of C_N), `C_Na` (dC_N/dalpha there) and `C_Ta`
+    (dC_T/dalpha there), and declare `alpha_range`.
+    """
+
+    alpha_range: eqx.AbstractVar[tuple[float, float]]
+
+    def C_N(self, alpha: Array) -> Array:
+        raise NotImplementedError
+
+    def delta_C_T(self, alpha: Array) -> Array:
+        raise NotImplementedError
+
+    @property
+    def alpha0(self) -> Array:
+        raise NotImplementedError
+
+    @property
+    def C_Na(self) -> Array:
+        raise NotImplementedError
+
+    @property
+    def C_Ta(self) -> Array:
+        raise NotImplementedError
+
+    def cn_over_sin(self, alpha: Array) -> Array:
+        """C_N(alpha)/sin(alpha), finite (value and gradient) at alpha = 0.
+
+        The normal-force terms of Eqs. 5 are C_N Vc^2 u_c / sqrt(Vc^2 - w^2);
+        since sqrt(Vc^2 - w^2) = Vc sin(alpha) this is (C_N/sin alpha) Vc u_c,
+        which is regular at zero cross-flow whenever C_N(0) = 0.
+        """
+        small = alpha < _SMALL_ALPHA
+        a = jnp.where(small, _SMALL_ALPHA, alpha)
+        return self.C_N(a) / jnp.sin(a)
+
+    def C_T(self, alpha: Array, C_T0: ArrayLike) -> Array:
+        """Absolute tangent coefficient C_T0 + delta_C_T(alpha)."""
+        return C_T0 + self.delta_C_T(alpha)
+
+    def _core_ndims(self):
+        # Every numeric field is one value per member unless a subclass says so.
+        return jax.tree_util.tree_map(lambda x: 0, eqx.filter(self, eqx.is_array))
+
+
+class PolynomialAero(AbstractAero):
+    """The polynomial coefficient curves of Eq. 32 (angles in radians).
+
+    C_N(alpha) = alpha0 C_Na (alpha/alpha0)(alpha/alpha0 - 1)
+    C_T(alpha) = C_T0 + 1/2 C_Ta alpha0 (alpha^2/alpha0^2 - 1)
+
+    They satisfy C_N(0) = C_N(alpha0) = 0, dC_N/dalpha(alpha0) = C_Na,
+    C_T(alpha0) = C_T0 and dC_T/dalpha(alpha0) = C_Ta.
+
+    Arguments:
+        alpha0: stable glide angle, 0 < alpha0 < pi/2.
+        C_Na: normal-force slope at alpha0 (per radian).
+        C_Ta: tangent-force slope at alpha0 (per radian).
+        alpha_range: validity interval (static). The default upper bound of
+            120 deg is an assumption: the paper fits the curves to Fig. 2 and
+            uses them up to about 65 deg; beyond 90 deg the canopy is
+            flying backwards and no polynomial fit is meaningful.
+    """
+
+    alpha0_: Float[Array, "..."]
+    C_Na_: Float[Array, "..."]
+    C_Ta_: Float[Array, "..."]
+    alpha_range: tuple[float, float] = eqx.field(static=True, default=(0.0, 2 * math.pi / 3))
+
+    def __init__(self, alpha0, C_Na, C_Ta=0.0, alpha_range=(0.0, 2 * math.pi / 3)):
+        self.alpha0_ = _f(alpha0)
+        self.C_Na_ = _f(C_Na)
+        self.C_Ta_ = _f(C_Ta)
+        self.alpha_range = (float(alpha_range[0]), float(alpha_range[1]))
+
+    def __check_init__(self):
+        check_range("alpha0", self.alpha0_, 0.0, math.pi / 2, lo_open=True, hi_open=True)
+        check_finite("C_Na", self.C_Na_)
+        check_finite("C_Ta", self.C_Ta_)
+        _check_alpha_range(self.alpha_range)
+
+    @property
+    def alpha0(self):
+        return self.alpha0_
+
+    @property
+    def C_Na(self):
+        return self.C_Na_
+
+    @property
+    def C_Ta(self):
+        return self.C_Ta_
+
+    def C_N(self, alpha):
+        x = alpha / self.alpha0_
+        return self.alpha0_ * self.C_Na_ * x * (x - 1.0)
+
+    def cn_over_sin(self, alpha):
+        # Closed form: C_N/sin = C_Na (alpha/alpha0 - 1) * alpha/sin(alpha);
+        # jnp.sinc has a custom derivative at 0, so no `where` is needed.
+        return self.C_Na_ * (alpha / self.alpha0_ - 1.0) / jnp.sinc(alpha / jnp.pi)
+
+    def delta_C_T(self, alpha):
+        return 0.5 * self.C_Ta_ * self.alpha0_ * ((alpha / self.alpha0_) ** 2 - 1.0)
+
+
+class LinearAero(AbstractAero):
+    """The straight-line approximation of Eq. 12 about the glide point.
+
+    C_N = C_Na (alpha - alpha0),  C_T = C_T0 + C_Ta (alpha - alpha0).
+
+    This model has C_N(0) = -C_Na alpha0 != 0, so zero cross-flow is a true
+    singularity of it (a finite normal force with no direction). Its default
+    validity interval therefore starts at alpha0/5 (an assumption; the
+    linearisation is only meant for the neighbourhood of alpha0).
+    """
+
+    alpha0_: Float[Array, "..."]
+    C_Na_: Float[Array, "..."]
+    C_Ta_: Float[Array, "..."]
+    alpha_range: tuple[float, float] = eqx.field(static=True, default=(0.0, math.pi / 2))
+
+    def __init__(self, alpha0, C_Na, C_Ta=0.0, alpha_range=None):
+        self.alpha0_ = _f(alpha0)
+        self.C_Na_ = _f(C_Na)
+        self.C_Ta_ = _f(C_Ta)
+        if alpha_range is None:
+            a0 = np.asarray(alpha0, dtype=float) if is_concrete(self.alpha0_) else 0.1
+            alpha_range = (float(np.min(a0)) / 5.0, math.pi / 2)
+        self.alpha_range = (float(alpha_range[0]), float(alpha_range[1]))
+
+    def __check_init__(self):
+        check_range("alpha0", self.alpha0_, 0.0, math.pi / 2, lo_open=True, hi_open=True)
+        check_finite("C_Na", self.C_Na_)
+        check_finite("C_Ta", self.C_Ta_)
+        _check_alpha_range(self.alpha_range)
+        if self.alpha_range[0] <= 0.0:
+            raise ValueError(
+                "LinearAero.alpha_range must start above 0: Eq. 12 has C_N(0) = -C_Na*alpha0 "
+                "!= 0, a normal force with no direction at zero cross-flow"
+            )
+
+    @property
+    def alpha0(self):
+        return self.alpha0_
+
+    @property
+    def C_Na(self):
+        return self.C_Na_
+
+    @property
+    def C_Ta(self):
+        return self.C_Ta_
+
+    def C_N(self, alpha):
+        return self.C_Na_ * (alpha - self.alpha0_)
+
+    def delta_C_T(self, alpha):
+        return self.C_Ta_ * (alpha - self.alpha0_)
+
+
+def _check_alpha_range(rng):
+    lo, hi = rng
+    if not (0.0 <= lo < hi <= math.pi) or not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"alpha_range must satisfy 0 <= lo < hi <= pi (radians), got {rng}")
+
+
+# ---------------------------------------------------------------------------
+# Tabulated (wind-tunnel) model
+# ---------------------------------------------------------------------------
+
+
+def _spline_second_derivs(x: Array, y: Array) -> Array:
+    """Second derivatives of the natural cubic spline through (x, y).
+
+    Solved as a small dense linear system in JAX so that the spline, and so
+    the whole model, is differentiable with respect to the table values.
+    """
+    n = x.shape[0]
+    h = jnp.diff(x)
+    A = jnp.zeros((n, n))
+    rhs = jnp.zeros(n)
+    A = A.at[0, 0].set(1.0).at[n - 1, n - 1].set(1.0)
+    idx = jnp.arange(1, n - 1)
+    A = A.at[idx, idx - 1].set(h[:-1])
+    A = A.at[idx, idx].set(2.0 * (h[:-1] + h[1:]))
+    A = A.at[idx, idx + 1].set(h[1:])
+    slopes = jnp.diff(y) / h
+    rhs = rhs.at[idx].set(6.0 * (slopes[1:] - slopes[:-1]))
+    return jnp.linalg.solve(A, rhs)
+
+
+def _spline_eval(x, y, m, xq, deriv=0):
+    """Evaluate the natural cubic spline (or its first derivative) at xq.
+
+    Outside the table the end cubic is extrapolated; trajectories never rely
+    on that, because `alpha_range` is the table's span.
+    """
+    j = jnp.clip(jnp.searchsorted(x, xq, side="right") - 1, 0, x.shape[0] - 2)
+    x0, x1 = x[j], x[j + 1]
+    y0, y1 = y[j], y[j + 1]
+    m0, m1 = m[j], m[j + 1]
+    h = x1 - x0
+    a = (x1 - xq) / h
+    b = (xq - x0) / h
+    if deriv == 0:
+        return a * y0 + b * y1 + ((a**3 - a) * m0 + (b**3 - b) * m1) * h**2 / 6.0
+    return (y1 - y0) / h + (-(3 * a**2 - 1) * m0 + (3 * b**2 - 1) * m1) * h / 6.0
+
+
+class TabulatedAero(AbstractAero):
+    """Wind-tunnel tables of C_N(alpha) and C_T(alpha), natural-cubic-spline
+    interpolated (C^2, so gradients exist everywhere).
+
+    The glide point alpha0 is the table's stable zero crossing of C_N
+    (C_N going from negative to positive with increasing alpha); the slopes
+    C_Na and C_Ta are the spline derivatives there. The model is valid on the
+    table's alpha span.
+
+    Arguments:
+        alpha: strictly increasing angles of attack, radians (>= 4 points).
+        C_N, C_T: the coefficients at those angles.
+
+    Raises `ValueError` for NaNs, non-increasing alpha, no stable zero
+    crossing, or a table that starts at alpha = 0 with C_N(0) != 0.
+    """
+
+    alpha_table: Float[Array, " n"]
+    C_N_table: Float[Array, " n"]
+    C_T_table: Float[Array, " n"]
+    m_N: Float[Array, " n"]
+    m_T: Float[Array, " n"]
+    alpha0_: Float[Array, ""]
+    alpha_range: tuple[float, float] = eqx.field(static=True)
+
+    def __init__(self, alpha, C_N, C_T):
+        alpha = _f(alpha)
+        C_N = _f(C_N)
+        C_T = _f(C_T)
+        if alpha.ndim != 1 or C_N.shape != alpha.shape or C_T.shape != alpha.shape:
+            raise ValueError(
+                "TabulatedAero: alpha, C_N and C_T must be 1-D arrays of one length, got "
+                f"shapes {alpha.shape}, {C_N.shape}, {C_T.shape}"
+            )
+        if alpha.shape[0] < 4:
+            raise ValueError(f"TabulatedAero: need at least 4 table rows, got {alpha.shape[0]}")
+        if is_concrete(alpha) and is_concrete(C_N) and is_concrete(C_T):
+            _check_table(np.asarray(alpha), np.asarray(C_N), np.asarray(C_T))
+            self.alpha_range = (float(alpha[0]), float(alpha[-1]))
+        else:
+            self.alpha_range = (0.0, math.pi / 2)
+        self.alpha_table = alpha
+        self.C_N_table = C_N
+        self.C_T_table = C_T
+        self.m_N = _spline_second_derivs(alpha, C_N)
+        self.m_T = _spline_second_derivs(alpha, C_T)
+        self.alpha0_ = self._find_alpha0()
+
+    @classmethod
+    def from_csv(cls, path: str | os.PathLike, *, degrees: bool | None = None) -> TabulatedAero:
+        """Read a table from CSV with header columns ``alpha_deg`` (or
+        ``alpha`` in radians), ``C_N`` and ``C_T``."""
+        try:
+            with open(path, newline="") as fh:
+                rows = list(csv.DictReader(fh))
+        except OSError as exc:
+            raise ValueError(f"cannot read aero table {path!s}: {exc.strerror}") from None
+        if not rows:
+            raise ValueError(f"aero table {path!s} is empty")
+        cols = set(rows[0])
+        if "alpha_deg" in cols:
+            key, scale = "alpha_deg", math.pi / 180.0
+        elif "alpha" in cols:
+            key, scale = "alpha", (math.pi / 180.0 if degrees else 1.0)
+        else:
+            raise ValueError(f"aero table {path!s}: needs a column 'alpha_deg' or 'alpha'")
+        for need in ("C_N", "C_T"):
+            if need not in cols:
+                raise ValueError(f"aero table {path!s}: missing column '{need}'")
+        data: dict[str, list[float]] = {key: [], "C_N": [], "C_T": []}
+        for lineno, row in enumerate(rows, start=2):
+            for c in data:
+                try:
+                    data[c].append(float(row[c]))
+                except (TypeError, ValueError):
+                    raise ValueError(
+                        f"aero table {path!s} line {lineno}: column '{c}' is not a number: "
+                        f"{row[c]!r}"
+                    ) from None
+        return cls(np.array(data[key]) * scale, np.array(data["C_N"]), np.array(data["C_T"]))
+
+    def _find_alpha0(self) -> Array:
+        x, y, m = self.alpha_table, self.C_N_table, self.m_N
+        # First node interval where C_N goes from < 0 to >= 0.
+        crossing = (y[:-1] < 0) & (y[1:] >= 0)
+        j = jnp.argmax(crossing)
+        lo, hi = x[j], x[j + 1]
+
+        # Safeguarded Newton on the spline, fixed iteration count (traceable).
+        def body(_, state):
+            lo, hi, a = state
+            f = _spline_eval(x, y, m, a)
+            df = _spline_eval(x, y, m, a, deriv=1)
+            lo = jnp.where(f < 0, a, lo)
+            hi = jnp.where(f < 0, hi, a)
+            newton = a - f / jnp.where(df == 0, 1.0, df)
+            ok = (newton > lo) & (newton < hi) & (df > 0)
+            return lo, hi, jnp.where(ok, newton, 0.5 * (lo + hi))
+
+        _, _, a = jax.lax.fori_loop(0, 60, body, (lo, hi, 0.5 * (lo + hi)))
+        return a
+
+    @property
+    def alpha0(self):
+        return self.alpha0_
+
+    @property
+    def C_Na(self):
+        return _spline_eval(self.alpha_table, self.C_N_table, self.m_N, self.alpha0_, deriv=1)
+
+    @property
+    def C_Ta(self):
+        return _spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_, deriv=1)
+
+    def _core_ndims(self):
+        # The table columns carry one trailing (row) axis; alpha0 is per member.
+        return jax.tree_util.tree_map(
+            lambda x: 0 if x.ndim == self.alpha0_.ndim else 1, eqx.filter(self, eqx.is_array)
+        )
+
+    @property
+    def C_T0_table(self) -> Array:
+        """The table's own C_T at its glide point (use it as the System's C_T0)."""
+        return _spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_)
+
+    def C_N(self, alpha):
+        return _spline_eval(self.alpha_table, self.C_N_table, self.m_N, alpha)
+
+    def delta_C_T(self, alpha):
+        x, y, m = self.alpha_table, self.C_T_table, self.m_T
+        return _spline_eval(x, y, m, alpha) - _spline_eval(x, y, m, self.alpha0_)
+
+
+def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:
+    for name, arr in (("alpha", alpha), ("C_N", C_N), ("C_T", C_T)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            raise ValueError(
+                f"TabulatedAero: column '{name}' has NaN/inf at row {int(np.argmax(bad))}"
+            )
+    d = np.diff(alpha)
+    if (d <= 0).any():
+        j = int(np.argmax(d <= 0))
+        raise ValueError(
+            f"TabulatedAero: alpha must be strictly increasing; row {j + 1} "
+            f"({alpha[j + 1]:.6g}) does not exceed row {j} ({alpha[j]:.6g})"
+        )
+    if alpha[0] < 0 or alpha[-1] > math.pi:
+        raise ValueError("TabulatedAero: alpha must lie in [0, pi] radians (0..180 deg)")
+    if not ((C_N[:-1] < 0) & (C_N[1:] >= 0)).any():
+        raise ValueError(
+            "TabulatedAero: C_N has no stable zero crossing (a change from negative to "
+            "positive with increasing alpha), so the table has no glide point alpha0"
+        )
+    if alpha[0] == 0.0 and abs(C_N[0]) > 1e-3:
+        raise ValueError(
+            f"TabulatedAero: C_N(0) = {C_N[0]:.4g}; a normal force at zero cross-flow has no "
+            "direction. Tables that start at alpha = 0 must have C_N(0) = 0"
+        )
+
+
+def aero_from_dict(d: dict[str, Any]) -> AbstractAero:
+    """Build a model from a plain mapping (used by configs and the CLI)."""
+    kind = d.get("model", "polynomial")
+    if kind == "polynomial":
+        return PolynomialAero(d["alpha0"], d["C_Na"], d.get("C_Ta", 0.0))
+    if kind == "linear":
+        return LinearAero(d["alpha0"], d["C_Na"], d.get("C_Ta", 0.0))
+    if kind == "table":
+        return TabulatedAero.from_csv(d["path"])
+    raise ValueError(f"aero model must be 'polynomial', 'linear' or 'table', got {kind!r}")

@@ -1,0 +1,72 @@
+"""Command-line entry point: `parajax <command> ...`.
+
+This module only parses and dispatches. Each command lives in its own
+`_cli_<name>.py` module exposing `register(subparsers)`, which adds its
+parser and sets `func` to a callable taking the parsed args and returning
+an exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+
+from ._cli_common import CLIError
+
+# command name -> module implementing it (one line per command).
+COMMANDS = {
+    "simulate": "parajax._cli_simulate",
+}
+
+
+def _enable_compilation_cache() -> None:
+    """Persist XLA compilations across CLI runs (see README, "Compilation cache")."""
+    import jax
+
+    path = os.environ.get("PARAJAX_CACHE_DIR") or os.path.join(
+        os.path.expanduser("~"), ".cache", "parajax", "jax"
+    )
+    try:
+        os.makedirs(path, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    except Exception:  # a read-only home must never stop the CLI
+        pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="parajax",
+        description="Parachute dynamic stability (White & Wolf 1968) in JAX.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, modname in COMMANDS.items():
+        importlib.import_module(modname).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _enable_compilation_cache()
+    try:
+        code = args.func(args)
+    except CLIError as exc:
+        print(f"parajax {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # validation errors from the library: one line, exit 2
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"parajax {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"parajax {args.command}: interrupted", file=sys.stderr)
+        return 130
+    return int(code or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

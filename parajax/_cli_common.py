@@ -1,0 +1,99 @@
+"""Shared CLI pieces: system selection (--preset/--set), JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+
+class CLIError(Exception):
+    """A user error on the command line: printed as one line, exit code 2."""
+
+
+#: --set keys and how they map onto System.replace (degrees converted).
+SET_KEYS = {
+    "k": ("k", 1.0),
+    "i": ("i", 1.0),
+    "r_c": ("r_c", 1.0),
+    "r_ch": ("r_ch", 1.0),
+    "C_T0": ("C_T0", 1.0),
+    "alpha0_deg": ("alpha0", math.pi / 180.0),
+    "C_Na": ("C_Na", 1.0),
+    "C_Ta": ("C_Ta", 1.0),
+}
+
+
+def add_system_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--preset",
+        default="white-wolf",
+        help="named system (default: white-wolf); see `parajax.presets.PRESETS`",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a parameter: " + ", ".join(SET_KEYS) + " (angles in degrees)",
+    )
+
+
+def parse_sets(items: list[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items:
+        if "=" not in item:
+            raise CLIError(f"--set expects KEY=VALUE, got {item!r}")
+        key, val = item.split("=", 1)
+        key = key.strip()
+        if key not in SET_KEYS:
+            raise CLIError(f"--set: unknown key {key!r}; allowed: {', '.join(SET_KEYS)}")
+        try:
+            num = float(val)
+        except ValueError:
+            raise CLIError(f"--set {key}: {val!r} is not a number") from None
+        if not math.isfinite(num):
+            raise CLIError(f"--set {key}: value must be finite, got {val!r}")
+        field, scale = SET_KEYS[key]
+        out[field] = num * scale
+    return out
+
+
+def system_from_args(args):
+    """The System chosen by --preset and modified by --set."""
+    from . import presets
+
+    try:
+        system = presets.get(args.preset)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    changes = parse_sets(args.set)
+    if changes:
+        system = system.replace(**changes)
+    return system
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if hasattr(x, "shape") or isinstance(x, (np.generic,)):
+        arr = np.asarray(x)
+        if arr.ndim == 0:
+            v = arr.item()
+            if isinstance(v, float) and not math.isfinite(v):
+                return None
+            return v
+        return _jsonable(arr.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def emit_json(obj) -> None:
+    """Print one JSON object on one line (non-finite floats become null)."""
+    sys.stdout.write(json.dumps(_jsonable(obj)) + "\n")

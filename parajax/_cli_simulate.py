@@ -1,0 +1,109 @@
+"""`parajax simulate`: one disturbed trajectory, its final motion, optional CSV/PNG."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate one disturbance and classify the final motion")
+    add_system_args(p)
+    p.add_argument("--pitch", type=float, default=0.0, help="pitch displacement theta, deg")
+    p.add_argument("--lateral", type=float, default=0.0, help="lateral displacement phi, deg")
+    p.add_argument("--p", type=float, default=0.0, help="initial roll rate p (dimensionless)")
+    p.add_argument("--q", type=float, default=0.0, help="initial pitch rate q (dimensionless)")
+    p.add_argument("--t1", type=float, default=300.0, help="final time t* (default 300)")
+    p.add_argument("--rtol", type=float, default=1e-8)
+    p.add_argument("--atol", type=float, default=1e-10)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, help="write history.csv and history.png here")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import parajax as pj
+
+    if not math.isfinite(args.t1) or args.t1 <= 0:
+        raise CLIError(f"--t1 must be a positive number of time units, got {args.t1}")
+    for name in ("pitch", "lateral"):
+        val = getattr(args, name)
+        if not math.isfinite(val) or abs(val) > 180:
+            raise CLIError(f"--{name} must be in [-180, 180] degrees, got {val}")
+    system = system_from_args(args)
+    y0 = pj.disturb(
+        system, math.radians(args.pitch), math.radians(args.lateral), p=args.p, q=args.q
+    )
+    traj = pj.simulate(system, y0, args.t1, rtol=args.rtol, atol=args.atol)
+    s = pj.classify(traj)
+    out = {
+        "motion": pj.Motion(int(s.motion)).name,
+        "glide_sign": int(s.glide_sign),
+        "pitch_amplitude_deg": math.degrees(float(s.pitch_amplitude)),
+        "lateral_amplitude_deg": math.degrees(float(s.lateral_amplitude)),
+        "coning_angle_deg": math.degrees(float(s.coning_angle)),
+        "coning_rate": float(s.coning_rate),
+        "alpha_min_deg": math.degrees(float(s.alpha_min)),
+        "alpha_max_deg": math.degrees(float(s.alpha_max)),
+        "result": pj.Result(int(s.result)).name,
+        "t_end": float(traj.t_end),
+        "num_steps": int(traj.num_steps),
+    }
+    if args.out:
+        out["files"] = write_history(traj, args.out)
+    if args.json:
+        emit_json(out)
+    else:
+        for k, v in out.items():
+            print(f"{k:>22}: {v:.6g}" if isinstance(v, float) else f"{k:>22}: {v}")
+    return 0
+
+
+def write_history(traj, outdir: str) -> list[str]:
+    """CSV of the time history and a PNG of theta, phi, alpha against t* (Figs. 6-9)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(outdir, exist_ok=True)
+    mask = np.asarray(traj.valid)
+    cols = {
+        "t": np.asarray(traj.ts),
+        "u": traj.u,
+        "v": traj.v,
+        "w": traj.w,
+        "p": traj.p,
+        "q": traj.q,
+        "theta_deg": np.degrees(traj.theta),
+        "phi_deg": np.degrees(traj.phi),
+        "psi_deg": np.degrees(traj.psi),
+        "x": traj.x,
+        "y": traj.y,
+        "z": traj.z,
+        "alpha_deg": np.degrees(traj.alpha),
+        "Vc": traj.Vc,
+        "beta_deg": np.degrees(traj.coning_angle),
+    }
+    data = np.column_stack([np.asarray(v)[mask] for v in cols.values()])
+    csv_path = os.path.join(outdir, "history.csv")
+    np.savetxt(csv_path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    t = data[:, 0]
+    ax.plot(t, data[:, 6], label=r"$\theta$")
+    ax.plot(t, data[:, 7], label=r"$\phi$")
+    ax.plot(t, data[:, 12], label=r"$\alpha$", lw=0.8)
+    ax.set_xlabel(r"$t^*$")
+    ax.set_ylabel("deg")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png_path = os.path.join(outdir, "history.png")
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+    return [csv_path, png_path]

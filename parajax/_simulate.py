@@ -1,0 +1,262 @@
+"""Batched diffrax integration of the equations of motion."""
+
+from __future__ import annotations
+
+import enum
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float, Int
+
+from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
+from ._dynamics import vector_field
+from ._state import N_STATE, POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_euler
+from ._system import System
+
+__all__ = ["Result", "Trajectory", "simulate"]
+
+# A member whose velocities or rates exceed this (in units of V0, V0/L) has
+# left any physical regime; it is stopped and flagged `diverged`.
+_DIVERGED = 1e3
+
+
+class Result(enum.IntEnum):
+    """Per-trajectory outcome of `simulate`."""
+
+    success = 0
+    max_steps = 1  #: the step budget ran out before t1
+    left_alpha_range = 2  #: alpha left the aero model's valid range (tumbling)
+    diverged = 3  #: non-finite or runaway state
+    failed = 4  #: any other solver failure
+
+
+class Trajectory(eqx.Module):
+    """Time histories of a (batch of) simulation(s).
+
+    Fields:
+        ts: save times, shape (n,) (shared by the batch).
+        state: raw states, shape (..., n, 12) (see `parajax._state`). Entries
+            after a member stopped early are +inf.
+        result: `Result` code per member, shape (...).
+        t_end: time each member reached, shape (...).
+        num_steps: accepted + rejected solver steps per member.
+        system: the (broadcast) System that was integrated.
+
+    Properties give the paper's variables, each of shape (..., n): u, v, w,
+    p, q, theta, phi, psi, x, y, z, alpha (Eq. 8), Vc (Eq. 9), coning_angle
+    (beta of Eq. 33) and `valid`, a mask of the entries reached.
+    """
+
+    ts: Float[Array, " n"]
+    state: Float[Array, "... n 12"]
+    result: Int[Array, "..."]
+    t_end: Float[Array, "..."]
+    num_steps: Int[Array, "..."]
+    system: System
+
+    @property
+    def valid(self):
+        return self.ts <= self.t_end[..., None]
+
+    def _col(self, j):
+        return self.state[..., j]
+
+    u = property(lambda self: self._col(U))
+    v = property(lambda self: self._col(V))
+    w = property(lambda self: self._col(W))
+    p = property(lambda self: self._col(P))
+    q = property(lambda self: self._col(Q))
+    x = property(lambda self: self.state[..., POS.start])
+    y = property(lambda self: self.state[..., POS.start + 1])
+    z = property(lambda self: self.state[..., POS.start + 2])
+
+    @property
+    def quat(self):
+        return self.state[..., QUAT]
+
+    @property
+    def euler(self):
+        return quat_to_euler(self.quat)
+
+    psi = property(lambda self: self.euler[0])
+    theta = property(lambda self: self.euler[1])
+    phi = property(lambda self: self.euler[2])
+
+    @property
+    def alpha(self):
+        r_c = jnp.asarray(self.system.r_c)[..., None]
+        return canopy_kinematics(self.state, r_c)[4]
+
+    @property
+    def Vc(self):
+        r_c = jnp.asarray(self.system.r_c)[..., None]
+        return canopy_kinematics(self.state, r_c)[3]
+
+    @property
+    def coning_angle(self):
+        """beta of Eq. 33: angle between the symmetry axis and the vertical,
+        cos(beta) = cos(theta) cos(phi) (read off the quaternion, so it is
+        right through theta = 90 deg too)."""
+        qn = self.quat / jnp.linalg.norm(self.quat, axis=-1, keepdims=True)
+        gz = 1 - 2 * (qn[..., 1] ** 2 + qn[..., 2] ** 2)
+        return jnp.arccos(jnp.clip(gz, -1.0, 1.0))
+
+    def __getitem__(self, idx):
+        """Select members of the batch (not times): traj[3], traj[:10]."""
+        shape = self.result.shape
+        sys = jax.tree_util.tree_map(
+            lambda a: (
+                jnp.broadcast_to(a, shape + a.shape[a.ndim - len(shape) :])[idx]
+                if eqx.is_array(a)
+                else a
+            ),
+            self.system,
+        )
+        return Trajectory(
+            self.ts, self.state[idx], self.result[idx], self.t_end[idx], self.num_steps[idx], sys
+        )
+
+
+def _alpha_event(t, y, args, **kwargs):
+    system = args
+    lo, hi = system.aero.alpha_range
+    alpha = canopy_kinematics(y, system.r_c)[4]
+    return (alpha > hi) | (alpha < lo)
+
+
+def _diverged_event(t, y, args, **kwargs):
+    bad = ~jnp.all(jnp.isfinite(y))
+    big = jnp.max(jnp.abs(y[:5])) > _DIVERGED
+    return bad | big
+
+
+def _default_solver():
+    return diffrax.Tsit5()
+
+
+@eqx.filter_jit
+def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
+    term = diffrax.ODETerm(vector_field)
+    controller = diffrax.PIDController(rtol=rtol, atol=atol)
+    event = diffrax.Event((_alpha_event, _diverged_event))
+
+    def one(sys, y):
+        sol = diffrax.diffeqsolve(
+            term,
+            solver,
+            t0,
+            t1,
+            dt0,
+            y,
+            args=sys,
+            saveat=diffrax.SaveAt(ts=ts),
+            stepsize_controller=controller,
+            event=event,
+            max_steps=max_steps,
+            throw=False,
+        )
+        alpha_hit, div_hit = sol.event_mask
+        code = jnp.where(
+            sol.result == diffrax.RESULTS.successful,
+            Result.success,
+            jnp.where(
+                sol.result == diffrax.RESULTS.max_steps_reached,
+                Result.max_steps,
+                jnp.where(
+                    sol.result == diffrax.RESULTS.event_occurred,
+                    jnp.where(div_hit, Result.diverged, Result.left_alpha_range),
+                    Result.failed,
+                ),
+            ),
+        )
+        # a non-finite state can also surface as a step-size failure
+        code = jnp.where((code == Result.failed) & div_hit, Result.diverged, code).astype(jnp.int32)
+        ys = jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.inf)
+        t_end = sol.ts[-1] if False else _t_end(sol, ts, t1)
+        return ys, code, t_end, sol.stats["num_steps"]
+
+    return jax.vmap(one)(system, y0)
+
+
+def _t_end(sol, ts, t1):
+    # Last save time whose state is finite (+inf fill marks the rest).
+    reached = jnp.all(jnp.isfinite(sol.ys), axis=-1)
+    last = jnp.max(jnp.where(reached, ts, -jnp.inf))
+    return jnp.where(sol.result == diffrax.RESULTS.successful, t1, last)
+
+
+def simulate(
+    system: System,
+    y0: Float[ArrayLike, "... 12"],
+    t1: float,
+    *,
+    ts: Float[ArrayLike, " n"] | None = None,
+    t0: float = 0.0,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    dt0: float | None = 0.01,
+    max_steps: int = 200_000,
+    solver: diffrax.AbstractSolver | None = None,
+) -> Trajectory:
+    """Integrate Eqs. 5 (with Eqs. 2-3) from `y0` over [t0, t1].
+
+    Arguments:
+        system: a System; its leaves may carry leading batch axes.
+        y0: initial state(s), shape (..., 12), e.g. from `disturb`.
+        t1: final dimensionless time t*.
+        ts: save times (default: every 0.5 time units, at most 2001 points).
+        rtol, atol: PID step-size controller tolerances.
+        max_steps: step budget per member; a member that runs out is flagged
+            `Result.max_steps` and keeps its partial history.
+        solver: any diffrax ODE solver (default Tsit5).
+
+    `system` and `y0` broadcast against each other. Every member is
+    integrated independently inside one vmapped solve: a member that
+    diverges, tumbles out of the aero model's range or runs out of steps is
+    flagged by its `result` code and stopped; it never raises and never
+    changes the other members' numbers.
+
+    Returns:
+        a `Trajectory` with batch shape broadcast(system.batch_shape, y0.shape[:-1]).
+    """
+    t0 = float(t0)
+    t1 = float(t1)
+    if not np.isfinite(t1) or t1 <= t0:
+        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
+    if max_steps is None or int(max_steps) < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
+    y0 = jnp.asarray(y0, dtype=float)
+    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
+        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
+    if ts is None:
+        n = int(min(2 * (t1 - t0), 2000)) + 1
+        ts = jnp.linspace(t0, t1, max(n, 2))
+    else:
+        ts = jnp.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.shape[0] < 1:
+            raise ValueError("ts must be a non-empty 1-D array of save times")
+        tsn = np.asarray(ts) if not isinstance(ts, jax.core.Tracer) else None
+        if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
+            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
+    shape = tuple(np.broadcast_shapes(tree_batch_shape(system), y0.shape[:-1]))
+    sys_flat = flatten_batch(system, shape)
+    n = int(np.prod(shape)) if shape else 1
+    y_flat = jnp.broadcast_to(y0, shape + (N_STATE,)).reshape(n, N_STATE)
+    solver = _default_solver() if solver is None else solver
+    ys, code, t_end, nsteps = _solve_flat(
+        sys_flat, y_flat, ts, t0, t1, rtol, atol, dt0, solver, int(max_steps)
+    )
+    sys_b = unflatten_batch(sys_flat, shape)
+    return Trajectory(
+        ts,
+        ys.reshape(shape + ys.shape[1:]),
+        code.reshape(shape),
+        t_end.reshape(shape),
+        nsteps.reshape(shape),
+        sys_b,
+    )
