@@ -24,4 +24,4 @@ from ._state import quat_to_euler as quat_to_euler  # noqa: E402
 from ._system import System as System  # noqa: E402
 from ._system import apparent_mass as apparent_mass  # noqa: E402
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__  # noqa: E402
