@@ -244,7 +244,8 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         0.02,
         _first_peak(np.abs(th[ju])),
         "deg",
-        "first local maximum of |theta| (the seed of the build-up); the paper does not say where it reads 0.02°",
+        "first local maximum of |theta| (the seed of the build-up); "
+        "the paper does not say where it reads 0.02°",
         tol=0.25,
     )
     row(
@@ -252,7 +253,8 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         32.0,
         math.degrees(g("pitch_amplitude", "stable_pitch_-20")),
         "deg",
-        f"our -20° (alpha0 + 20° at t*=0) case, final motion {motion('stable_pitch_-20')}; +20° ends in {motion('stable_pitch_+20')}",
+        f"our -20° (alpha0 + 20° at t*=0) case, final motion {motion('stable_pitch_-20')}; "
+        f"+20° ends in {motion('stable_pitch_+20')}",
         tol=0.03,
     )
     row(
