@@ -18,6 +18,7 @@ from ._cli_common import CLIError
 # command name -> module implementing it (one line per command).
 COMMANDS = {
     "simulate": "parajax._cli_simulate",
+    "init": "parajax._cli_init",
     "reproduce": "parajax._cli_reproduce",
 }
 

@@ -34,6 +34,13 @@ def add_system_args(parser: argparse.ArgumentParser) -> None:
         help="named system (default: white-wolf); see `parajax.presets.PRESETS`",
     )
     parser.add_argument(
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="system from a TOML config in physical units (see `parajax init` and "
+        "docs/config.md); replaces --preset",
+    )
+    parser.add_argument(
         "--set",
         action="append",
         default=[],
@@ -63,13 +70,22 @@ def parse_sets(items: list[str]) -> dict[str, float]:
 
 
 def system_from_args(args):
-    """The System chosen by --preset and modified by --set."""
+    """The System chosen by --config (else --preset), then modified by --set."""
     from . import presets
 
-    try:
-        system = presets.get(args.preset)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
+    config = getattr(args, "config", None)
+    if config:
+        from ._config import load_config
+
+        try:
+            system = load_config(config)
+        except ValueError as exc:  # ConfigError: already one line, FILE:LINE: ...
+            raise CLIError(str(exc).splitlines()[0]) from None
+    else:
+        try:
+            system = presets.get(args.preset)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
     changes = parse_sets(args.set)
     if changes:
         system = system.replace(**changes)

@@ -1,0 +1,638 @@
+"""System description files (TOML) in physical units.
+
+A config file describes a real parachute system: masses, nominal diameter
+D0, line length L, porosity, altitude or air density, a descent speed V0 or
+the weight coefficient C_T0, and the aero model (a preset name, the Eq. 32
+polynomial parameters, or a wind-tunnel table). `load_config` maps it onto
+`System.from_physical` (Eq. 6 with the apparent masses of Eqs. 25-26). A
+`[system]` table gives the dimensionless groups k, i, r_c, r_ch, C_T0
+directly instead.
+
+The schema is documented in docs/config.md. Every error is one line,
+
+    FILE:LINE: key 'table.key': message
+
+raised as `ConfigError` (a `ValueError`). `tomllib` reports no positions for
+keys, so `_KeyLines` scans the text itself to find the line of each key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import re
+from dataclasses import dataclass
+
+import tomllib
+
+__all__ = ["ConfigError", "load_config", "standard_atmosphere_density", "EXAMPLE_CONFIG"]
+
+
+class ConfigError(ValueError):
+    """A bad config file. ``str(err)`` is one line: ``FILE:LINE: key 'x': message``."""
+
+    def __init__(self, path: str, line: int, key: str | None, message: str):
+        self.path = path
+        self.line = line
+        self.key = key
+        self.message = message
+        where = f"{path}:{line}: "
+        super().__init__(where + (f"key '{key}': " if key else "") + message)
+
+
+# ---------------------------------------------------------------------------
+# 1976 US Standard Atmosphere (troposphere and lower stratosphere)
+# ---------------------------------------------------------------------------
+
+_G0 = 9.80665  # m/s^2, standard gravity
+_R_AIR = 287.05287  # J/(kg K), R*/M0 of the 1976 standard (8.31432 / 0.0289644)
+_R_EARTH = 6_356_766.0  # m, effective earth radius of the standard (geopotential)
+_T0, _P0 = 288.15, 101_325.0  # sea-level temperature (K) and pressure (Pa)
+_LAPSE = -0.0065  # K/m, troposphere lapse rate
+_H11, _T11 = 11_000.0, 216.65  # tropopause geopotential height (m) and temperature (K)
+_P11 = _P0 * (_T11 / _T0) ** (-_G0 / (_R_AIR * _LAPSE))  # 22632.06 Pa
+ALTITUDE_RANGE = (-1000.0, 20_000.0)  # m, geometric; the two layers below 20 km
+
+
+def standard_atmosphere_density(altitude: float) -> float:
+    """Air density (kg/m^3) of the 1976 US Standard Atmosphere.
+
+    Arguments:
+        altitude: geometric altitude z in m, in [-1000, 20000].
+
+    The geometric altitude is converted to geopotential altitude
+    H = r0 z / (r0 + z) (r0 = 6356.766 km). Below H = 11 km the temperature
+    falls linearly, T = 288.15 K - 6.5 K/km H, and
+    p = p0 (T/T0)^(g0/(R L)); from 11 to 20 km it is isothermal at
+    216.65 K and p = p11 exp(-g0 (H - 11 km)/(R T11)). Then rho = p/(R T)
+    with R = 287.053 J/(kg K). Sea level gives 1.2250 kg/m^3.
+    """
+    z = float(altitude)
+    lo, hi = ALTITUDE_RANGE
+    if not (math.isfinite(z) and lo <= z <= hi):
+        raise ValueError(f"altitude must be in [{lo:g}, {hi:g}] m, got {altitude}")
+    H = _R_EARTH * z / (_R_EARTH + z)
+    if H <= _H11:
+        T = _T0 + _LAPSE * H
+        p = _P0 * (T / _T0) ** (-_G0 / (_R_AIR * _LAPSE))
+    else:
+        T = _T11
+        p = _P11 * math.exp(-_G0 * (H - _H11) / (_R_AIR * _T11))
+    return p / (_R_AIR * T)
+
+
+# ---------------------------------------------------------------------------
+# Locating keys in the TOML text
+# ---------------------------------------------------------------------------
+
+_BARE = re.compile(r"[A-Za-z0-9_\-]+")
+
+
+class _KeyLines:
+    """Line numbers (1-based) of tables and keys in a TOML document.
+
+    A deliberately small scanner: it follows [table] and [[array]] headers,
+    dotted and quoted keys, and skips over strings (including multi-line
+    ones), comments and values that span several lines (arrays, inline
+    tables), so a ``key =`` inside a string or an array is never mistaken
+    for a key. Keys inside inline tables resolve to the line of the inline
+    table's own key. It runs only on text that tomllib has already accepted.
+    """
+
+    def __init__(self, text: str):
+        self.lines: dict[tuple[str, ...], int] = {}
+        self.table: tuple[str, ...] = ()  # the table open at the end of the text
+        self._scan(text)
+
+    def line_of(self, path: tuple[str, ...]) -> int:
+        """Line of `path`, else of its nearest defined parent, else 1."""
+        for n in range(len(path), 0, -1):
+            if path[:n] in self.lines:
+                return self.lines[path[:n]]
+        return 1
+
+    # -- the scanner -----------------------------------------------------
+    def _scan(self, text: str) -> None:
+        table: tuple[str, ...] = ()
+        depth = 0  # bracket/brace depth of a value still open from earlier lines
+        ml_delim: str | None = None  # open multi-line string delimiter
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            pos = 0
+            if ml_delim is not None:
+                end = line.find(ml_delim)
+                if end < 0:
+                    continue
+                pos = end + 3
+                ml_delim = None
+                depth, ml_delim = self._skip_value(line, pos, depth)
+                continue
+            if depth > 0:
+                depth, ml_delim = self._skip_value(line, 0, depth)
+                continue
+            stripped = line.lstrip()
+            if not stripped or stripped.startswith("#"):
+                continue
+            if stripped.startswith("["):
+                array = stripped.startswith("[[")
+                body = stripped[2:] if array else stripped[1:]
+                parts, rest = self._parse_key(body, 0)
+                if parts is not None:
+                    table = tuple(parts)
+                    self.lines.setdefault(table, lineno)
+                continue
+            parts, rest = self._parse_key(line, 0)
+            if parts is None or rest >= len(line) or line[rest] != "=":
+                continue
+            path = table + tuple(parts)
+            for n in range(len(table) + 1, len(path) + 1):
+                self.lines.setdefault(path[:n], lineno)
+            depth, ml_delim = self._skip_value(line, rest + 1, 0)
+        self.table = table
+
+    @staticmethod
+    def _parse_key(s: str, pos: int) -> tuple[list[str] | None, int]:
+        """Parse a (dotted, possibly quoted) key starting at s[pos]; return its
+        parts and the index of the first non-blank character after it."""
+        parts: list[str] = []
+        n = len(s)
+        while True:
+            while pos < n and s[pos] in " \t":
+                pos += 1
+            if pos >= n:
+                return None, pos
+            c = s[pos]
+            if c in "\"'":
+                end = s.find(c, pos + 1)
+                while c == '"' and end > 0 and s[end - 1] == "\\":
+                    end = s.find(c, end + 1)
+                if end < 0:
+                    return None, pos
+                raw = s[pos + 1 : end]
+                parts.append(raw.encode().decode("unicode_escape") if c == '"' else raw)
+                pos = end + 1
+            else:
+                m = _BARE.match(s, pos)
+                if not m:
+                    return None, pos
+                parts.append(m.group())
+                pos = m.end()
+            while pos < n and s[pos] in " \t":
+                pos += 1
+            if pos < n and s[pos] == ".":
+                pos += 1
+                continue
+            return parts, pos
+
+    @staticmethod
+    def _skip_value(s: str, pos: int, depth: int) -> tuple[int, str | None]:
+        """Skip a value from s[pos] to the end of the line; return the bracket
+        depth still open and an open multi-line string delimiter, if any."""
+        n = len(s)
+        while pos < n:
+            c = s[pos]
+            if c == "#":
+                break
+            if c in "\"'":
+                if s.startswith(c * 3, pos):
+                    end = s.find(c * 3, pos + 3)
+                    if end < 0:
+                        return depth, c * 3
+                    pos = end + 3
+                    continue
+                end = pos + 1
+                while end < n and s[end] != c:
+                    end += 2 if (c == '"' and s[end] == "\\") else 1
+                pos = end + 1
+                continue
+            if c in "[{":
+                depth += 1
+            elif c in "]}":
+                depth -= 1
+            pos += 1
+        return max(depth, 0), None
+
+
+# ---------------------------------------------------------------------------
+# Schema
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Num:
+    """A numeric key: its allowed interval and unit (for messages)."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    unit: str = ""
+    what: str = ""
+
+    def interval(self) -> str:
+        def f(x):
+            return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
+
+        lb = "(" if self.lo_open or self.lo == -math.inf else "["
+        rb = ")" if self.hi_open or self.hi == math.inf else "]"
+        return f"{lb}{f(self.lo)}, {f(self.hi)}{rb}"
+
+    def ok(self, v: float) -> bool:
+        if not math.isfinite(v):
+            return False
+        if (v <= self.lo) if self.lo_open else (v < self.lo):
+            return False
+        if (v >= self.hi) if self.hi_open else (v > self.hi):
+            return False
+        return True
+
+
+_POS = dict(lo=0.0, lo_open=True)
+_NONNEG = dict(lo=0.0)
+
+#: table -> key -> spec (a _Num, or the type `str` for strings).
+SCHEMA: dict[str, dict[str, object]] = {
+    "": {"name": str, "description": str},
+    "canopy": {
+        "mass": _Num(**_NONNEG, unit=" kg", what="canopy mass m_c"),
+        "diameter": _Num(**_POS, unit=" m", what="nominal diameter D0"),
+        "porosity": _Num(0.0, 1.0, hi_open=True, what="geometric porosity (fraction)"),
+        "B_m": _Num(**_NONNEG, what="apparent-mass coefficient (Eq. 25)"),
+        "B_i": _Num(**_NONNEG, what="apparent-inertia coefficient (Eq. 26)"),
+    },
+    "payload": {"mass": _Num(**_POS, unit=" kg", what="payload mass m_p")},
+    "lines": {"length": _Num(**_POS, unit=" m", what="canopy-to-payload distance L")},
+    "atmosphere": {
+        "altitude": _Num(*ALTITUDE_RANGE, unit=" m", what="geometric altitude"),
+        "density": _Num(**_POS, unit=" kg/m^3", what="air density"),
+        "g": _Num(**_POS, unit=" m/s^2", what="gravitational acceleration"),
+    },
+    "descent": {
+        "V0": _Num(**_POS, unit=" m/s", what="glide (descent) speed"),
+        "C_T0": _Num(**_POS, what="weight coefficient"),
+    },
+    "system": {
+        "k": _Num(**_POS, what="mass parameter"),
+        "i": _Num(**_POS, what="inertia parameter"),
+        "r_c": _Num(**_NONNEG, what="canopy/payload mass ratio"),
+        "r_ch": _Num(**_NONNEG, what="apparent/real mass ratio"),
+        "C_T0": _Num(**_POS, what="weight coefficient"),
+    },
+    "aero": {
+        "preset": str,
+        "table": str,
+        "alpha0_deg": _Num(0.0, 90.0, lo_open=True, hi_open=True, unit=" deg"),
+        "C_Na": _Num(what="normal-force slope per radian"),
+        "C_Ta": _Num(what="tangent-force slope per radian"),
+        "alpha_max_deg": _Num(0.0, 180.0, lo_open=True, unit=" deg"),
+    },
+}
+
+_PHYSICAL_TABLES = ("canopy", "payload", "lines", "atmosphere", "descent")
+
+
+class _Doc:
+    """The parsed document plus what is needed to report errors."""
+
+    def __init__(self, path: str, text: str, data: dict):
+        self.path = path
+        self.data = data
+        self.keys = _KeyLines(text)
+
+    def error(self, key: str | None, message: str, line_key: str | None = None) -> ConfigError:
+        target = line_key if line_key is not None else key
+        line = self.keys.line_of(tuple(target.split("."))) if target else 1
+        return ConfigError(self.path, line, key, message)
+
+    def table(self, name: str) -> dict | None:
+        t = self.data.get(name)
+        if t is None:
+            return None
+        if not isinstance(t, dict):
+            raise self.error(name, f"expected a table [{name}], got {_tname(t)}")
+        return t
+
+    def has(self, table: str, key: str) -> bool:
+        t = self.data if table == "" else (self.data.get(table) or {})
+        return key in t
+
+    def get(self, table: str, key: str, *, required: bool = False, hint: str = ""):
+        t = self.data if table == "" else self.table(table)
+        full = key if table == "" else f"{table}.{key}"
+        if t is None or key not in t:
+            if required:
+                spec = SCHEMA[table][key]
+                what = getattr(spec, "what", "") or hint
+                unit = getattr(spec, "unit", "").strip()
+                desc = f" ({what}{', ' + unit if unit else ''})" if what else ""
+                raise self.error(full, f"missing required key{desc}", line_key=table or None)
+            return None
+        value = t[key]
+        spec = SCHEMA[table][key]
+        if spec is str:
+            if not isinstance(value, str):
+                raise self.error(full, f"expected a string, got {_tname(value)} {value!r}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(full, f"expected a number, got {_tname(value)} {_show(value)}")
+        value = float(value)
+        if not spec.ok(value):
+            raise self.error(full, f"must be in {spec.interval()}{spec.unit}, got {value:g}")
+        return value
+
+
+def _tname(v) -> str:
+    if isinstance(v, bool):
+        return "boolean"
+    if isinstance(v, str):
+        return "string"
+    if isinstance(v, dict):
+        return "table"
+    if isinstance(v, list):
+        return "array"
+    if isinstance(v, (int, float)):
+        return "number"
+    return type(v).__name__
+
+
+def _show(v) -> str:
+    s = repr(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else repr(v)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _check_unknown(doc: _Doc) -> None:
+    """Reject unknown tables and keys, suggesting the nearest valid name."""
+    tables = [t for t in SCHEMA if t]
+    for key, value in doc.data.items():
+        if key in SCHEMA[""]:
+            continue
+        if key in SCHEMA:
+            if not isinstance(value, dict):
+                raise doc.error(key, f"expected a table [{key}], got {_tname(value)}")
+            for sub in value:
+                if sub not in SCHEMA[key]:
+                    raise doc.error(
+                        f"{key}.{sub}", "unknown key" + _suggest(sub, list(SCHEMA[key]))
+                    )
+            continue
+        kind = "table" if isinstance(value, dict) else "key"
+        raise doc.error(key, f"unknown {kind}" + _suggest(key, tables + list(SCHEMA[""])))
+
+
+def _suggest(word: str, choices: list[str]) -> str:
+    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
+    if not near:
+        near = [c for c in choices if c.lower() == word.lower()]
+    if near:
+        return f"; did you mean '{near[0]}'?"
+    return f"; allowed: {', '.join(choices)}"
+
+
+# ---------------------------------------------------------------------------
+# Loading
+# ---------------------------------------------------------------------------
+
+
+def _read(path: str | os.PathLike) -> tuple[str, str, dict]:
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as exc:
+        raise ConfigError(path, 0, None, f"cannot read config file: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ConfigError(path, line, None, "not UTF-8 text") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+        if m:
+            line = int(m.group(1))
+            msg = msg[: m.start()].strip() + f" (column {m.group(2)})"
+        else:
+            m2 = re.search(r"\(at end of document\)", msg)
+            line = text.count("\n") + 1
+            if m2:
+                msg = msg[: m2.start()].strip() + " (at end of document)"
+        key = None
+        lines = text.splitlines()
+        if 1 <= line <= len(lines):
+            parts, rest = _KeyLines._parse_key(lines[line - 1], 0)
+            if parts and rest < len(lines[line - 1]) and lines[line - 1][rest] == "=":
+                # The lines before the error parsed, so the scanner can say
+                # which table the offending key belongs to.
+                table = _KeyLines("\n".join(lines[: line - 1])).table
+                key = ".".join(table + tuple(parts))
+        msg = msg[:1].lower() + msg[1:]
+        raise ConfigError(path, line, key, f"TOML syntax error: {msg}") from None
+    return path, text, data
+
+
+def load_config(path: str | os.PathLike):
+    """Build a `System` from a TOML config file (schema: docs/config.md).
+
+    Arguments:
+        path: the config file. An aero table path inside it is relative to
+            the file's own directory.
+
+    Returns:
+        a `System` (dimensionless groups of Eq. 6).
+
+    Raises:
+        ConfigError (a ValueError) with a one-line message
+        ``FILE:LINE: key 'table.key': message`` for a TOML syntax error, an
+        unknown table or key (with the nearest valid name), a missing key, a
+        value of the wrong type, an out-of-range value or conflicting keys.
+
+    Example:
+        >>> system = parajax.load_config("examples/personnel.toml")
+    """
+    from ._system import System, apparent_mass
+
+    path, text, data = _read(path)
+    doc = _Doc(path, text, data)
+    _check_unknown(doc)
+    doc.get("", "name")
+    doc.get("", "description")
+
+    aero = _load_aero(doc)
+
+    physical = [t for t in _PHYSICAL_TABLES if t in data]
+    if "system" in data:
+        if physical:
+            raise doc.error(
+                physical[0],
+                "cannot be combined with [system]: give either the dimensionless "
+                "[system] groups or the physical tables",
+            )
+        vals = {k: doc.get("system", k, required=True) for k in SCHEMA["system"]}
+        return _build(doc, "system", lambda: System(aero=aero, **vals))
+
+    if not physical:
+        raise doc.error(
+            None,
+            "missing system: describe the system with [canopy], [payload], [lines], "
+            "[atmosphere], [descent] (or give [system] with k, i, r_c, r_ch, C_T0)",
+            line_key="",
+        )
+    m_c = doc.get("canopy", "mass", required=True)
+    D0 = doc.get("canopy", "diameter", required=True)
+    porosity = doc.get("canopy", "porosity")
+    B_m = doc.get("canopy", "B_m")
+    B_i = doc.get("canopy", "B_i")
+    m_p = doc.get("payload", "mass", required=True)
+    L = doc.get("lines", "length", required=True)
+
+    alt = doc.get("atmosphere", "altitude")
+    rho = doc.get("atmosphere", "density")
+    g = doc.get("atmosphere", "g")
+    if alt is not None and rho is not None:
+        raise doc.error("atmosphere.density", "give either altitude or density, not both")
+    if rho is None:
+        rho = standard_atmosphere_density(0.0 if alt is None else alt)
+
+    V0 = doc.get("descent", "V0")
+    C_T0 = doc.get("descent", "C_T0")
+    if V0 is not None and C_T0 is not None:
+        raise doc.error("descent.C_T0", "give either V0 or C_T0, not both")
+    if V0 is None and C_T0 is None:
+        if hasattr(aero, "C_T0_table"):
+            # The glide speed is defined by C_T(alpha0) = C_T0 (Eq. 6), so a
+            # table that gives C_T absolutely fixes C_T0 itself.
+            C_T0 = float(aero.C_T0_table)
+        else:
+            raise doc.error(
+                "descent.V0",
+                "missing: give the descent speed V0 (m/s) or the weight coefficient C_T0",
+                line_key="descent",
+            )
+    if B_m is None or B_i is None:
+        bm, bi = apparent_mass(0.0 if porosity is None else porosity)
+        B_m = float(bm) if B_m is None else B_m
+        B_i = float(bi) if B_i is None else B_i
+    kwargs = dict(
+        canopy_mass=m_c,
+        payload_mass=m_p,
+        diameter=D0,
+        line_length=L,
+        density=rho,
+        V0=V0,
+        C_T0=C_T0,
+        B_m=B_m,
+        B_i=B_i,
+        aero=aero,
+    )
+    if g is not None:
+        kwargs["g"] = g
+    return _build(doc, "canopy", lambda: System.from_physical(**kwargs))
+
+
+def _build(doc: _Doc, table: str, make):
+    try:
+        return make()
+    except ValueError as exc:
+        raise doc.error(None, str(exc).splitlines()[0], line_key=table) from None
+
+
+def _load_aero(doc: _Doc):
+    from . import presets
+    from ._aero import PolynomialAero, TabulatedAero
+
+    t = doc.table("aero")
+    if t is None:
+        raise doc.error(
+            "aero",
+            "missing table [aero]: give preset = NAME, table = FILE, or alpha0_deg, C_Na and C_Ta",
+            line_key="",
+        )
+    poly_keys = [k for k in ("alpha0_deg", "C_Na", "C_Ta") if k in t]
+    given = [k for k in ("preset", "table") if k in t] + (
+        ["alpha0_deg/C_Na/C_Ta"] if poly_keys else []
+    )
+    if len(given) > 1:
+        second = [k for k in ("table", "alpha0_deg", "C_Na", "C_Ta") if k in t][0]
+        raise doc.error(f"aero.{second}", f"give only one aero model, got {' and '.join(given)}")
+    if not given:
+        raise doc.error(
+            "aero",
+            "empty: give preset = NAME, table = FILE, or alpha0_deg, C_Na and C_Ta",
+        )
+    alpha_max = doc.get("aero", "alpha_max_deg")
+    if "preset" in t:
+        name = doc.get("aero", "preset")
+        if name not in presets.PRESETS:
+            raise doc.error(
+                "aero.preset",
+                f"unknown preset {name!r}" + _suggest(name, sorted(presets.PRESETS)),
+            )
+        aero = presets.get(name).aero
+        if alpha_max is not None:
+            if not hasattr(aero, "C_Na_"):
+                raise doc.error("aero.alpha_max_deg", "only applies to polynomial models")
+            aero = type(aero)(
+                aero.alpha0, aero.C_Na, aero.C_Ta, (aero.alpha_range[0], math.radians(alpha_max))
+            )
+        return aero
+    if "table" in t:
+        rel = doc.get("aero", "table")
+        if alpha_max is not None:
+            raise doc.error("aero.alpha_max_deg", "a table's valid range is its own alpha span")
+        fpath = rel if os.path.isabs(rel) else os.path.join(os.path.dirname(doc.path), rel)
+        try:
+            return TabulatedAero.from_csv(fpath)
+        except ValueError as exc:
+            raise doc.error("aero.table", str(exc).splitlines()[0]) from None
+    a0 = doc.get("aero", "alpha0_deg", required=True)
+    C_Na = doc.get("aero", "C_Na", required=True)
+    C_Ta = doc.get("aero", "C_Ta", required=True)
+    hi = math.radians(alpha_max) if alpha_max is not None else 2 * math.pi / 3
+    if hi <= math.radians(a0):
+        raise doc.error("aero.alpha_max_deg", f"must exceed alpha0_deg = {a0:g}")
+    return PolynomialAero(math.radians(a0), C_Na, C_Ta, alpha_range=(0.0, hi))
+
+
+# ---------------------------------------------------------------------------
+# The example written by `parajax init`
+# ---------------------------------------------------------------------------
+
+EXAMPLE_CONFIG = """\
+# parajax system description (schema: docs/config.md). All units SI.
+# Load it with `parajax simulate --config THIS_FILE` or
+# `parajax.load_config("THIS_FILE")`. Lines starting with '#' are comments.
+
+name = "personnel parachute, 100 kg"
+
+[canopy]
+mass = 8.0          # canopy mass m_c, kg (>= 0)
+diameter = 8.5      # nominal diameter D0, m; reference area A = pi D0^2 / 4
+porosity = 0.10     # geometric porosity, fraction in [0, 1)
+# B_m = 0.34        # optional apparent-mass coefficient of Eq. 25; by default
+# B_i = 0.14        #   both come from parajax.apparent_mass(porosity)
+
+[payload]
+mass = 100.0        # payload mass m_p, kg (> 0)
+
+[lines]
+length = 9.0        # L: distance from canopy centroid to payload centroid, m
+
+[atmosphere]
+altitude = 1000.0   # m, 1976 US Standard Atmosphere (-1000 to 20000 m)
+# density = 1.112   # or give the air density in kg/m^3 instead of altitude
+# g = 9.80665       # optional, m/s^2
+
+[descent]
+V0 = 6.0            # steady glide (descent) speed, m/s
+# C_T0 = 0.8        # or the weight coefficient (m_c + m_p) g / (rho V0^2 A / 2)
+
+[aero]
+# Exactly one of: a preset's curves, the Eq. 32 polynomial, or a CSV table.
+alpha0_deg = 25.0   # stable glide angle of attack, deg
+C_Na = 0.552        # dC_N/dalpha at the glide point, per radian
+C_Ta = -0.1         # dC_T/dalpha at the glide point, per radian
+# preset = "white-wolf"
+# table = "table_aero.csv"   # columns alpha_deg, C_N, C_T; path relative to this file
+"""
