@@ -1,0 +1,138 @@
+"""Shared test helpers: pytree comparison and the bridge to the reference.
+
+The bridge converts between parajax's objects and the independent reference
+of `tests/reference.py` *only through plain numbers*: parameters are read off
+a System's fields, and states are compared in convention-independent terms
+(body velocities and rates, Euler angles, the body->earth rotation matrix,
+earth-axis position).
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import reference as ref
+
+import parajax as pj
+
+# Reference states are [u, v, w, p, q, theta, phi, psi, x, y, z].
+REF_NAMES = ("u", "v", "w", "p", "q", "theta", "phi", "psi", "x", "y", "z")
+
+
+def tree_allclose(a, b, *, rtol=1e-12, atol=0.0) -> bool:
+    """True if two pytrees have the same structure and allclose array leaves."""
+    la, ta = jax.tree_util.tree_flatten(eqx.filter(a, eqx.is_array))
+    lb, tb = jax.tree_util.tree_flatten(eqx.filter(b, eqx.is_array))
+    if ta != tb:
+        return False
+    return all(
+        np.shape(x) == np.shape(y)
+        and np.allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol, equal_nan=True)
+        for x, y in zip(la, lb)
+    )
+
+
+def ref_system(system: pj.System, index=()) -> ref.RefSystem:
+    """The reference's parameters for one member of a (polynomial-aero) System."""
+    shape = system.batch_shape
+
+    def get(x):
+        return float(np.broadcast_to(np.asarray(x), shape)[index])
+
+    a = system.aero
+    return ref.RefSystem(
+        k=get(system.k),
+        i=get(system.i),
+        r_c=get(system.r_c),
+        r_ch=get(system.r_ch),
+        C_T0=get(system.C_T0),
+        alpha0=get(a.alpha0),
+        C_Na=get(a.C_Na),
+        C_Ta=get(a.C_Ta),
+    )
+
+
+def wrap(angle):
+    """Wrap to (-pi, pi]."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def pj_as_ref(traj: pj.Trajectory, index=(), t_index=-1) -> np.ndarray:
+    """One saved parajax state as the reference's 11 numbers (Euler angles
+    derived from the quaternion by parajax)."""
+    cols = [getattr(traj, n)[index][..., t_index] for n in REF_NAMES]
+    return np.array([float(c) for c in cols])
+
+
+def state_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Componentwise error of two reference-layout states, relative to
+    max(|b|, 1): every variable is dimensionless with natural scale 1 (V0,
+    V0/L, radians, L), so this is the relative error for large values and the
+    absolute error for values near zero. psi is compared modulo 2 pi (the
+    reference integrates it unbounded; the quaternion reports it wrapped)."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    d[7] = wrap(d[7])
+    return np.abs(d) / np.maximum(np.abs(b), 1.0)
+
+
+def random_cases(n: int, seed: int):
+    """n random systems (Eq. 32 aero) and disturbances, as a batched System,
+    a (n, 12) parajax initial state, the reference systems and reference
+    initial states.
+
+    Ranges cover practical parachutes: glide-stable and glide-unstable
+    C_Na, light and heavy canopies, small to large attitude disturbances
+    in every direction (psi included) and non-zero initial rates.
+    """
+    rng = np.random.default_rng(seed)
+    par = {
+        "k": rng.uniform(0.5, 3.0, n),
+        "i": rng.uniform(0.3, 3.0, n),
+        "r_c": rng.uniform(0.02, 0.5, n),
+        "r_ch": rng.uniform(0.0, 0.3, n),
+        "C_T0": rng.uniform(0.5, 1.0, n),
+        "alpha0": np.radians(rng.uniform(10.0, 35.0, n)),
+        "C_Na": rng.uniform(0.1, 1.0, n),
+        "C_Ta": rng.uniform(-0.4, 0.0, n),
+    }
+    dist = {
+        "pitch": np.radians(rng.uniform(-15.0, 15.0, n)),
+        "lateral": np.radians(rng.uniform(-30.0, 30.0, n)),
+        "p": rng.uniform(-0.1, 0.1, n),
+        "q": rng.uniform(-0.1, 0.1, n),
+        "psi": rng.uniform(-math.pi, math.pi, n),
+    }
+    system = pj.System(
+        par["k"],
+        par["i"],
+        par["r_c"],
+        par["r_ch"],
+        par["C_T0"],
+        pj.PolynomialAero(par["alpha0"], par["C_Na"], par["C_Ta"]),
+    )
+    y0 = pj.disturb(
+        system, dist["pitch"], dist["lateral"], p=dist["p"], q=dist["q"], psi=dist["psi"]
+    )
+    refs = [ref.RefSystem(**{k: float(v[j]) for k, v in par.items()}) for j in range(n)]
+    ref_y0 = [
+        ref.initial_state(
+            refs[j],
+            dist["pitch"][j],
+            dist["lateral"][j],
+            p=dist["p"][j],
+            q=dist["q"][j],
+            psi=dist["psi"][j],
+        )
+        for j in range(n)
+    ]
+    return system, y0, refs, ref_y0
+
+
+def euler_from_pj_state(y) -> tuple[float, float, float]:
+    """(theta, phi, psi) of a parajax state via parajax's conversion."""
+    psi, theta, phi = pj.quat_to_euler(jnp.asarray(y)[5:9])
+    return float(theta), float(phi), float(psi)

@@ -1,0 +1,213 @@
+"""An independent NumPy/SciPy implementation of White & Wolf's equations.
+
+Written directly from the paper, not from parajax: plain scalar Python
+(`math`) for the right-hand side and `scipy.integrate.solve_ivp` for the
+integration. Nothing from `parajax` is imported here, so a mistake in the
+package's dynamics cannot be copied into its reference.
+
+State (11 components, the paper's own variables):
+
+    [u, v, w, p, q, theta, phi, psi, x1, y1, z1]
+
+* Eqs. 5: the five dimensionless force and moment equations, with the
+  normal force written exactly as printed, C_N Vc^2 (u_c, v_c) / (Vc^2 - w^2)^(1/2).
+* Eq. 2: d(theta)/dt* = q cos(phi), d(phi)/dt* = p + q sin(phi) tan(theta).
+* Eq. 3: d(psi)/dt* = q sin(phi) sec(theta) and the earth-axis position
+  rates (dimensionless form identical, position in units of L).
+* Eq. 8: alpha, the canopy angle of attack. The paper prints
+  arctan(sqrt(u_c^2 + v_c^2) / w); we use atan2(sqrt(.), w), identical for
+  w > 0 and also right when the canopy flies sideways/backwards (w <= 0).
+* Eq. 9: Vc^2 = w^2 + u_c^2 + v_c^2.
+* Eq. 32: the polynomial C_N(alpha), C_T(alpha).
+
+The Euler form is singular at theta = +-90 deg (tan, sec) and the printed
+normal-force form is singular at zero cross-flow (alpha = 0). Both are
+limits of this reference, on purpose: it is the paper's formulation, and
+the tests only use it where it is valid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+__all__ = [
+    "RefSystem",
+    "basic",
+    "unstable",
+    "rhs",
+    "initial_state",
+    "solve",
+    "dcm",
+    "alpha_of",
+    "coning_angle",
+    "late_measures",
+]
+
+
+@dataclass(frozen=True)
+class RefSystem:
+    """Dimensionless groups of Eq. 6 and the Eq. 32 curve parameters (radians)."""
+
+    k: float
+    i: float
+    r_c: float
+    r_ch: float
+    C_T0: float
+    alpha0: float
+    C_Na: float
+    C_Ta: float
+
+    def C_N(self, a: float) -> float:
+        """Eq. 32: C_N = alpha0 C_Na (a/alpha0)(a/alpha0 - 1)."""
+        x = a / self.alpha0
+        return self.alpha0 * self.C_Na * x * (x - 1.0)
+
+    def C_T(self, a: float) -> float:
+        """Eq. 32: C_T = C_T0 + 1/2 C_Ta alpha0 (a^2/alpha0^2 - 1)."""
+        return self.C_T0 + 0.5 * self.C_Ta * self.alpha0 * ((a / self.alpha0) ** 2 - 1.0)
+
+
+def basic(C_Na: float = 0.552) -> RefSystem:
+    """The basic system of Eq. 31 (C_T0 = 0.7, C_Ta = -0.1, alpha0 = 25 deg,
+    k = i = 1, r_c = r_ch = 0.1)."""
+    return RefSystem(1.0, 1.0, 0.1, 0.1, 0.7, math.radians(25.0), C_Na, -0.1)
+
+
+def unstable() -> RefSystem:
+    """The glide-unstable system of the paper: Eq. 31 with C_Na = 0.152."""
+    return basic(0.152)
+
+
+def alpha_of(s: RefSystem, u, v, w, p, q):
+    """Eq. 8 (with atan2, see the module docstring). Works on arrays too."""
+    uc = u - q / (1.0 + s.r_c)
+    vc = v + p / (1.0 + s.r_c)
+    return np.arctan2(np.sqrt(uc**2 + vc**2), w)
+
+
+def rhs(t: float, y, s: RefSystem) -> list[float]:
+    """d/dt* of [u, v, w, p, q, theta, phi, psi, x1, y1, z1]: Eqs. 5, 2 and 3."""
+    u, v, w, p, q, th, ph, ps = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+    rc1 = 1.0 + s.r_c
+    uc = u - q / rc1
+    vc = v + p / rc1
+    Vc2 = w * w + uc * uc + vc * vc  # Eq. 9
+    cross = math.sqrt(Vc2 - w * w)  # (Vc^2 - w^2)^(1/2) of Eqs. 5
+    a = math.atan2(cross, w)  # Eq. 8
+    CN = s.C_N(a)
+    CT = s.C_T(a)
+    sth, cth = math.sin(th), math.cos(th)
+    sph, cph = math.sin(ph), math.cos(ph)
+    sps, cps = math.sin(ps), math.cos(ps)
+    fk = CN * Vc2 / (2.0 * s.k * cross)
+    fi = CN * Vc2 / (2.0 * s.i * rc1 * cross)
+    g = s.C_T0 / (2.0 * s.k)
+    m = s.C_T0 * s.r_ch / (2.0 * s.i * rc1)
+    # Eqs. 5
+    du = -fk * uc - g * sth - q * w
+    dv = -fk * vc + g * cth * sph + p * w
+    dw = -CT * Vc2 / (2.0 * s.k) + g * cth * cph - p * v + q * u
+    dp = -fi * vc - m * cth * sph
+    dq = fi * uc - m * sth
+    # Eq. 2 and the first of Eq. 3
+    dth = q * cph
+    dph = p + q * sph * math.tan(th)
+    dps = q * sph / cth
+    # Eq. 3, earth-axis position
+    dx = (
+        u * cth * cps
+        + v * (sph * sth * cps - cph * sps)
+        + w * (cph * sth * cps + sph * sps)
+    )
+    dy = (
+        u * cth * sps
+        + v * (sph * sth * sps + cph * cps)
+        + w * (cph * sth * sps - sph * cps)
+    )
+    dz = -u * sth + v * sph * cth + w * cph * cth
+    return [du, dv, dw, dp, dq, dth, dph, dps, dx, dy, dz]
+
+
+def dcm(theta, phi, psi) -> np.ndarray:
+    """Body -> earth direction cosines, read off the coefficients of Eq. 3:
+    (dx1, dy1, dz1) = R (U, V, W)."""
+    sth, cth = math.sin(theta), math.cos(theta)
+    sph, cph = math.sin(phi), math.cos(phi)
+    sps, cps = math.sin(psi), math.cos(psi)
+    return np.array(
+        [
+            [cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps],
+            [cth * sps, sph * sth * sps + cph * cps, cph * sth * sps - sph * cps],
+            [-sth, sph * cth, cph * cth],
+        ]
+    )
+
+
+def initial_state(
+    s: RefSystem, pitch=0.0, lateral=0.0, *, p=0.0, q=0.0, psi=0.0, v_earth=None
+) -> np.ndarray:
+    """A disturbed glide: theta = pitch, phi = lateral, psi given (radians),
+    with the earth-axis velocity kept at the glide velocity of Eq. 10,
+    (sin alpha0, 0, cos alpha0) (or `v_earth` if given), so the body
+    velocity is R^T v_earth."""
+    if v_earth is None:
+        v_earth = np.array([math.sin(s.alpha0), 0.0, math.cos(s.alpha0)])
+    R = dcm(pitch, lateral, psi)
+    u, v, w = R.T @ np.asarray(v_earth, dtype=float)
+    return np.array([u, v, w, p, q, pitch, lateral, psi, 0.0, 0.0, 0.0])
+
+
+def solve(
+    s: RefSystem,
+    y0,
+    t1: float,
+    t_eval=None,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+    events=None,
+):
+    """Integrate with `solve_ivp`; returns its OdeResult (y has shape (11, n))."""
+    return solve_ivp(
+        rhs,
+        (0.0, float(t1)),
+        np.asarray(y0, dtype=float),
+        method=method,
+        t_eval=t_eval,
+        args=(s,),
+        rtol=rtol,
+        atol=atol,
+        events=events,
+    )
+
+
+def coning_angle(theta, phi):
+    """beta of Eq. 33: cos(beta) = cos(theta) cos(phi)."""
+    return np.arccos(np.clip(np.cos(theta) * np.cos(phi), -1.0, 1.0))
+
+
+def late_measures(s: RefSystem, t, y, late_fraction: float = 0.25) -> dict[str, float]:
+    """Measures of the motion over the last `late_fraction` of [t0, t_end]:
+    pitch and lateral amplitudes ((max - min)/2 of theta, phi), the mean,
+    min and max of the coning angle beta, and the alpha range (radians)."""
+    t = np.asarray(t)
+    sel = t >= t[-1] - late_fraction * (t[-1] - t[0])
+    u, v, w, p, q, th, ph = (y[j][sel] for j in range(7))
+    beta = coning_angle(th, ph)
+    a = alpha_of(s, u, v, w, p, q)
+    return {
+        "pitch_amplitude": 0.5 * (th.max() - th.min()),
+        "lateral_amplitude": 0.5 * (ph.max() - ph.min()),
+        "coning_angle": float(beta.mean()),
+        "beta_min": float(beta.min()),
+        "beta_max": float(beta.max()),
+        "alpha_min": float(a.min()),
+        "alpha_max": float(a.max()),
+        "theta_max": float(th.max()),
+        "theta_min": float(th.min()),
+    }
