@@ -23,5 +23,12 @@ from ._state import glide_state as glide_state  # noqa: E402
 from ._state import quat_to_euler as quat_to_euler  # noqa: E402
 from ._system import System as System  # noqa: E402
 from ._system import apparent_mass as apparent_mass  # noqa: E402
+from ._linear import Linearization as Linearization  # noqa: E402
+from ._linear import cna_min as cna_min  # noqa: E402
+from ._linear import cna_min_conservative as cna_min_conservative  # noqa: E402
+from ._linear import cubic_coefficients as cubic_coefficients  # noqa: E402
+from ._linear import linearize as linearize  # noqa: E402
+from ._linear import quartic_coefficients as quartic_coefficients  # noqa: E402
+from ._linear import routh_margin as routh_margin  # noqa: E402
 
 from ._version import __version__ as __version__  # noqa: E402
