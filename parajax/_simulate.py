@@ -107,14 +107,15 @@ class Trajectory(eqx.Module):
     def __getitem__(self, idx):
         """Select members of the batch (not times): traj[3], traj[:10]."""
         shape = self.result.shape
-        sys = jax.tree_util.tree_map(
-            lambda a: (
-                jnp.broadcast_to(a, shape + a.shape[a.ndim - len(shape) :])[idx]
-                if eqx.is_array(a)
-                else a
-            ),
-            self.system,
-        )
+
+        def select(a):
+            if not eqx.is_array(a):
+                return a
+            if a.shape[: len(shape)] == shape:  # carries the batch axes (simulate's output)
+                return a[idx]
+            return jnp.broadcast_to(a, shape + a.shape)[idx]  # core axes only
+
+        sys = jax.tree_util.tree_map(select, self.system)
         return Trajectory(
             self.ts, self.state[idx], self.result[idx], self.t_end[idx], self.num_steps[idx], sys
         )
