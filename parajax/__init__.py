@@ -11,8 +11,12 @@ from ._aero import AbstractAero as AbstractAero  # noqa: E402
 from ._aero import LinearAero as LinearAero  # noqa: E402
 from ._aero import PolynomialAero as PolynomialAero  # noqa: E402
 from ._aero import TabulatedAero as TabulatedAero  # noqa: E402
+from ._animate import animate as animate  # noqa: E402
+from ._animate import render_frame as render_frame  # noqa: E402
 from ._classify import Motion as Motion  # noqa: E402
 from ._classify import classify as classify  # noqa: E402
+from ._config import ConfigError as ConfigError  # noqa: E402
+from ._config import load_config as load_config  # noqa: E402
 from ._dynamics import vector_field as vector_field  # noqa: E402
 from ._simulate import Result as Result  # noqa: E402
 from ._simulate import Trajectory as Trajectory  # noqa: E402
