@@ -54,6 +54,7 @@ __all__ = [
     "cna_min",
     "cna_min_conservative",
     "lateral_period",
+    "sensitivities",
     "paper_comparison",
 ]
 
@@ -279,6 +280,42 @@ def lateral_period(system: System) -> Float[Array, "..."]:
     """
     w = lateral_frequency(system)
     return jnp.where(w > 0, 2.0 * jnp.pi / jnp.where(w > 0, w, 1.0), jnp.inf)
+
+
+#: parameters of `sensitivities`, in order
+SENSITIVITY_PARAMS = ("k", "i", "r_c", "r_ch", "C_T0", "alpha0", "C_Ta")
+
+
+def sensitivities(system: System, fn=None) -> dict[str, Array]:
+    """d fn(system) / d parameter for k, i, r_c, r_ch, C_T0, alpha0 (per
+    radian) and C_Ta, by one reverse-mode `jax.grad`.
+
+    `fn` defaults to `cna_min`. Works on a batched System through `jax.vmap`
+    (each value then has the batch shape). Only for aero models that expose
+    alpha0 and C_Ta as fields (`PolynomialAero`, `LinearAero`).
+    """
+    fn = cna_min if fn is None else fn
+    aero = system.aero
+    if not (hasattr(aero, "alpha0_") and hasattr(aero, "C_Ta_")):
+        raise ValueError(
+            f"sensitivities need an aero model with alpha0 and C_Ta fields, got {type(aero).__name__}"
+        )
+
+    def f(params):
+        k, i, r_c, r_ch, C_T0, alpha0, C_Ta, C_Na = params
+        s = System(k, i, r_c, r_ch, C_T0, aero).replace(alpha0=alpha0, C_Ta=C_Ta, C_Na=C_Na)
+        return fn(s)
+
+    params = jnp.broadcast_arrays(
+        system.k, system.i, system.r_c, system.r_ch, system.C_T0, aero.alpha0, aero.C_Ta,
+        aero.C_Na,
+    )
+    shape = params[0].shape
+    g = jax.grad(f)
+    for _ in shape:
+        g = jax.vmap(g)
+    grads = g(tuple(params))
+    return dict(zip(SENSITIVITY_PARAMS, grads))
 
 
 # ---------------------------------------------------------------------------

@@ -188,3 +188,123 @@ def test_jit_vmap_consistent():
     np.testing.assert_allclose(batched, single, rtol=1e-14)
     vm = jax.vmap(pj.cna_min)(s)
     np.testing.assert_allclose(vm, batched, rtol=1e-14)
+
+
+# ---------------------------------------------------------------------------
+# Three sources: closed form, Jacobian, simulated 1 deg pitch response (Must show 1)
+# ---------------------------------------------------------------------------
+
+
+def _fit_dominant(ts, theta, t_start):
+    """Least-squares fit of A e^(g t) cos(w t + c) + B e^(-r t) to theta(t >= t_start).
+
+    Returns (growth rate g, angular frequency w). Start values are generic
+    (no linear-theory input)."""
+    from scipy.optimize import least_squares
+
+    m = ts >= t_start
+    t, y = ts[m] - t_start, theta[m] / np.max(np.abs(theta[m]))
+
+    def res(p):
+        return p[0] * np.exp(p[1] * t) * np.cos(p[2] * t + p[3]) + p[4] * np.exp(-p[5] * t) - y
+
+    with np.errstate(over="ignore"):  # trial steps may overflow exp; rejected by the solver
+        fit = least_squares(
+            res, [1.0, 0.0, 0.4, 0.0, 0.0, 0.3], x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15
+        )
+    return fit.x[1], abs(fit.x[2])
+
+
+def test_three_sources_agree_basic_system():
+    """Quartic roots == Jacobian eigenvalues == fit of a simulated pitch response.
+
+    C_Na = 0.552 (stable) and 0.152 (unstable), 1 deg pitch each. The unstable
+    1 deg response grows out of the linear range within two periods
+    (theta ~ 3 deg by t* = 25), so it is also run at 0.01 deg, where the fit
+    is tight; the 1 deg fit gets a tolerance that reflects its nonlinearity.
+    """
+    stable, unstable = white_wolf(0.552), white_wolf(0.152)
+    both = jax.tree_util.tree_map(lambda a, b: jnp.stack([a, b, b]), stable, unstable)
+    y0 = pj.disturb(both, jnp.radians(jnp.array([1.0, 1.0, 0.01])))
+    ts = np.linspace(0.0, 120.0, 1201)
+    traj = pj.simulate(both, y0, 120.0, ts=ts)
+    theta = np.asarray(traj.theta)
+    assert np.all(np.asarray(traj.result)[[0, 2]] == 0)
+    # (member, fit window) -> (rtol growth, rtol period)
+    cases = [
+        (0, stable, (15.0, 120.0), 2e-3, 5e-4),
+        (1, unstable, (8.0, 25.0), 5e-2, 3e-2),
+        (2, unstable, (10.0, 60.0), 1e-3, 1e-3),
+    ]
+    for j, s, (a, b), tol_g, tol_T in cases:
+        quartic = np.asarray(L.quartic_roots(s))
+        lin = pj.linearize(s)
+        np.testing.assert_allclose(
+            np.asarray(lin.longitudinal_eigenvalues), quartic, atol=1e-12
+        )
+        m = ts <= b
+        g, w = _fit_dominant(ts[m], theta[j][m], a)
+        lam = quartic[0]  # least-damped root, +imaginary member of the pair
+        assert g == pytest.approx(lam.real, rel=tol_g)
+        assert 2 * np.pi / w == pytest.approx(float(lin.dominant_period), rel=tol_T)
+        assert float(lin.dominant_damping) == pytest.approx(-lam.real, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# Sensitivities (Must show 4)
+# ---------------------------------------------------------------------------
+
+
+def _central_fd(f, x, h):
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+@pytest.mark.parametrize("C_Ta", [-0.1, -0.4])
+def test_grad_through_system_matches_fd(C_Ta):
+    s = white_wolf(0.552, C_Ta=C_Ta)
+    g = L.sensitivities(s)
+    base = dict(k=1.0, i=1.0, r_c=0.1, r_ch=0.1, C_T0=0.7, alpha0=math.radians(25.0), C_Ta=C_Ta)
+    for name, val in base.items():
+
+        def f(x, name=name):
+            return float(pj.cna_min(s.replace(**{name: x})))
+
+        fd = _central_fd(f, val, 1e-5 * max(abs(val), 1.0))
+        assert float(g[name]) == pytest.approx(fd, rel=1e-6), name
+    # and jax.grad of cna_min on the System pytree itself
+    gs = jax.grad(pj.cna_min)(s)
+    assert float(gs.k) == pytest.approx(float(g["k"]), rel=1e-12)
+    assert float(gs.aero.alpha0_) == pytest.approx(float(g["alpha0"]), rel=1e-12)
+    assert float(gs.aero.C_Na_) == 0.0
+
+
+def test_grad_through_from_practical_matches_fd():
+    aero = pj.PolynomialAero(math.radians(25.0), 0.3, -0.4)
+    x0 = dict(froude=1.0, slenderness=1.0, mass_ratio=0.3, C_T0=0.7, porosity=0.1)
+
+    def crit(froude, slenderness, mass_ratio, C_T0, porosity):
+        B_m, B_i = pj.apparent_mass(porosity)
+        s = pj.System.from_practical(froude, slenderness, mass_ratio, C_T0, B_m, B_i, aero)
+        return pj.cna_min(s)
+
+    names = list(x0)
+    grads = jax.grad(crit, argnums=tuple(range(5)))(*x0.values())
+    for j, name in enumerate(names):
+
+        def f(x, name=name):
+            return float(crit(**{**x0, name: x}))
+
+        fd = _central_fd(f, x0[name], 1e-5 * max(abs(x0[name]), 0.1))
+        assert float(grads[j]) == pytest.approx(fd, rel=1e-6), name
+    # line length: froude ~ 1/L and slenderness ~ 1/L, d/dlogL = -(Fr d/dFr + s d/ds)
+    assert float(grads[0]) < 0 < float(grads[1])  # Fig. 4 trends
+
+
+def test_sensitivities_batched():
+    s = _random_systems(6, 9)
+    g = L.sensitivities(s)
+    for j in range(6):
+        sj = jax.tree_util.tree_map(lambda x: x[j], s)
+        gj = L.sensitivities(sj)
+        for name in L.SENSITIVITY_PARAMS:
+            assert float(g[name][j]) == pytest.approx(float(gj[name]), rel=1e-12, abs=1e-15)
