@@ -1,0 +1,662 @@
+"""The exact solution for steady vertical coning (Eqs. 33-38).
+
+Derivation (summarised; the full version and the errata are in docs/coning.md)
+-------------------------------------------------------------------------------
+In steady coning the symmetry axis e3 keeps a constant angle beta to the
+vertical and its azimuth gamma turns at the constant rate gamma-dot. With no
+spin about e3 (assumption 3) the body angular velocity is the part of
+gamma-dot * z1 normal to e3: (p, q) = gamma-dot * (g_x, g_y), where
+g = (-sin theta, cos theta sin phi, cos theta cos phi) is the vertical in body
+axes. Writing G = g_x + i g_y (|G| = sin beta), the kinematics give
+dG/dt* = i gamma-dot cos(beta) G, so every body-axis component turns at
+omega = gamma-dot cos(beta) (Eq. 38). The canopy falls straight down, so its
+velocity is Vc* g: alpha = beta, u_c + i v_c = Vc* G, w = Vc* cos(beta), and the
+centroid velocity is u + i v = (Vc* - i s gamma-dot) G with s = 1/(1 + r_c).
+That is Eq. 34 with
+
+    u0 = sin(beta) sqrt(Vc*^2 + s^2 gamma-dot^2),   p0 = gamma-dot sin(beta),
+    tan(sigma) = gamma-dot / ((1 + r_c) Vc*).
+
+Substituting into Eqs. 5 leaves three real equations (the others are
+identities). With X = C_N Vc*^2 / sin(beta):
+
+    dp, dq:  2 i (1 + r_c) gamma-dot^2 cos(beta) = X + C_T0 r_ch
+    du, dv:  2 k gamma-dot^2 cos(beta) / (1 + r_c) = C_T0 - X
+    dw:      gamma-dot^2 = (1 + r_c)/(2k) (C_T Vc*^2 - C_T0 cos beta) csc^2 beta  (Eq. 37)
+
+The first two fix X = C_T0 / b with b = (i(1+r_c)^2 + k)/(i(1+r_c)^2 - k r_ch),
+i.e. Eq. 36, and the third then reduces to Eq. 35,
+
+    C_T(beta)/C_N(beta) = a tan(beta) + b cot(beta),  a = b - 1 = k(1 + r_ch)/(i(1+r_c)^2 - k r_ch).
+
+The printed a and b of Eq. 35 agree with these only when k = i (true of the
+paper's Eq. 31 system, where both give a = 0.99, b = 1.99); see docs/coning.md.
+
+Numerics
+--------
+Eq. 35 is solved in the pole-free form (multiplied by D sin cos / N_b, with
+D = i(1+r_c)^2 - k r_ch and N_b = i(1+r_c)^2 + k)
+
+    g(beta) = [D C_T sin(beta) cos(beta) - C_N (k(1+r_ch) sin^2 beta + N_b cos^2 beta)] / N_b,
+
+on the open interval (alpha0, 90 deg) intersected with the aero model's
+`alpha_range`. A fixed grid of `n_grid` points is scanned for sign changes,
+the first `max_roots` brackets are refined by bisection to machine precision,
+and the returned root carries an implicit-function-theorem derivative
+(d beta = -g_theta d theta / g_beta, a `jax.custom_jvp`): no iteration is
+differentiated.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Bool, Float, Int
+
+from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
+from ._state import N_STATE
+from ._system import System
+
+__all__ = [
+    "ConingSolution",
+    "coning",
+    "coning_state",
+    "coning_coefficients",
+    "printed_coefficients",
+    "plot_fig11",
+    "paper_comparison",
+    "sand_table2",
+    "standard_atmosphere_density",
+]
+
+# Bisection steps per bracket. A bracket is at most (90 deg - alpha0)/(n_grid - 1)
+# wide (< 0.02 rad for the default grid); 64 halvings take it below 1e-20 rad,
+# i.e. to adjacent floating-point numbers. A fixed count keeps the cost of a
+# vmapped batch predictable (no member waits on another's while_loop).
+_BISECT_STEPS = 64
+
+
+class ConingSolution(eqx.Module):
+    """Steady vertical coning of a (batch of) system(s) (Eqs. 34-38).
+
+    Fields (each of the system's batch shape unless stated):
+        a, b: the system constants of Eq. 35 (as derived, a = b - 1; see the
+            module docstring). +-inf when i(1+r_c)^2 = k r_ch.
+        beta: coning angle = canopy angle of attack, radians.
+        Vc: canopy descent speed Vc* (Eq. 36).
+        gamma_dot: coning rate d(gamma)/dt* (Eq. 37), the positive root; the
+            mirror-image orbit has -gamma_dot (see `coning_state`).
+        omega: frequency of the body-axis oscillation, gamma_dot cos(beta) (Eq. 38).
+        sigma: phase of p, q against u, v in Eq. 34,
+            tan(sigma) = gamma_dot/((1 + r_c) Vc*) (Eq. 38 with its sign corrected).
+        u0, p0: amplitudes of Eq. 34.
+        valid: a physical coning solution exists (a root of Eq. 35 in
+            (alpha0, 90 deg) with Vc*^2 > 0 and gamma_dot^2 > 0). Where it is
+            False, beta, Vc, gamma_dot, omega, sigma, u0 and p0 are NaN; they
+            are never NaN where it is True.
+        roots: (..., max_roots) every root of Eq. 35 found, ascending, in
+            radians, NaN-padded.
+        root_mask: (..., max_roots) True for the entries of `roots` that hold a root.
+        root_physical: (..., max_roots) True for roots with Vc*^2 > 0 and
+            gamma_dot^2 > 0.
+        n_roots: number of sign changes found on the grid (may exceed
+            max_roots; then `roots` holds the lowest max_roots of them).
+        index: position in `roots` of the returned root (-1 if not valid).
+        r_c: the systems' r_c (needed to place the orbit in space).
+
+    Which root is returned: the lowest physical root above alpha0. For the
+    paper's polynomial curves (Eq. 32) Eq. 35 has exactly one root, so the
+    choice only matters for other curves. The lowest root is the first
+    crossing of C_T/C_N through a tan(beta) + b cot(beta) going up from the
+    glide point (where C_T/C_N is infinite), the one the paper's graphical
+    construction (Fig. 11) reads off; the others are kept in `roots`.
+    Whether a given root is dynamically stable is not decided here;
+    simulate from `coning_state` to find out.
+    """
+
+    a: Float[Array, "..."]
+    b: Float[Array, "..."]
+    beta: Float[Array, "..."]
+    Vc: Float[Array, "..."]
+    gamma_dot: Float[Array, "..."]
+    omega: Float[Array, "..."]
+    sigma: Float[Array, "..."]
+    u0: Float[Array, "..."]
+    p0: Float[Array, "..."]
+    valid: Bool[Array, "..."]
+    roots: Float[Array, "... r"]
+    root_mask: Bool[Array, "... r"]
+    root_physical: Bool[Array, "... r"]
+    n_roots: Int[Array, "..."]
+    index: Int[Array, "..."]
+    r_c: Float[Array, "..."]
+
+
+# ---------------------------------------------------------------------------
+# Eq. 35 and its root
+# ---------------------------------------------------------------------------
+
+
+def coning_coefficients(system: System) -> tuple[Array, Array]:
+    """(a, b) of Eq. 35 as derived from Eqs. 5 (not as printed).
+
+    b = (i(1+r_c)^2 + k) / (i(1+r_c)^2 - k r_ch),  a = b - 1 = k(1 + r_ch)/(i(1+r_c)^2 - k r_ch).
+    """
+    I2 = system.i * (1.0 + system.r_c) ** 2
+    D = I2 - system.k * system.r_ch
+    return system.k * (1.0 + system.r_ch) / D, (I2 + system.k) / D
+
+
+def printed_coefficients(system: System) -> tuple[Array, Array]:
+    """(a, b) exactly as printed under Eq. 35 (kept for the errata comparison).
+
+    b = [(1+r_c)^2 + 1]/[(1+r_c)^2 - r_ch],  a = [1 + r_ch b k/i]/(1+r_c)^2.
+    They equal `coning_coefficients` only when k = i.
+    """
+    R2 = (1.0 + system.r_c) ** 2
+    b = (R2 + 1.0) / (R2 - system.r_ch)
+    a = (1.0 + system.r_ch * b * system.k / system.i) / R2
+    return a, b
+
+
+def _residual(beta, system: System):
+    """g(beta): Eq. 35 times D sin(beta) cos(beta) / N_b (no poles)."""
+    k, i, r_c, r_ch, C_T0 = system.k, system.i, system.r_c, system.r_ch, system.C_T0
+    I2 = i * (1.0 + r_c) ** 2
+    D = I2 - k * r_ch
+    Nb = I2 + k
+    Na = k * (1.0 + r_ch)
+    s, c = jnp.sin(beta), jnp.cos(beta)
+    C_N = system.aero.C_N(beta)
+    C_T = C_T0 + system.aero.delta_C_T(beta)
+    return (D * C_T * s * c - C_N * (Na * s**2 + Nb * c**2)) / Nb
+
+
+def _bisect(system, lo, hi):
+    glo = _residual(lo, system)
+
+    def body(_, st):
+        lo, hi, glo = st
+        mid = 0.5 * (lo + hi)
+        gm = _residual(mid, system)
+        same = (gm > 0) == (glo > 0)
+        return (
+            jnp.where(same, mid, lo),
+            jnp.where(same, hi, mid),
+            jnp.where(same, gm, glo),
+        )
+
+    lo, hi, _ = jax.lax.fori_loop(0, _BISECT_STEPS, body, (lo, hi, glo))
+    return 0.5 * (lo + hi)
+
+
+@jax.custom_jvp
+def _root(system, lo, hi):
+    """The root of g in the bracket [lo, hi] (g(lo), g(hi) of opposite sign)."""
+    return _bisect(system, lo, hi)
+
+
+@_root.defjvp
+def _root_jvp(primals, tangents):
+    # Implicit function theorem: g(beta(theta), theta) = 0 gives
+    # d beta = -(dg/dtheta . d theta) / (dg/dbeta). The bracket does not move
+    # the root, so its tangents are ignored.
+    system, lo, hi = primals
+    dsystem = tangents[0]
+    beta = _root(system, lo, hi)
+    g_beta = jax.grad(_residual)(beta, system)
+    _, g_dot = jax.jvp(lambda s: _residual(beta, s), (system,), (dsystem,))
+    ok = g_beta != 0
+    return beta, jnp.where(ok, -g_dot / jnp.where(ok, g_beta, 1.0), 0.0)
+
+
+def _coning_one(system: System, n_grid: int, max_roots: int):
+    """Coning solution of one member (scalar leaves)."""
+    aero = system.aero
+    k, r_c, C_T0 = system.k, system.r_c, system.C_T0
+    a, b = coning_coefficients(system)
+    lo_rng, hi_rng = aero.alpha_range
+    lo = jnp.maximum(aero.alpha0, lo_rng)
+    hi = jnp.minimum(jnp.pi / 2, hi_rng)
+    # Scan on a grid that excludes the end points themselves: beta = alpha0
+    # (C_N = 0) and beta = 90 deg (w = 0) are never coning states.
+    frac = jnp.linspace(0.0, 1.0, n_grid)
+    grid = jax.lax.stop_gradient(lo + (hi - lo) * frac)
+    g = jax.vmap(_residual, in_axes=(0, None))(grid, system)
+    pos = g > 0
+    change = (pos[:-1] != pos[1:]) & jnp.isfinite(g[:-1]) & jnp.isfinite(g[1:])
+    n_roots = jnp.sum(change).astype(jnp.int32)
+    (idx,) = jnp.nonzero(change, size=max_roots, fill_value=0)
+    mask = jnp.arange(max_roots) < n_roots
+    roots = jax.vmap(_root, in_axes=(None, 0, 0))(system, grid[idx], grid[idx + 1])
+
+    # Eq. 36 and Eq. 37 at every root (NaN-free by a double where).
+    rb = jnp.where(mask, roots, 0.5 * (lo + hi))
+    sb, cb = jnp.sin(rb), jnp.cos(rb)
+    C_N = aero.C_N(rb)
+    C_T = C_T0 + aero.delta_C_T(rb)
+    Vc2 = C_T0 * sb / (b * C_N)
+    gd2 = (1.0 + r_c) / (2.0 * k) * (C_T * Vc2 - C_T0 * cb) / sb**2
+    physical = mask & (Vc2 > 0) & (gd2 > 0) & jnp.isfinite(Vc2) & jnp.isfinite(gd2)
+    valid = jnp.any(physical)
+    index = jnp.where(valid, jnp.argmax(physical), -1).astype(jnp.int32)
+    j = jnp.maximum(index, 0)
+
+    beta = rb[j]
+    Vc = jnp.sqrt(jnp.where(valid, Vc2[j], 1.0))
+    gamma_dot = jnp.sqrt(jnp.where(valid, gd2[j], 1.0))
+    s = 1.0 / (1.0 + r_c)
+    omega = gamma_dot * jnp.cos(beta)
+    sigma = jnp.arctan2(s * gamma_dot, Vc)
+    u0 = jnp.sin(beta) * jnp.sqrt(Vc**2 + (s * gamma_dot) ** 2)
+    p0 = gamma_dot * jnp.sin(beta)
+
+    def nan_unless_valid(x):
+        return jnp.where(valid, x, jnp.nan)
+
+    return ConingSolution(
+        a=a,
+        b=b,
+        beta=nan_unless_valid(beta),
+        Vc=nan_unless_valid(Vc),
+        gamma_dot=nan_unless_valid(gamma_dot),
+        omega=nan_unless_valid(omega),
+        sigma=nan_unless_valid(sigma),
+        u0=nan_unless_valid(u0),
+        p0=nan_unless_valid(p0),
+        valid=valid,
+        roots=jnp.where(mask, roots, jnp.nan),
+        root_mask=mask,
+        root_physical=physical,
+        n_roots=n_roots,
+        index=index,
+        r_c=r_c,
+    )
+
+
+@functools.partial(eqx.filter_jit)
+def _coning_flat(system, n_grid, max_roots):
+    return jax.vmap(lambda s: _coning_one(s, n_grid, max_roots))(system)
+
+
+def coning(system: System, *, n_grid: int = 256, max_roots: int = 4) -> ConingSolution:
+    """Solve for steady vertical coning (Eqs. 35-38) for every member of `system`.
+
+    Arguments:
+        system: a System with any aero model; leaves may carry batch axes.
+        n_grid: points of the sign-change scan of Eq. 35 on (alpha0, 90 deg)
+            (static, >= 8). Two roots closer together than one grid cell
+            ((90 deg - alpha0)/(n_grid - 1), 0.25 deg for the paper's
+            system) cancel in the scan and are not seen; raise n_grid for
+            curves with such near-double roots.
+        max_roots: how many roots to refine and keep (static, >= 1).
+
+    Returns:
+        a `ConingSolution` of the system's batch shape. Jittable, vmappable,
+        and differentiable (beta, Vc, gamma_dot, ... with respect to every
+        system leaf) through the implicit function theorem.
+
+    Example:
+        >>> sol = parajax.coning(parajax.presets.white_wolf())
+        >>> float(jnp.degrees(sol.beta))  # 38.69
+    """
+    if not isinstance(system, System):
+        raise ValueError(f"coning expects a System, got {type(system).__name__}")
+    if not isinstance(n_grid, (int, np.integer)) or n_grid < 8:
+        raise ValueError(f"n_grid must be an integer >= 8, got {n_grid!r}")
+    if not isinstance(max_roots, (int, np.integer)) or max_roots < 1:
+        raise ValueError(f"max_roots must be an integer >= 1, got {max_roots!r}")
+    shape = tree_batch_shape(system)
+    n = int(np.prod(shape)) if shape else 1
+    flat = flatten_batch(system, shape)
+    sol = _coning_flat(flat, int(n_grid), int(max_roots))
+    del n
+    return unflatten_batch(sol, shape)
+
+
+# ---------------------------------------------------------------------------
+# The orbit as a state
+# ---------------------------------------------------------------------------
+
+
+def _qmul(a, b):
+    a0, a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    b0, b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return jnp.stack(
+        [
+            a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+        ],
+        axis=-1,
+    )
+
+
+def _qaxis(angle, axis):
+    z = jnp.zeros_like(angle)
+    h = 0.5 * angle
+    comps = [jnp.cos(h), z, z, z]
+    comps[axis] = jnp.sin(h)
+    return jnp.stack(comps, axis=-1)
+
+
+def coning_state(
+    solution: ConingSolution,
+    t: ArrayLike = 0.0,
+    *,
+    sense: int = 1,
+    gamma0: ArrayLike = 0.0,
+) -> Float[Array, "... 12"]:
+    """The 12-component state on the coning orbit at time t* (Eq. 34 with Eq. 33).
+
+    Body axes: u + i v = u0 e^{i omega t}, w = Vc* cos(beta),
+    p + i q = p0 e^{i(omega t + sigma)} (Eq. 34). Attitude: the symmetry axis
+    at angle beta to the vertical, its azimuth gamma = gamma0 + gamma_dot t,
+    with no spin about it, i.e. body -> earth
+    R = Rz(gamma) Ry(beta) Rz(pi - sigma - omega t); its Euler angles satisfy
+    Eq. 33 (cos beta = cos theta cos phi and the azimuth relation).
+    Position: the canopy falls along the z1 axis (x1 = y1 = 0) at Vc*, so the
+    centroid sits 1/(1 + r_c) further along the axis, on a helix of radius
+    sin(beta)/(1 + r_c).
+
+    Arguments:
+        solution: from `coning`; its batch shape broadcasts against t.
+        t: time t* on the orbit.
+        sense: +1 for gamma_dot > 0 (the axis turns positively about z1,
+            which points down), -1 for the mirror-image orbit
+            (gamma_dot, omega, sigma, p0 all change sign).
+        gamma0: azimuth of the axis at t* = 0, radians.
+
+    Returns:
+        states of shape broadcast(batch, t.shape) + (12,), ready for `simulate`;
+        NaN where `solution.valid` is False.
+    """
+    if sense not in (1, -1):
+        raise ValueError(f"sense must be +1 or -1, got {sense!r}")
+    t = jnp.asarray(t, dtype=float)
+    sol = solution
+    gd = sense * sol.gamma_dot
+    om = sense * sol.omega
+    sig = sense * sol.sigma
+    p0 = sense * sol.p0
+    beta, Vc, u0, r_c = sol.beta, sol.Vc, sol.u0, sol.r_c
+    shape = jnp.broadcast_shapes(jnp.shape(beta), t.shape)
+    beta, Vc, u0, r_c, gd, om, sig, p0, t = (
+        jnp.broadcast_to(x, shape) for x in (beta, Vc, u0, r_c, gd, om, sig, p0, t)
+    )
+    gamma0 = jnp.broadcast_to(jnp.asarray(gamma0, dtype=float), shape)
+    ph = om * t
+    u = u0 * jnp.cos(ph)
+    v = u0 * jnp.sin(ph)
+    w = Vc * jnp.cos(beta)
+    p = p0 * jnp.cos(ph + sig)
+    q = p0 * jnp.sin(ph + sig)
+    gamma = gamma0 + gd * t
+    quat = _qmul(
+        _qmul(_qaxis(gamma, 3), _qaxis(beta, 2)),
+        _qaxis(jnp.pi - sig - ph, 3),
+    )
+    s = 1.0 / (1.0 + r_c)
+    x = s * jnp.sin(beta) * jnp.cos(gamma)
+    y = s * jnp.sin(beta) * jnp.sin(gamma)
+    z = Vc * t + s * jnp.cos(beta)
+    out = jnp.concatenate(
+        [jnp.stack([u, v, w, p, q], -1), quat, jnp.stack([x, y, z], -1)], axis=-1
+    )
+    assert out.shape[-1] == N_STATE
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Standard atmosphere (for the dimensional SAND coning rate)
+# ---------------------------------------------------------------------------
+
+# U.S. Standard Atmosphere 1976, geopotential layers up to 84.852 km:
+# (base geopotential height m, lapse rate K/m).
+_US76_LAYERS = (
+    (0.0, -0.0065),
+    (11000.0, 0.0),
+    (20000.0, 0.0010),
+    (32000.0, 0.0028),
+    (47000.0, 0.0),
+    (51000.0, -0.0028),
+    (71000.0, -0.0020),
+    (84852.0, None),
+)
+_US76_G0 = 9.80665
+_US76_R = 8.31432 / 0.0289644  # J/(kg K), the 1976 standard's R*/M0
+_US76_R0 = 6356766.0  # m, effective Earth radius for geopotential height
+
+
+def standard_atmosphere_density(altitude_m: float) -> float:
+    """Air density (kg/m^3) of the U.S. Standard Atmosphere 1976, 0-86 km.
+
+    Geometric altitude is converted to geopotential height, then the layer
+    temperatures and hydrostatic pressures are integrated from sea level
+    (288.15 K, 101325 Pa). Plain floats (this feeds only the dimensional
+    SAND table, not the differentiable core).
+    """
+    z = float(altitude_m)
+    if not (0.0 <= z <= 86000.0):
+        raise ValueError(f"altitude must be in [0, 86000] m, got {z:g}")
+    h = _US76_R0 * z / (_US76_R0 + z)
+    T, P = 288.15, 101325.0
+    for (hb, lapse), (htop, _) in zip(_US76_LAYERS[:-1], _US76_LAYERS[1:]):
+        top = min(h, htop)
+        dh = top - hb
+        if lapse == 0.0:
+            P = P * math.exp(-_US76_G0 * dh / (_US76_R * T))
+        else:
+            Tn = T + lapse * dh
+            P = P * (Tn / T) ** (-_US76_G0 / (_US76_R * lapse))
+            T = Tn
+        if h <= htop:
+            break
+    return P / (_US76_R * T)
+
+
+# ---------------------------------------------------------------------------
+# Reproduction: paper comparison, Table 2, Fig. 11
+# ---------------------------------------------------------------------------
+
+#: Printed values of the paper for the basic system (Eq. 31): coning text
+#: after Figs. 8-9 and the text under Eq. 35.
+PAPER_ETA31 = {
+    0.552: {"a": 0.99, "b": 1.99, "beta_deg": 38.7, "Vc": 1.038, "gamma_dot": 0.493},
+    0.152: {"a": 0.99, "b": 1.99, "beta_deg": 58.6, "gamma_dot": 0.606},
+}
+
+#: Table 2 of the paper (SAND coning): beta deg, gamma-dot, theoretical and observed rps.
+PAPER_TABLE2 = {
+    180600: {"beta_deg": 39.3, "gamma_dot": 0.0352, "rps": 0.105, "observed_rps": 0.10},
+    143300: {"beta_deg": 39.0, "gamma_dot": 0.0702, "rps": 0.110, "observed_rps": 0.12},
+    121800: {"beta_deg": 38.5, "gamma_dot": 0.114, "rps": 0.115, "observed_rps": 0.22},
+}
+
+
+def _verdict(rel: float, tol: float) -> str:
+    """'agrees' within the paper's printing precision `tol`, 'close' within
+    1 %, else 'differs'."""
+    if not math.isfinite(rel):
+        return "no value"
+    if rel <= tol:
+        return "agrees"
+    return "close (<1 %)" if rel <= 0.01 else "differs"
+
+
+def paper_comparison() -> list[dict]:
+    """The paper's printed coning numbers for Eq. 31 beside parajax's.
+
+    Returns a list of dicts with keys name, paper, parajax, rel_diff, verdict,
+    note. The verdict is 'agrees' when the difference is inside the paper's
+    printing precision (half a unit of its last digit), 'close (<1 %)'
+    within 1 %, otherwise 'differs'.
+    """
+    from . import presets
+
+    rows = []
+    for C_Na, printed in PAPER_ETA31.items():
+        system = presets.white_wolf(C_Na=C_Na)
+        sol = coning(system)
+        pa, pb = (float(x) for x in printed_coefficients(system))
+        label = f"Eq. 31, C_Na = {C_Na}"
+        ours = {
+            "a": (float(sol.a), 0.005, f"a = b - 1 as derived; the printed formula gives {pa:.4f}"),
+            "b": (float(sol.b), 0.005, f"the printed formula gives {pb:.4f} (equal: k = i here)"),
+            "beta_deg": (math.degrees(float(sol.beta)), 0.05, "root of Eq. 35"),
+            "Vc": (float(sol.Vc), 0.0005, "Eq. 36"),
+            "gamma_dot": (float(sol.gamma_dot), 0.0005, "Eq. 37"),
+        }
+        for key, (value, half_unit, note) in ours.items():
+            if key not in printed:
+                continue
+            paper = printed[key]
+            rel = abs(value - paper) / abs(paper)
+            rows.append(
+                {
+                    "name": f"{label}: {key}",
+                    "paper": paper,
+                    "parajax": value,
+                    "rel_diff": rel,
+                    "verdict": _verdict(rel, half_unit / abs(paper)),
+                    "note": note,
+                }
+            )
+    return rows
+
+
+def _sand_dimensional(altitude_ft: float, system: System) -> dict:
+    """V0 and L of the SAND system at one altitude (see docs/coning.md).
+
+    Data the paper gives: D0 = 50.5 ft, payload 700 lb, Table 1, C_T0.
+    Assumptions: U.S. Standard Atmosphere 1976 density at the altitude; the
+    reference area is the nominal area pi D0^2/4; the total mass follows from
+    r_c: m = m_c + m_p + m_ch = m_p (1 + r_c), and the weight-bearing mass
+    m_c + m_p = m/(1 + r_ch). Then L = m/(rho A k) (Eq. 6) and
+    V0 = sqrt(2 (m_c + m_p) g/(rho A C_T0)) (Eq. 6).
+    """
+    ft = 0.3048
+    lb = 0.45359237
+    g = 9.80665
+    rho = standard_atmosphere_density(altitude_ft * ft)
+    A = math.pi * (50.5 * ft) ** 2 / 4.0
+    m_p = 700.0 * lb
+    k, r_c, r_ch, C_T0 = (float(x) for x in (system.k, system.r_c, system.r_ch, system.C_T0))
+    m = m_p * (1.0 + r_c)
+    L = m / (rho * A * k)
+    V0 = math.sqrt(2.0 * m / (1.0 + r_ch) * g / (rho * A * C_T0))
+    return {"rho": rho, "L_ft": L / ft, "V0_ft_s": V0 / ft, "V0_over_L": V0 / L}
+
+
+def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
+    """Reproduce Table 2 (SAND coning) beside the paper's values.
+
+    Arguments:
+        C_Ta: tangent-force slope for the SAND presets (default: the presets'
+            documented default, `parajax.presets.SAND_C_TA`).
+        aero_overrides: C_T0, alpha0_deg, C_Na overrides passed to `presets.sand`.
+
+    Returns one dict per altitude with the paper's beta, gamma-dot and rates,
+    parajax's beta, gamma-dot, Vc*, the dimensional rate (rev/s), the derived
+    rho, L, V0, V0/L, and two curve-independent checks: the gamma-dot that
+    Eq. 37 gives at the *paper's* beta with the derived a/b and with the
+    printed a/b (at a root of Eq. 35, gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2k cos beta)).
+    """
+    from . import presets
+
+    rows = []
+    for alt, paper in PAPER_TABLE2.items():
+        kw = dict(aero_overrides)
+        if C_Ta is not None:
+            kw["C_Ta"] = C_Ta
+        system = presets.sand(alt, **kw)
+        sol = coning(system)
+        dim = _sand_dimensional(alt, system)
+        k, r_c, C_T0 = float(system.k), float(system.r_c), float(system.C_T0)
+        a, b = (float(x) for x in coning_coefficients(system))
+        pa, pb = (float(x) for x in printed_coefficients(system))
+        cosb = math.cos(math.radians(paper["beta_deg"]))
+
+        def gd_at_paper_beta(ratio):
+            return math.sqrt((1.0 + r_c) * C_T0 * ratio / (2.0 * k * cosb))
+
+        gd = float(sol.gamma_dot)
+        rows.append(
+            {
+                "altitude_ft": alt,
+                "paper_beta_deg": paper["beta_deg"],
+                "beta_deg": math.degrees(float(sol.beta)),
+                "paper_gamma_dot": paper["gamma_dot"],
+                "gamma_dot": gd,
+                "Vc": float(sol.Vc),
+                "paper_rps": paper["rps"],
+                "rps": gd * dim["V0_over_L"] / (2.0 * math.pi),
+                "observed_rps": paper["observed_rps"],
+                "paper_implied_V0_over_L": 2.0 * math.pi * paper["rps"] / paper["gamma_dot"],
+                "a": a,
+                "b": b,
+                "a_printed": pa,
+                "b_printed": pb,
+                "gamma_dot_at_paper_beta_derived": gd_at_paper_beta(a / b),
+                "gamma_dot_at_paper_beta_printed": gd_at_paper_beta(pa / pb),
+                "valid": bool(sol.valid),
+                **dim,
+            }
+        )
+    return rows
+
+
+def plot_fig11(path: str, *, n: int = 400) -> str:
+    """Write Fig. 11 (graphical solution of Eq. 35) as a PNG and return its path.
+
+    Curves: C_T/C_N against beta for the basic system with C_Na = 0.552 (A)
+    and 0.152 (B), and the right-hand side a tan(beta) + b cot(beta) (the
+    same for both, a and b as derived); the roots from `coning` are marked.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import presets
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    rhs_done = False
+    for label, C_Na, color in (("A", 0.552, "C0"), ("B", 0.152, "C1")):
+        system = presets.white_wolf(C_Na=C_Na)
+        a0 = float(system.alpha0)
+        betas = np.linspace(a0 + 1e-3, math.pi / 2 - 1e-3, n)
+        CN = np.asarray(system.aero.C_N(jnp.asarray(betas)))
+        CT = float(system.C_T0) + np.asarray(system.aero.delta_C_T(jnp.asarray(betas)))
+        ax.plot(np.degrees(betas), CT / CN, color=color, label=f"{label}: $C_T/C_N$, $C_{{N\\alpha}}$ = {C_Na}")
+        a, b = (float(x) for x in coning_coefficients(system))
+        if not rhs_done:
+            ax.plot(
+                np.degrees(betas),
+                a * np.tan(betas) + b / np.tan(betas),
+                color="k",
+                label=rf"$a\tan\beta + b\cot\beta$ (a = {a:.2f}, b = {b:.2f})",
+            )
+            rhs_done = True
+        sol = coning(system)
+        bd = math.degrees(float(sol.beta))
+        y = a * math.tan(float(sol.beta)) + b / math.tan(float(sol.beta))
+        ax.plot([bd], [y], "o", color=color)
+        ax.annotate(f"{bd:.2f}°", (bd, y), textcoords="offset points", xytext=(6, 6), color=color)
+    ax.set_xlim(20, 90)
+    ax.set_ylim(0, 12)
+    ax.set_xlabel(r"coning angle $\beta$ (deg)")
+    ax.set_ylabel(r"$C_T/C_N$")
+    ax.set_title("Fig. 11: graphical solution of Eq. 35 (basic system, Eq. 31)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

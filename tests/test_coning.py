@@ -1,0 +1,465 @@
+"""The exact coning solution (Eqs. 33-38): exactness, simulation, gradients, roots."""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import parajax as pj
+from parajax import _coning
+from parajax._coning import coning, coning_state
+from parajax._state import canopy_kinematics, quat_to_dcm, quat_to_euler
+
+
+def random_systems(n, seed=0):
+    rng = np.random.default_rng(seed)
+    u = lambda lo, hi: rng.uniform(lo, hi, n)  # noqa: E731
+    return pj.System(
+        k=u(0.5, 5.0),
+        i=u(0.3, 3.0),
+        r_c=u(0.02, 0.5),
+        r_ch=u(0.0, 0.2),
+        C_T0=u(0.4, 1.2),
+        aero=pj.PolynomialAero(np.radians(u(5.0, 35.0)), u(0.05, 1.0), u(-0.4, 0.0)),
+    )
+
+
+def member(system, j):
+    return jax.tree_util.tree_map(lambda x: x[j] if eqx.is_array(x) else x, system)
+
+
+def residual(system, sol, t, sense=1):
+    """vector_field(state(t)) - d state/dt on the orbit, all 12 components."""
+    y = coning_state(sol, t, sense=sense)
+    dy = jax.jacfwd(lambda tt: coning_state(sol, tt, sense=sense))(t)
+    return pj.vector_field(t, y, system) - dy
+
+
+def gamma_dot_of(traj):
+    """Azimuth rate of the symmetry axis about the vertical (Fig. 10)."""
+    R = quat_to_dcm(traj.quat)
+    e = R[..., :, 2]
+    rate = jnp.stack([traj.q, -traj.p, jnp.zeros_like(traj.p)], -1)
+    de = jnp.einsum("...ij,...j->...i", R, rate)
+    return (e[..., 0] * de[..., 1] - e[..., 1] * de[..., 0]) / (e[..., 0] ** 2 + e[..., 1] ** 2)
+
+
+# ---------------------------------------------------------------------------
+# 1. exactness
+# ---------------------------------------------------------------------------
+
+
+@jax.jit
+def _all_residuals(systems, sol, ts):
+    """(member, time, sense, 12) residuals and (member, time) beta and alpha."""
+
+    def one(s, so):
+        r = jax.vmap(lambda t: jnp.stack([residual(s, so, t, 1), residual(s, so, t, -1)]))(ts)
+        ys = coning_state(so, ts)
+        beta = jnp.arccos(jnp.clip(quat_to_dcm(ys[:, 5:9])[:, 2, 2], -1.0, 1.0))
+        alpha = canopy_kinematics(ys, so.r_c)[4]
+        return r, beta, alpha
+
+    return jax.vmap(one)(systems, sol)
+
+
+def test_orbit_satisfies_eqs5_for_random_systems():
+    systems = random_systems(64)
+    sol = coning(systems)
+    valid = np.asarray(sol.valid)
+    assert valid.sum() >= 50
+    ts = jnp.linspace(0.0, 40.0, 9)
+    r, beta, alpha = (np.asarray(x)[valid] for x in _all_residuals(systems, sol, ts))
+    worst = np.abs(r).max()
+    assert worst <= 1e-10, worst
+    # beta (from the attitude) and alpha (Eq. 8) stay equal to the solution's
+    b = np.asarray(sol.beta)[valid][:, None]
+    np.testing.assert_allclose(beta, np.broadcast_to(b, beta.shape), atol=1e-12)
+    np.testing.assert_allclose(alpha, np.broadcast_to(b, alpha.shape), atol=1e-12)
+
+
+def test_invalid_members_are_nan_and_valid_ones_finite():
+    sol = coning(random_systems(64))
+    v = np.asarray(sol.valid)
+    for name in ("beta", "Vc", "gamma_dot", "omega", "sigma", "u0", "p0"):
+        x = np.asarray(getattr(sol, name))
+        assert np.all(np.isfinite(x[v])), name
+        assert np.all(np.isnan(x[~v])), name
+    assert np.all(np.asarray(sol.index)[~v] == -1)
+
+
+def test_state_obeys_eq33():
+    system = pj.presets.white_wolf()
+    sol = coning(system)
+    t = jnp.linspace(0.0, 30.0, 13)
+    y = coning_state(sol, t, gamma0=0.4)
+    psi, theta, phi = quat_to_euler(y[:, 5:9])
+    beta = float(sol.beta)
+    np.testing.assert_allclose(np.cos(theta) * np.cos(phi), math.cos(beta), atol=1e-13)
+    gamma = 0.4 + float(sol.gamma_dot) * t
+    cosg = (np.cos(phi) * np.sin(theta) * np.cos(psi) + np.sin(phi) * np.sin(psi)) / math.sin(beta)
+    np.testing.assert_allclose(cosg, np.cos(gamma), atol=1e-12)
+    # Eq. 34 amplitudes and Eq. 38
+    np.testing.assert_allclose(np.hypot(y[:, 0], y[:, 1]), float(sol.u0), rtol=1e-13)
+    np.testing.assert_allclose(np.hypot(y[:, 3], y[:, 4]), float(sol.p0), rtol=1e-13)
+    np.testing.assert_allclose(float(sol.omega), float(sol.gamma_dot) * math.cos(beta), rtol=1e-14)
+    tan_sigma = float(sol.gamma_dot) / ((1 + float(system.r_c)) * float(sol.Vc))
+    np.testing.assert_allclose(math.tan(float(sol.sigma)), tan_sigma, rtol=1e-13)
+
+
+def test_eq35_eq36_eq37_against_scipy_reference():
+    """Independent NumPy/SciPy solution of Eqs. 35-37 (explicit tan/cot form)."""
+    for C_Na, alpha0 in ((0.552, 25.0), (0.152, 25.0), (0.3, 12.0), (0.9, 33.0)):
+        system = pj.presets.white_wolf(C_Na=C_Na, alpha0_deg=alpha0)
+        sol = coning(system)
+        k, i, r_c, r_ch, C_T0 = 1.0, 1.0, 0.1, 0.1, 0.7
+        a0 = math.radians(alpha0)
+        D = i * (1 + r_c) ** 2 - k * r_ch
+        b = (i * (1 + r_c) ** 2 + k) / D
+        a = b - 1.0
+
+        def CN(x):
+            return a0 * C_Na * (x / a0) * (x / a0 - 1)
+
+        def CT(x):
+            return C_T0 + 0.5 * (-0.1) * a0 * ((x / a0) ** 2 - 1)
+
+        def f(x):
+            return CT(x) / CN(x) - a * math.tan(x) - b / math.tan(x)
+
+        beta = brentq(f, a0 + 1e-9, math.pi / 2 - 1e-9, xtol=1e-15)
+        Vc = math.sqrt(C_T0 * math.sin(beta) / (b * CN(beta)))
+        gd = math.sqrt((1 + r_c) / (2 * k) * (CT(beta) * Vc**2 - C_T0 * math.cos(beta))) / math.sin(
+            beta
+        )
+        np.testing.assert_allclose(float(sol.beta), beta, rtol=1e-12)
+        np.testing.assert_allclose(float(sol.Vc), Vc, rtol=1e-12)
+        np.testing.assert_allclose(float(sol.gamma_dot), gd, rtol=1e-12)
+        np.testing.assert_allclose([float(sol.a), float(sol.b)], [a, b], rtol=1e-14)
+
+
+def test_printed_coefficients_equal_derived_only_when_k_equals_i():
+    s = pj.presets.white_wolf()
+    np.testing.assert_allclose(_coning.printed_coefficients(s), _coning.coning_coefficients(s))
+    s2 = s.replace(k=3.0, i=0.7)
+    a, b = _coning.coning_coefficients(s2)
+    pa, pb = _coning.printed_coefficients(s2)
+    assert abs(float(pa) - float(a)) > 0.1 and abs(float(pb) - float(b)) > 0.1
+    # only the derived pair gives an exact orbit
+    sol = coning(s2)
+    assert bool(sol.valid)
+    assert float(jnp.max(jnp.abs(residual(s2, sol, 1.3)))) < 1e-12
+
+
+# ---------------------------------------------------------------------------
+# 2-3. simulation
+# ---------------------------------------------------------------------------
+
+
+def _two_systems():
+    return pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.PolynomialAero(math.radians(25), [0.552, 0.152], -0.1))
+
+
+def test_simulation_stays_on_orbit():
+    systems = _two_systems()
+    sol = coning(systems)
+    ts = jnp.linspace(0.0, 500.0, 501)
+    traj = pj.simulate(systems, coning_state(sol, 0.0), 500.0, ts=ts, rtol=1e-10, atol=1e-10)
+    assert np.all(np.asarray(traj.result) == 0)
+    dbeta = np.abs(np.asarray(traj.coning_angle) - np.asarray(sol.beta)[:, None])
+    dgd = np.abs(np.asarray(gamma_dot_of(traj)) - np.asarray(sol.gamma_dot)[:, None])
+    assert dbeta.max() < 1e-6, dbeta.max()
+    assert dgd.max() < 1e-6, dgd.max()
+    # the whole state follows Eq. 34 (not just beta and gamma-dot)
+    ref = jax.vmap(lambda t: coning_state(sol, t))(ts)  # (n, 2, 12)
+    np.testing.assert_allclose(
+        np.asarray(traj.state)[..., :5], np.moveaxis(np.asarray(ref), 0, 1)[..., :5], atol=1e-6
+    )
+
+
+def test_lateral_disturbances_converge_to_algebraic_solution():
+    """Paper: basic system 40 deg lateral (Fig. 8), unstable 1 deg lateral (Fig. 9)."""
+    systems = _two_systems()
+    sol = coning(systems)
+    y0 = pj.disturb(systems, 0.0, jnp.radians(jnp.array([40.0, 1.0])))
+    traj = pj.simulate(systems, y0, 600.0)
+    s = pj.classify(traj)
+    assert np.all(np.asarray(s.motion) == int(pj.Motion.coning))
+    dbeta = np.degrees(np.abs(np.asarray(s.coning_angle) - np.asarray(sol.beta)))
+    dgd = np.abs(np.abs(np.asarray(s.coning_rate)) - np.asarray(sol.gamma_dot))
+    assert np.all(dbeta < 0.05), dbeta
+    assert np.all(dgd < 1e-3), dgd
+
+
+# ---------------------------------------------------------------------------
+# 5. gradients by implicit differentiation
+# ---------------------------------------------------------------------------
+
+BASE = dict(k=1.3, i=0.9, r_c=0.12, r_ch=0.08, C_T0=0.75, alpha0=0.4, C_Na=0.4, C_Ta=-0.15)
+
+
+def _from(params):
+    return pj.System(
+        params["k"],
+        params["i"],
+        params["r_c"],
+        params["r_ch"],
+        params["C_T0"],
+        pj.PolynomialAero(params["alpha0"], params["C_Na"], params["C_Ta"]),
+    )
+
+
+@pytest.mark.parametrize("out", ["beta", "Vc", "gamma_dot"])
+def test_gradients_match_central_differences(out):
+    params = {k: jnp.asarray(v) for k, v in BASE.items()}
+
+    def f(p):
+        return getattr(coning(_from(p)), out)
+
+    grads = jax.jit(jax.grad(f))(params)
+    for name in BASE:
+        h = 1e-5 * max(abs(BASE[name]), 1.0)
+        up = dict(params, **{name: params[name] + h})
+        dn = dict(params, **{name: params[name] - h})
+        fd = (float(f(up)) - float(f(dn))) / (2 * h)
+        g = float(grads[name])
+        assert abs(g - fd) <= 1e-6 * abs(fd) + 1e-12, (name, g, fd)
+
+
+def test_gradient_is_implicit_not_unrolled():
+    """The derivative is the implicit-function-theorem one: -g_theta/g_beta."""
+    system = pj.presets.white_wolf()
+    beta = coning(system).beta
+
+    def g(b, C_Na):
+        return _coning._residual(b, system.replace(C_Na=C_Na))
+
+    expected = -jax.grad(g, 1)(beta, 0.552) / jax.grad(g, 0)(beta, 0.552)
+    got = jax.grad(lambda c: coning(system.replace(C_Na=c)).beta)(0.552)
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+    # the derivative pass contains no copy of the bisection loop
+    def loops(fn):
+        text = str(jax.make_jaxpr(fn)(0.552))
+        return text.count("while[") + text.count("scan[")
+
+    forward = loops(lambda c: coning(system.replace(C_Na=c)).beta)
+    assert forward >= 1
+    assert loops(jax.grad(lambda c: coning(system.replace(C_Na=c)).beta)) == forward
+
+
+# ---------------------------------------------------------------------------
+# roots: several, none, tabulated curves
+# ---------------------------------------------------------------------------
+
+
+class ThreeRootAero(pj.AbstractAero):
+    """C_N built so that Eq. 35 has its roots exactly at r1 < r2 < r3."""
+
+    alpha0_: jax.Array
+    a: jax.Array
+    b: jax.Array
+    C_T0: jax.Array
+    r1: jax.Array
+    r2: jax.Array
+    r3: jax.Array
+    alpha_range: tuple = eqx.field(static=True)
+    kappa: float = eqx.field(static=True)
+
+    def C_N(self, alpha):
+        h = self.kappa * (self.r1 - alpha) * (self.r2 - alpha) * (self.r3 - alpha) / (alpha - self.alpha0_)
+        return self.C_T0 / (self.a * jnp.tan(alpha) + self.b / jnp.tan(alpha) + h)
+
+    def delta_C_T(self, alpha):
+        return jnp.zeros_like(alpha)
+
+    @property
+    def alpha0(self):
+        return self.alpha0_
+
+    @property
+    def C_Na(self):
+        return jax.grad(self.C_N)(self.alpha0_ + 1e-6)
+
+    @property
+    def C_Ta(self):
+        return jnp.zeros(())
+
+
+def test_all_roots_found_and_lowest_returned():
+    base = pj.presets.white_wolf()
+    a, b = _coning.coning_coefficients(base)
+    r = jnp.radians(jnp.array([35.0, 50.0, 62.0]))
+    aero = ThreeRootAero(
+        alpha0_=jnp.radians(20.0),
+        a=a,
+        b=b,
+        C_T0=jnp.asarray(0.7),
+        r1=r[0],
+        r2=r[1],
+        r3=r[2],
+        alpha_range=(0.0, math.radians(80.0)),
+        kappa=0.02,
+    )
+    system = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, aero)
+    sol = coning(system)
+    assert int(sol.n_roots) == 3
+    np.testing.assert_allclose(np.asarray(sol.roots)[:3], r, atol=1e-12)
+    assert np.asarray(sol.root_mask).tolist() == [True, True, True, False]
+    assert np.isnan(np.asarray(sol.roots)[3])
+    assert np.all(np.asarray(sol.root_physical)[:3])
+    assert int(sol.index) == 0 and float(sol.beta) == float(sol.roots[0])
+    # each root is an exact orbit
+    for j in range(3):
+        sj = _rebuild(system, sol.roots[j])
+        assert float(jnp.max(jnp.abs(residual(system, sj, 0.7)))) < 1e-10
+    # fewer slots than roots: the count is still reported
+    sol2 = coning(system, max_roots=2)
+    assert int(sol2.n_roots) == 3 and np.asarray(sol2.root_mask).all()
+
+
+def _rebuild(system, beta):
+    """A ConingSolution at a given root (Eqs. 36-38), for the multi-root check."""
+    a, b = _coning.coning_coefficients(system)
+    CN = system.aero.C_N(beta)
+    CT = system.C_T0 + system.aero.delta_C_T(beta)
+    Vc = jnp.sqrt(system.C_T0 * jnp.sin(beta) / (b * CN))
+    gd = jnp.sqrt((1 + system.r_c) / (2 * system.k) * (CT * Vc**2 - system.C_T0 * jnp.cos(beta)))
+    gd = gd / jnp.sin(beta)
+    s = 1 / (1 + system.r_c)
+    one = coning(system)
+    return eqx.tree_at(
+        lambda x: (x.beta, x.Vc, x.gamma_dot, x.omega, x.sigma, x.u0, x.p0),
+        one,
+        (
+            beta,
+            Vc,
+            gd,
+            gd * jnp.cos(beta),
+            jnp.arctan2(s * gd, Vc),
+            jnp.sin(beta) * jnp.hypot(Vc, s * gd),
+            gd * jnp.sin(beta),
+        ),
+    )
+
+
+def test_no_root_is_flagged_not_nan_silently():
+    # i (1 + r_c)^2 < k r_ch: b < 0, Eq. 35 has no root with C_N > 0
+    bad = pj.presets.white_wolf().replace(k=5.0, i=0.5, r_ch=0.2)
+    good = pj.presets.white_wolf()
+    both = jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), bad, good)
+    sol = coning(both)
+    assert np.asarray(sol.valid).tolist() == [False, True]
+    assert np.isnan(float(sol.beta[0])) and int(sol.index[0]) == -1
+    np.testing.assert_allclose(float(sol.beta[1]), float(coning(good).beta), rtol=0, atol=0)
+
+
+def test_tabulated_aero():
+    poly = pj.presets.white_wolf()
+    al = np.radians(np.arange(0.0, 91.0, 1.0))
+    CN = np.asarray(poly.aero.C_N(jnp.asarray(al)))
+    CT = 0.7 + np.asarray(poly.aero.delta_C_T(jnp.asarray(al)))
+    tab = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.TabulatedAero(al, CN, CT))
+    sol = coning(tab)
+    assert bool(sol.valid)
+    # the spline of a quadratic is close to the quadratic
+    assert abs(float(sol.beta) - float(coning(poly).beta)) < 1e-4
+    # exact orbit of the tabulated model itself
+    assert float(jnp.max(jnp.abs(residual(tab, sol, 2.0)))) < 1e-12
+
+    # differentiable with respect to the table values
+    def f(cn):
+        return coning(pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.TabulatedAero(al, cn, CT))).beta
+
+    g = jax.grad(f)(jnp.asarray(CN))
+    j = 40
+    h = 1e-6
+    fd = (float(f(CN + h * (np.arange(91) == j))) - float(f(CN - h * (np.arange(91) == j)))) / (2 * h)
+    np.testing.assert_allclose(float(g[j]), fd, rtol=1e-5)
+
+
+# ---------------------------------------------------------------------------
+# batching, jit, errors
+# ---------------------------------------------------------------------------
+
+
+def test_vmap_equals_loop_and_jit():
+    systems = random_systems(4, seed=3)
+    batch = coning(systems)
+    jitted = jax.jit(coning)(systems)
+    for j in range(4):
+        one = coning(member(systems, j))
+        for name in ("beta", "Vc", "gamma_dot", "sigma", "a", "b"):
+            np.testing.assert_array_equal(np.asarray(getattr(batch, name))[j], getattr(one, name))
+            np.testing.assert_allclose(
+                np.asarray(getattr(jitted, name))[j], getattr(one, name), rtol=1e-15
+            )
+    grid = random_systems(12, seed=4)
+    grid = jax.tree_util.tree_map(lambda x: x.reshape(3, 4), grid)
+    sol = coning(grid)
+    assert sol.beta.shape == (3, 4) and sol.roots.shape == (3, 4, 4)
+
+
+def test_errors():
+    system = pj.presets.white_wolf()
+    with pytest.raises(ValueError, match="n_grid"):
+        coning(system, n_grid=3)
+    with pytest.raises(ValueError, match="max_roots"):
+        coning(system, max_roots=0)
+    with pytest.raises(ValueError, match="System"):
+        coning("white-wolf")
+    with pytest.raises(ValueError, match="sense"):
+        coning_state(coning(system), sense=0)
+    with pytest.raises(ValueError, match="altitude_ft"):
+        pj.presets.sand(100000)
+    with pytest.raises(ValueError, match="altitude"):
+        _coning.standard_atmosphere_density(-5.0)
+
+
+# ---------------------------------------------------------------------------
+# reproduction helpers
+# ---------------------------------------------------------------------------
+
+
+def test_standard_atmosphere_against_1976_tables():
+    # U.S. Standard Atmosphere 1976 tabulated densities (kg/m^3)
+    # at geometric altitude
+    table = ((0.0, 1.2250), (11000.0, 0.36480), (20000.0, 0.088910), (30000.0, 0.018410),
+             (40000.0, 3.9957e-3), (50000.0, 1.0269e-3), (60000.0, 3.0968e-4), (70000.0, 8.2829e-5))
+    for z, rho in table:
+        np.testing.assert_allclose(_coning.standard_atmosphere_density(z), rho, rtol=2e-3)
+
+
+def test_sand_presets_and_table2():
+    for alt in (180600, 143300, 121800):
+        s = pj.presets.get(f"sand-{alt}")
+        assert float(s.C_T0) == 0.8 and abs(float(s.alpha0) - math.radians(19)) < 1e-15
+        assert float(s.aero.C_Ta) == pj.presets.SAND_C_TA
+    rows = _coning.sand_table2()
+    assert [r["altitude_ft"] for r in rows] == [180600, 143300, 121800]
+    for r in rows:
+        assert r["valid"]
+        # one physical system: the line length from Eq. 6 is the same within 10 %
+        assert 45.0 < r["L_ft"] < 56.0
+        np.testing.assert_allclose(r["rps"], r["gamma_dot"] * r["V0_over_L"] / (2 * math.pi))
+    # C_Ta is a visible, working knob
+    assert _coning.sand_table2(C_Ta=-0.4)[0]["beta_deg"] != rows[0]["beta_deg"]
+
+
+def test_paper_comparison_rows():
+    rows = _coning.paper_comparison()
+    names = [r["name"] for r in rows]
+    assert "Eq. 31, C_Na = 0.552: beta_deg" in names and len(rows) == 9
+    for r in rows:
+        assert set(r) == {"name", "paper", "parajax", "rel_diff", "verdict", "note"}
+        assert r["rel_diff"] < 0.01  # every printed Eq. 31 number within 1 %
+
+
+def test_fig11_png(tmp_path):
+    path = _coning.plot_fig11(str(tmp_path / "fig11.png"))
+    with open(path, "rb") as fh:
+        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
