@@ -76,16 +76,28 @@ def run(args) -> int:
             f"the simulation stopped at t* = {t_end:g} ({pj.Result(int(traj.result)).name}), "
             f"before --start {args.start:g}"
         )
-    path = pj.animate(
-        traj,
-        args.out,
-        fps=args.fps,
-        frames=args.frames,
-        t_start=args.start,
-        t_stop=t_end,
-        dpi=args.dpi,
-        view=(args.elev, args.azim),
-    )
+    from tqdm import tqdm
+
+    # disable=None: a bar on a terminal, silence in pipes and logs
+    bar = tqdm(total=args.frames, desc="rendering", unit="frame", disable=None)
+
+    def progress(i, n):
+        bar.update(1)
+
+    try:
+        path = pj.animate(
+            traj,
+            args.out,
+            progress=progress,
+            fps=args.fps,
+            frames=args.frames,
+            t_start=args.start,
+            t_stop=t_end,
+            dpi=args.dpi,
+            view=(args.elev, args.azim),
+        )
+    finally:
+        bar.close()
     s = pj.classify(traj)
     out = {
         "path": path,
