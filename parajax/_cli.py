@@ -18,6 +18,7 @@ from ._cli_common import CLIError
 # command name -> module implementing it (one line per command).
 COMMANDS = {
     "simulate": "parajax._cli_simulate",
+    "sweep": "parajax._cli_sweep",
     "init": "parajax._cli_init",
     "animate": "parajax._cli_animate",
     "reproduce": "parajax._cli_reproduce",

@@ -1,0 +1,213 @@
+"""Basin maps and class fractions of sweep stores.
+
+* `plot_basin(ds, x, y)`: the final-motion map over two swept inputs (an
+  image for grid axes, a scatter for random inputs).
+* `class_fractions(ds, by=None)`: the fraction of finished cases ending in
+  each final motion, with Wilson score confidence intervals, optionally per
+  value of a grid axis.
+
+Only finished chunks (``chunk_done == 1``) are counted or drawn, so both work
+on a sweep that is still running or was interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ._classify import Motion
+
+__all__ = ["plot_basin", "class_fractions", "wilson_interval", "MOTION_COLORS"]
+
+#: colour of each final motion in the basin figures
+MOTION_COLORS = {
+    Motion.glide: "#3b7dd8",
+    Motion.pitching_oscillation: "#f2a23a",
+    Motion.coning: "#d6453d",
+    Motion.tumbling: "#7b4fb8",
+    Motion.failed: "#444444",
+}
+_NOT_RUN = "#f0f0f0"
+
+
+def wilson_interval(k, n, confidence: float = 0.95):
+    """Wilson score interval of a binomial proportion k/n.
+
+    With z the two-sided normal quantile of `confidence`,
+    centre = (p + z^2/2n)/(1 + z^2/n) and
+    half-width = z sqrt(p(1-p)/n + z^2/4n^2)/(1 + z^2/n), p = k/n.
+    Unlike the normal (Wald) interval it stays inside [0, 1] and is not
+    degenerate at k = 0 or k = n. Returns (lower, upper); NaN where n = 0.
+    """
+    from scipy.stats import norm
+
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    k = np.asarray(k, dtype=float)
+    n = np.asarray(n, dtype=float)
+    z = norm.ppf(0.5 + confidence / 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = k / n
+        den = 1 + z**2 / n
+        c = (p + z**2 / (2 * n)) / den
+        h = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
+        lo = np.where(n > 0, np.clip(c - h, 0.0, 1.0), np.nan)
+        hi = np.where(n > 0, np.clip(c + h, 0.0, 1.0), np.nan)
+    return lo, hi
+
+
+def _finished(ds) -> np.ndarray:
+    done = np.asarray(ds["chunk_done"].values, dtype=bool)
+    cs = int(ds.attrs["chunk_size"])
+    return np.repeat(done, cs)[: ds.sizes["case"]]
+
+
+def class_fractions(ds, by: str | None = None, confidence: float = 0.95):
+    """Fractions of the final motions among the finished cases of a sweep.
+
+    Arguments:
+        ds: a sweep Dataset (`sweep` / `open_sweep`).
+        by: optional grid axis (e.g. "C_Na"): fractions per value of it.
+        confidence: level of the Wilson intervals (default 0.95).
+
+    Returns:
+        an xarray Dataset over dimension ``motion`` (class names), and `by`
+        if given, with variables ``count``, ``n``, ``fraction``, ``lower``,
+        ``upper``.
+    """
+    import xarray as xr
+
+    names = [m.name for m in Motion]
+    fin = _finished(ds)
+    motion = np.asarray(ds["motion"].values)[fin]
+    if by is None:
+        counts = np.array([(motion == m).sum() for m in Motion])
+        n = np.full(counts.shape, fin.sum())
+        dims = ("motion",)
+        coords = {"motion": names}
+    else:
+        axes = json.loads(ds.attrs.get("grid_axes", "[]"))
+        if by not in ds:
+            raise ValueError(f"by={by!r} is not a variable of the sweep; inputs: {axes}")
+        vals = np.asarray(ds[by].values)[fin]
+        levels = np.unique(vals)
+        counts = np.array([[(motion[vals == v] == m).sum() for v in levels] for m in Motion])
+        n = np.broadcast_to(np.array([(vals == v).sum() for v in levels]), counts.shape)
+        dims = ("motion", by)
+        coords = {"motion": names, by: levels}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(n > 0, counts / np.maximum(n, 1), np.nan)
+    lo, hi = wilson_interval(counts, n, confidence)
+    out = xr.Dataset(
+        {
+            "count": (dims, counts),
+            "n": (dims, np.asarray(n)),
+            "fraction": (dims, frac),
+            "lower": (dims, lo),
+            "upper": (dims, hi),
+        },
+        coords=coords,
+        attrs={"confidence": confidence, "interval": "Wilson score"},
+    )
+    return out
+
+
+def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=None, title=None):
+    """Final-motion map over two swept inputs.
+
+    Arguments:
+        ds: a sweep Dataset.
+        x, y: input names (default: the first two grid axes, or the first
+            two inputs).
+        sel: for grid sweeps with more axes, a dict fixing each other axis
+            to one value (nearest grid value is used).
+        ax: matplotlib Axes to draw in (default: a new figure).
+
+    Grid axes are drawn as an image (one cell per case); random inputs as a
+    scatter. Cases of unfinished chunks are drawn light grey. The legend gives
+    the count of each class.
+
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    axes = json.loads(ds.attrs.get("grid_axes", "[]"))
+    rand = json.loads(ds.attrs.get("random_vars", "[]"))
+    inputs = axes + rand
+    if len(inputs) < 2 and (x is None or y is None):
+        raise ValueError(f"plot_basin needs two swept inputs, the sweep has {inputs}")
+    if x is None or y is None:
+        x, y = (inputs[0], inputs[1]) if x is None and y is None else (x or inputs[0], y or inputs[1])
+    for name in (x, y):
+        if name not in inputs:
+            raise ValueError(f"{name!r} is not a swept input; choose from {inputs}")
+    if x == y:
+        raise ValueError("x and y must be different inputs")
+    sel = dict(sel or {})
+    fin = _finished(ds)
+    motion = np.asarray(ds["motion"].values).astype(int)
+    code = np.where(fin, motion, -1)
+    mask = np.ones(code.shape, bool)
+    samples = int(ds.attrs.get("samples", 1))
+    grid_shape = json.loads(ds.attrs.get("grid_shape", "[]"))
+    for name, val in sel.items():
+        if name not in inputs:
+            raise ValueError(f"sel: {name!r} is not a swept input")
+        vals = np.asarray(ds[name].values)
+        near = np.unique(vals)[np.argmin(np.abs(np.unique(vals) - val))]
+        mask &= vals == near
+    others = [a for i, a in enumerate(axes) if a not in (x, y) and a not in sel and grid_shape[i] > 1]
+    if others:
+        raise ValueError(f"the sweep has further grid axes {others}; fix them with sel={{...}}")
+
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 5.2))
+    else:
+        fig = ax.figure
+    colors = [_NOT_RUN] + [MOTION_COLORS[m] for m in Motion]
+    cmap = ListedColormap(colors)
+    norm = BoundaryNorm(np.arange(-1.5, len(Motion) + 0.5), cmap.N)
+    xv = np.asarray(ds[x].values)[mask]
+    yv = np.asarray(ds[y].values)[mask]
+    cv = code[mask]
+    if x in axes and y in axes and samples == 1:
+        ux, uy = np.unique(xv), np.unique(yv)
+        img = np.full((uy.size, ux.size), -1)
+        img[np.searchsorted(uy, yv), np.searchsorted(ux, xv)] = cv
+        ax.pcolormesh(_edges(ux), _edges(uy), img, cmap=cmap, norm=norm, shading="flat")
+    else:
+        ax.scatter(xv, yv, c=cv, cmap=cmap, norm=norm, s=max(2.0, 3000.0 / max(cv.size, 1)), lw=0)
+    handles = [
+        Patch(color=MOTION_COLORS[m], label=f"{m.name.replace('_', ' ')} ({int((cv == m).sum())})")
+        for m in Motion
+        if (cv == m).any()
+    ]
+    if (cv < 0).any():
+        handles.append(Patch(color=_NOT_RUN, label=f"not run ({int((cv < 0).sum())})"))
+    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.set_xlabel(_label(x))
+    ax.set_ylabel(_label(y))
+    ax.set_title(title or f"final motion, {int(fin.sum())} of {fin.size} cases")
+    fig.tight_layout()
+    return fig
+
+
+def _edges(v):
+    v = np.asarray(v, float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
+
+
+def _label(name):
+    if name.endswith("_deg"):
+        base = name[:-4]
+        sym = {"pitch": r"pitch $\theta_0$", "lateral": r"lateral $\phi_0$", "alpha0": r"$\alpha_0$",
+               "psi": r"$\psi_0$"}
+        return f"{sym.get(base, base)} (deg)"
+    return name

@@ -1,0 +1,296 @@
+"""Sweeps: spec parsing, chunked execution against direct solves, the Zarr
+store (resume after a real kill, refusal of mismatched/corrupt stores),
+determinism, and Dask == local."""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import parajax as pj
+from parajax._sweep import SweepSpec, chunk_params, load_spec, open_sweep, sweep
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.dirname(HERE)
+
+# One set of run settings and one chunk size for every in-process sweep of
+# this module, so the vmapped solve compiles once.
+RUN = {"t1": 600.0, "n_late": 61}
+CHUNK = 32
+
+
+def grid_spec(n_pitch=4, n_lat=3, **extra):
+    spec = {
+        "chunk_size": CHUNK,
+        "run": dict(RUN),
+        "grid": {
+            "pitch_deg": {"start": -40.0, "stop": 30.0, "num": n_pitch},
+            "lateral_deg": {"values": [0.0, 3.0, 40.0][:n_lat]},
+        },
+    }
+    spec.update(extra)
+    return spec
+
+
+def load(store):
+    return xr.open_zarr(store, consolidated=False).load()
+
+
+def assert_same(a, b):
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert a.attrs == b.attrs
+
+
+# -- spec -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"grid": {"k": {"values": [-1.0, 1.0]}}}, "k must be"),
+        ({"grid": {"bogus": {"values": [1.0]}}}, "not a parameter"),
+        ({"grid": {"pitch_deg": {"start": 0, "stop": 1}}}, "start, stop, num"),
+        ({"random": {"C_Na": {"dist": "gamma", "low": 0, "high": 1}}, "samples": 3}, "dist must be"),
+        ({"random": {"C_Na": {"dist": "uniform", "low": 1, "high": 0}}, "samples": 3}, "low < high"),
+        ({"random": {"C_Na": {"dist": "uniform", "low": 0.3, "high": 0.8}}}, "samples"),
+        ({"run": {"t1": -5}}, "run.t1"),
+        ({"system": {"froude": 2.0}}, "system.froude"),
+        ({"chunk_size": 0}, "chunk_size"),
+        ({"whatever": 1}, "unknown top-level"),
+        ({"system": {"C_Na": 0.5}, "grid": {"C_Na": {"values": [0.4]}}}, "both fixed and swept"),
+    ],
+)
+def test_bad_specs_are_refused(bad, match):
+    with pytest.raises(ValueError, match=match):
+        SweepSpec(bad)
+
+
+def test_case_numbering_and_random_draws_depend_on_case_only():
+    base = {
+        "grid": {"pitch_deg": {"values": [-10.0, 0.0, 10.0]}},
+        "random": {
+            "C_Na": {"dist": "uniform", "low": 0.4, "high": 0.7},
+            "lateral_deg": {"dist": "normal", "mean": 0.0, "std": 5.0, "low": -10.0, "high": 10.0},
+        },
+        "samples": 5,
+        "seed": 7,
+    }
+    a = load_spec({**base, "chunk_size": 4})
+    b = load_spec({**base, "chunk_size": 15})
+    assert a.n_cases == b.n_cases == 15
+    pa = {k: np.concatenate([chunk_params(a, c)[0][k][: chunk_params(a, c)[1]] for c in range(a.n_chunks)]) for k in a.inputs}
+    pb, nb = chunk_params(b, 0)
+    for k in a.inputs:
+        np.testing.assert_array_equal(pa[k], pb[k][:nb])
+    # C order over (grid..., sample): the pitch value is constant over 5 samples
+    np.testing.assert_array_equal(pa["pitch_deg"], np.repeat([-10.0, 0.0, 10.0], 5))
+    assert np.all((pa["C_Na"] >= 0.4) & (pa["C_Na"] < 0.7))
+    assert np.all(np.abs(pa["lateral_deg"]) <= 10.0)
+    assert np.unique(pa["C_Na"]).size == 15
+    other = load_spec({**base, "chunk_size": 4, "seed": 8})
+    assert not np.array_equal(chunk_params(other, 0)[0]["C_Na"], chunk_params(a, 0)[0]["C_Na"])
+
+
+def test_practical_constructor_matches_from_practical():
+    spec = load_spec(
+        {
+            "system": {"constructor": "practical", "slenderness": 0.5, "mass_ratio": 0.1,
+                       "C_T0": 0.8, "porosity": 0.1},
+            "grid": {"froude": {"values": [2.0, 5.0]}},
+        }
+    )
+    from parajax._sweep import build_case_inputs
+
+    system, y0 = build_case_inputs(spec, {"froude": np.array([2.0, 5.0])})
+    bm, bi = pj.apparent_mass(0.1)
+    ref = pj.System.from_practical(np.array([2.0, 5.0]), 0.5, 0.1, 0.8, bm, bi, pj.presets.white_wolf().aero)
+    np.testing.assert_allclose(system.k, ref.k)
+    np.testing.assert_allclose(system.i, ref.i)
+    assert y0.shape == (2, 12)
+
+
+# -- execution against direct solves ------------------------------------------
+
+
+def test_sweep_matches_direct_simulate_and_classify(tmp_path):
+    spec = grid_spec()
+    ds = sweep(spec, tmp_path / "s.zarr", workers=1, progress=False).load()
+    assert ds.sizes["case"] == 12 and int(ds.chunk_done.sum()) == 1
+    system = pj.presets.white_wolf()
+    pitch = np.asarray(ds.pitch_deg)
+    lat = np.asarray(ds.lateral_deg)
+    # C order: pitch is the slow axis
+    np.testing.assert_array_equal(pitch, np.repeat(np.linspace(-40, 30, 4), 3))
+    ts = np.linspace(450.0, 600.0, RUN["n_late"])
+    for j in (0, 4, 7, 11):
+        y0 = pj.disturb(system, math.radians(pitch[j]), math.radians(lat[j]))
+        traj = pj.simulate(system, y0, 600.0, ts=ts)
+        s = pj.classify(traj, late_fraction=1.0)
+        assert int(ds.motion[j]) == int(s.motion)
+        assert int(ds.result[j]) == int(s.result)
+        np.testing.assert_allclose(float(ds.beta_deg[j]), math.degrees(float(s.coning_angle)), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(float(ds.gamma_dot[j]), float(s.coning_rate), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(
+            float(ds.pitch_amplitude_deg[j]), math.degrees(float(s.pitch_amplitude)), rtol=1e-6, atol=1e-9
+        )
+    # the physics of the paper's basic system: 40 deg lateral cones at ~38.7 deg
+    cone = (lat == 40.0)
+    assert np.all(ds.motion.values[cone] == pj.Motion.coning)
+    np.testing.assert_allclose(ds.beta_deg.values[cone], 38.69, atol=0.05)
+    assert ds.attrs["parajax_version"] == pj.__version__
+    assert ds.attrs["seed"] == 0
+    assert json.loads(ds.attrs["spec"]) == load_spec(spec).data
+
+
+def test_same_seed_bit_identical_and_finished_sweep_does_nothing(tmp_path):
+    spec = grid_spec(
+        n_pitch=1,
+        n_lat=1,
+        random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8},
+                "pitch_deg": {"dist": "uniform", "low": -30.0, "high": 30.0}},
+        samples=40,
+    )
+    spec["grid"] = {"lateral_deg": {"values": [0.0]}}
+    a = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
+    b = sweep(spec, tmp_path / "b", workers=1, progress=False).load()
+    assert_same(a, b)
+    assert a.sizes["case"] == 40 and int(a.chunk_done.sum()) == 2
+    # re-running a finished store runs nothing and rewrites nothing
+    files = {}
+    for root, _, names in os.walk(tmp_path / "a"):
+        for f in names:
+            files[os.path.join(root, f)] = os.stat(os.path.join(root, f)).st_mtime_ns
+    t = time.perf_counter()
+    c = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
+    assert time.perf_counter() - t < 30
+    assert_same(a, c)
+    for path, mt in files.items():
+        assert os.stat(path).st_mtime_ns == mt, path
+
+
+def test_mismatched_corrupt_and_unfinished_stores_are_refused(tmp_path):
+    spec = grid_spec(n_pitch=2, n_lat=1)
+    store = tmp_path / "s"
+    sweep(spec, store, workers=1, progress=False)
+    other = grid_spec(n_pitch=3, n_lat=1)
+    with pytest.raises(ValueError, match="different spec.*grid"):
+        sweep(other, store, progress=False)
+    with pytest.raises(ValueError, match="different spec.*seed"):
+        sweep({**spec, "seed": 3}, store, progress=False)
+    # an unfinished store needs --resume
+    big = grid_spec(n_pitch=12, n_lat=3)
+    sweep(big, tmp_path / "u", workers=1, progress=False, max_chunks=1)
+    with pytest.raises(ValueError, match="unfinished.*resume"):
+        sweep(big, tmp_path / "u", progress=False)
+    # damaged: a data variable's metadata removed
+    import shutil
+
+    shutil.rmtree(tmp_path / "u" / "beta_deg")
+    with pytest.raises(ValueError, match="damaged.*beta_deg"):
+        sweep(big, tmp_path / "u", resume=True, progress=False)
+    # not a store at all / garbage metadata
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "zarr.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable Zarr store|not a parajax sweep store"):
+        sweep(spec, tmp_path / "junk", progress=False)
+    # a chunk_done flag overwritten with garbage
+    done_dir = store / "chunk_done" / "c"
+    flag = next(p for p in done_dir.rglob("*") if p.is_file())
+    flag.write_bytes(b"\x07garbage")
+    with pytest.raises(ValueError, match="damaged"):
+        sweep(spec, store, resume=True, progress=False)
+
+
+# -- killed and resumed -------------------------------------------------------
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
+    spec = grid_spec(n_pitch=16, n_lat=3)  # 48 cases, 2 chunks of 32... make it more
+    spec["grid"]["pitch_deg"]["num"] = 64  # 192 cases = 6 chunks
+    path = tmp_path / "spec.toml"
+    path.write_text(_toml(spec))
+    store = tmp_path / "killed"
+    env = dict(os.environ, PARAJAX_CACHE_DIR=str(tmp_path / "cache"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "parajax._cli", "sweep", str(path), "--out", str(store),
+         "--workers", "1", "--no-progress"],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    flags = store / "chunk_done" / "c"
+    deadline = time.time() + 240
+    try:
+        while time.time() < deadline:
+            if flags.exists() and any(p.is_file() and not p.name.endswith(".partial") for p in flags.rglob("*")):
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"sweep exited early: {proc.stderr.read().decode()[-2000:]}")
+            time.sleep(0.01)
+        else:
+            pytest.fail("no chunk finished in time")
+        os.kill(proc.pid, signal.SIGKILL)  # a real kill, mid-run
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+    done = load(store).chunk_done.values
+    n_chunks = load_spec(spec).n_chunks
+    assert 1 <= done.sum() < n_chunks, done
+    resumed = sweep(spec, store, resume=True, workers=1, progress=False).load()
+    assert int(resumed.chunk_done.sum()) == n_chunks
+    ref = sweep(spec, tmp_path / "ref", workers=1, progress=False).load()
+    assert_same(resumed, ref)
+
+
+def _toml(spec):
+    lines = []
+    for key in ("chunk_size", "seed", "samples"):
+        if key in spec:
+            lines.append(f"{key} = {spec[key]}")
+    for table in ("system", "disturbance", "run"):
+        if spec.get(table):
+            lines.append(f"[{table}]")
+            for k, v in spec[table].items():
+                lines.append(f"{k} = {json.dumps(v)}")
+    for table in ("grid", "random"):
+        for name, d in spec.get(table, {}).items():
+            lines.append(f"[{table}.{name}]")
+            for k, v in d.items():
+                lines.append(f"{k} = {json.dumps(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def test_toml_spec_equals_dict_spec(tmp_path):
+    spec = grid_spec(seed=5, random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8}}, samples=2)
+    path = tmp_path / "s.toml"
+    path.write_text(_toml(spec))
+    assert load_spec(path).to_json() == load_spec(spec).to_json()
+    with pytest.raises(ValueError, match="does not exist"):
+        load_spec(tmp_path / "nope.toml")
+
+
+# -- Dask -----------------------------------------------------------------------
+
+
+def test_dask_local_cluster_equals_local(tmp_path):
+    pytest.importorskip("distributed")
+    spec = grid_spec(n_pitch=16, n_lat=3)  # 48 cases, 2 chunks
+    local = sweep(spec, tmp_path / "local", workers=1, progress=False).load()
+    dask = sweep(spec, tmp_path / "dask", dask_workers=2, progress=False).load()
+    assert_same(local, dask)
+    assert set(np.unique(local.motion.values)) >= {pj.Motion.glide, pj.Motion.coning}
+
+
+def test_open_sweep_refuses_non_store(tmp_path):
+    with pytest.raises(ValueError, match="cannot be opened|not a parajax"):
+        open_sweep(tmp_path)
