@@ -22,6 +22,8 @@ COMMANDS = {
     "init": "parajax._cli_init",
     "animate": "parajax._cli_animate",
     "reproduce": "parajax._cli_reproduce",
+    "stability": "parajax._cli_stability",
+    "charts": "parajax._cli_stability",
 }
 
 

@@ -291,31 +291,38 @@ def sensitivities(system: System, fn=None) -> dict[str, Array]:
     radian) and C_Ta, by one reverse-mode `jax.grad`.
 
     `fn` defaults to `cna_min`. Works on a batched System through `jax.vmap`
-    (each value then has the batch shape). Only for aero models that expose
-    alpha0 and C_Ta as fields (`PolynomialAero`, `LinearAero`).
+    (each value then has the batch shape). alpha0 and C_Ta are included only
+    for aero models that hold them as fields (`PolynomialAero`,
+    `LinearAero`); for a `TabulatedAero` they are properties of the table and
+    are left out of the mapping.
     """
     fn = cna_min if fn is None else fn
     aero = system.aero
-    if not (hasattr(aero, "alpha0_") and hasattr(aero, "C_Ta_")):
-        raise ValueError(
-            f"sensitivities need an aero model with alpha0 and C_Ta fields, got {type(aero).__name__}"
-        )
+    has_aero = hasattr(aero, "alpha0_") and hasattr(aero, "C_Ta_") and hasattr(aero, "C_Na_")
+    names = SENSITIVITY_PARAMS if has_aero else SENSITIVITY_PARAMS[:5]
+    leaves = [system.k, system.i, system.r_c, system.r_ch, system.C_T0]
+    if has_aero:
+        leaves += [aero.alpha0, aero.C_Ta, aero.C_Na]
+    shape = tree_batch_shape(system)
+    params = tuple(jnp.broadcast_to(x, shape) for x in leaves)
 
-    def f(params):
-        k, i, r_c, r_ch, C_T0, alpha0, C_Ta, C_Na = params
-        s = System(k, i, r_c, r_ch, C_T0, aero).replace(alpha0=alpha0, C_Ta=C_Ta, C_Na=C_Na)
+    def f(params, aero):
+        s = System(*params[:5], aero)
+        if has_aero:
+            s = s.replace(alpha0=params[5], C_Ta=params[6], C_Na=params[7])
         return fn(s)
 
-    params = jnp.broadcast_arrays(
-        system.k, system.i, system.r_c, system.r_ch, system.C_T0, aero.alpha0, aero.C_Ta,
-        aero.C_Na,
-    )
-    shape = params[0].shape
     g = jax.grad(f)
-    for _ in shape:
-        g = jax.vmap(g)
-    grads = g(tuple(params))
-    return dict(zip(SENSITIVITY_PARAMS, grads))
+    if shape:
+        flat = tuple(x.reshape(-1) for x in params)
+        aero_flat = flatten_batch(aero, shape) if not has_aero else None
+        grads = jax.vmap(g, in_axes=(0, 0 if aero_flat is not None else None))(
+            flat, aero_flat if aero_flat is not None else aero
+        )
+        grads = tuple(x.reshape(shape) for x in grads)
+    else:
+        grads = g(params, aero)
+    return dict(zip(names, grads[: len(names)]))
 
 
 # ---------------------------------------------------------------------------
