@@ -79,10 +79,8 @@ def state_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.abs(d) / np.maximum(np.abs(b), 1.0)
 
 
-def random_cases(n: int, seed: int):
-    """n random systems (Eq. 32 aero) and disturbances, as a batched System,
-    a (n, 12) parajax initial state, the reference systems and reference
-    initial states.
+def random_params(n: int, seed: int):
+    """n random parameter sets (Eq. 6 groups, Eq. 32 aero) and disturbances.
 
     Ranges cover practical parachutes: glide-stable and glide-unstable
     C_Na, light and heavy canopies, small to large attitude disturbances
@@ -106,6 +104,32 @@ def random_cases(n: int, seed: int):
         "q": rng.uniform(-0.1, 0.1, n),
         "psi": rng.uniform(-math.pi, math.pi, n),
     }
+    return par, dist
+
+
+def paper_params(C_Na: float, **disturbance):
+    """One parameter set of Eq. 31 (with the given C_Na) and one disturbance,
+    in the layout of `random_params` (arrays of length 1)."""
+    s = ref.basic(C_Na)
+    par = {k: np.array([getattr(s, k)]) for k in ref.RefSystem.__dataclass_fields__}
+    dist = {k: np.array([float(disturbance.get(k, 0.0))]) for k in DIST_KEYS}
+    return par, dist
+
+
+DIST_KEYS = ("pitch", "lateral", "p", "q", "psi")
+
+
+def concat_params(*sets):
+    """Concatenate several (par, dist) pairs into one batch."""
+    par = {k: np.concatenate([s[0][k] for s in sets]) for k in sets[0][0]}
+    dist = {k: np.concatenate([s[1][k] for s in sets]) for k in DIST_KEYS}
+    return par, dist
+
+
+def make_batch(par, dist):
+    """A batched parajax System and (n, 12) initial state, and the matching
+    reference systems and reference initial states (built independently)."""
+    n = len(par["k"])
     system = pj.System(
         par["k"],
         par["i"],
@@ -121,15 +145,20 @@ def random_cases(n: int, seed: int):
     ref_y0 = [
         ref.initial_state(
             refs[j],
-            dist["pitch"][j],
-            dist["lateral"][j],
-            p=dist["p"][j],
-            q=dist["q"][j],
-            psi=dist["psi"][j],
+            float(dist["pitch"][j]),
+            float(dist["lateral"][j]),
+            p=float(dist["p"][j]),
+            q=float(dist["q"][j]),
+            psi=float(dist["psi"][j]),
         )
         for j in range(n)
     ]
     return system, y0, refs, ref_y0
+
+
+def random_cases(n: int, seed: int):
+    """`make_batch(*random_params(n, seed))`."""
+    return make_batch(*random_params(n, seed))
 
 
 def euler_from_pj_state(y) -> tuple[float, float, float]:

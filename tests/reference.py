@@ -10,7 +10,8 @@ State (11 components, the paper's own variables):
     [u, v, w, p, q, theta, phi, psi, x1, y1, z1]
 
 * Eqs. 5: the five dimensionless force and moment equations, with the
-  normal force written exactly as printed, C_N Vc^2 (u_c, v_c) / (Vc^2 - w^2)^(1/2).
+  normal force as printed, C_N Vc^2 (u_c, v_c) / (Vc^2 - w^2)^(1/2)
+  (the root evaluated as |(u_c, v_c)|, which is the same quantity).
 * Eq. 2: d(theta)/dt* = q cos(phi), d(phi)/dt* = p + q sin(phi) tan(theta).
 * Eq. 3: d(psi)/dt* = q sin(phi) sec(theta) and the earth-axis position
   rates (dimensionless form identical, position in units of L).
@@ -96,7 +97,9 @@ def rhs(t: float, y, s: RefSystem) -> list[float]:
     uc = u - q / rc1
     vc = v + p / rc1
     Vc2 = w * w + uc * uc + vc * vc  # Eq. 9
-    cross = math.sqrt(Vc2 - w * w)  # (Vc^2 - w^2)^(1/2) of Eqs. 5
+    # (Vc^2 - w^2)^(1/2) of Eqs. 5, written as |(u_c, v_c)| (the same number)
+    # to avoid the cancellation of Vc^2 - w^2 when the cross-flow is tiny.
+    cross = math.hypot(uc, vc)
     a = math.atan2(cross, w)  # Eq. 8
     CN = s.C_N(a)
     CT = s.C_T(a)
@@ -118,16 +121,8 @@ def rhs(t: float, y, s: RefSystem) -> list[float]:
     dph = p + q * sph * math.tan(th)
     dps = q * sph / cth
     # Eq. 3, earth-axis position
-    dx = (
-        u * cth * cps
-        + v * (sph * sth * cps - cph * sps)
-        + w * (cph * sth * cps + sph * sps)
-    )
-    dy = (
-        u * cth * sps
-        + v * (sph * sth * sps + cph * cps)
-        + w * (cph * sth * sps - sph * cps)
-    )
+    dx = u * cth * cps + v * (sph * sth * cps - cph * sps) + w * (cph * sth * cps + sph * sps)
+    dy = u * cth * sps + v * (sph * sth * sps + cph * cps) + w * (cph * sth * sps - sph * cps)
     dz = -u * sth + v * sph * cth + w * cph * cth
     return [du, dv, dw, dp, dq, dth, dph, dps, dx, dy, dz]
 

@@ -146,8 +146,9 @@ def test_zero_crossflow_values_and_gradients_finite():
     jacf = jax.jit(jax.jacfwd(f))
     jacr = jax.jit(jax.jacrev(f))
     h = 1e-7
-    fd_jac = jax.jit(lambda yy: jax.vmap(lambda e: (f(yy + e) - f(yy - e)) / (2 * h))(
-        h * jnp.eye(12)[:5]).T)
+    fd_jac = jax.jit(
+        lambda yy: jax.vmap(lambda e: (f(yy + e) - f(yy - e)) / (2 * h))(h * jnp.eye(12)[:5]).T
+    )
 
     @jax.jit
     def g(c, yy):
