@@ -18,6 +18,7 @@ from ._classify import classify as classify  # noqa: E402
 from ._config import ConfigError as ConfigError  # noqa: E402
 from ._config import load_config as load_config  # noqa: E402
 from ._dynamics import vector_field as vector_field  # noqa: E402
+from ._ensemble import simulate_ensemble as simulate_ensemble  # noqa: E402
 from ._simulate import Result as Result  # noqa: E402
 from ._simulate import Trajectory as Trajectory  # noqa: E402
 from ._simulate import simulate as simulate  # noqa: E402

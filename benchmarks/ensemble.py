@@ -1,0 +1,425 @@
+"""Ensemble throughput of parajax against two baselines, timed in one run.
+
+Workload: the basic system of Eq. 31 (C_Na = 0.552, `presets.white_wolf()`),
+N disturbances drawn uniformly in pitch and lateral displacement, each in
+[-40, 40] deg (seed 0), integrated from the disturbed glide to t* = 200 at
+rtol = 1e-6, atol = 1e-8 (absolute tolerance on every dimensionless state
+component; the states are O(1) except the positions, which grow to ~200).
+Only the final state is kept.
+
+Methods:
+  parajax      `parajax.simulate_ensemble(system, y0, 200, ts=[200], ...)`,
+               the batched fast path as a user calls it (all JAX devices).
+  naive_vmap   `jax.jit(jax.vmap(diffrax.diffeqsolve))`, Tsit5 + PIDController,
+               on `parajax.vector_field`, on one device.
+  scipy        `scipy.integrate.solve_ivp(method="RK45")` in a Python loop over
+               the first --scipy-n cases, with the plain-NumPy/`math` scalar
+               vector field below (quaternion attitude, same equations), and
+               its rate scaled to per-trajectory throughput.
+
+Agreement: every final state of parajax is compared with naive_vmap (all N
+cases) and scipy with naive_vmap (its subset). A rtol = 1e-6 solve over
+~500 steps has a global error of up to about the local tolerance times the
+number of steps, so the check is, per case and component,
+    |a - b| <= num_steps * (atol + rtol * |b|),
+and the worst ratio is printed (`agree_*_max_ratio`, pass if <= 1). A tight
+reference (rtol = 1e-11) on the first --ref-n cases gives each method's actual
+global error.
+
+Timings exclude warm-up (the first call, which compiles, is timed separately
+as `compile_s`) and block until every result is ready. The machine may be
+shared: `load_avg` (1-minute load average before/after) is recorded.
+
+Usage:
+  python benchmarks/ensemble.py --json                # default run (N = 4096)
+  python benchmarks/ensemble.py --json --scaling      # + N = 256 ... 65536
+  python benchmarks/ensemble.py --n 1000000 --no-baselines   # e.g. on a GPU
+  python benchmarks/ensemble.py --cli-cache           # persistent-cache check
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+# Host CPU devices must be requested before JAX starts; this is what a user
+# does to use every core with `simulate_ensemble` on a CPU.
+if "--worker" not in sys.argv:
+    os.environ.setdefault(
+        "XLA_FLAGS", f"--xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    )
+
+import numpy as np  # noqa: E402
+
+T1 = 200.0
+RTOL = 1e-6
+ATOL = 1e-8
+SEED = 0
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+# ---------------------------------------------------------------------------
+# The scipy baseline's vector field: the same equations (Eqs. 5, quaternion
+# attitude, Eq. 32 polynomial curves) on Python floats, as a scipy user writes it.
+# ---------------------------------------------------------------------------
+
+
+def make_numpy_rhs(k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta):
+    sq = math.sqrt
+    two_k = 2.0 * k
+    two_i = 2.0 * i * (1.0 + r_c)
+
+    def rhs(t, y):
+        u, v, w, p, q, e0, e1, e2, e3 = y[:9]
+        n = sq(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+        q0, q1, q2, q3 = e0 / n, e1 / n, e2 / n, e3 / n
+        gx = 2.0 * (q1 * q3 - q0 * q2)
+        gy = 2.0 * (q2 * q3 + q0 * q1)
+        gz = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
+        u_c = u - q / (1.0 + r_c)
+        v_c = v + p / (1.0 + r_c)
+        cross = sq(u_c * u_c + v_c * v_c)
+        Vc = sq(w * w + cross * cross)
+        alpha = math.atan2(cross, w)
+        C_N = alpha0 * C_Na * (alpha / alpha0) * (alpha / alpha0 - 1.0)
+        C_T = C_T0 + 0.5 * C_Ta * alpha0 * ((alpha / alpha0) ** 2 - 1.0)
+        if cross > 0.0:
+            F_x = C_N * Vc * Vc * u_c / cross
+            F_y = C_N * Vc * Vc * v_c / cross
+        else:
+            F_x = F_y = 0.0
+        du = -F_x / two_k - C_T0 / two_k * (-gx) - q * w
+        dv = -F_y / two_k + C_T0 / two_k * gy + p * w
+        dw = -C_T * Vc * Vc / two_k + C_T0 / two_k * gz - p * v + q * u
+        dp = -F_y / two_i - C_T0 * r_ch / two_i * gy
+        dq = F_x / two_i - C_T0 * r_ch / two_i * (-gx)
+        dq0 = 0.5 * (-q1 * p - q2 * q)
+        dq1 = 0.5 * (q0 * p - q3 * q)
+        dq2 = 0.5 * (q0 * q + q3 * p)
+        dq3 = 0.5 * (q1 * q - q2 * p)
+        dx = (1 - 2 * (q2 * q2 + q3 * q3)) * u + 2 * (q1 * q2 - q0 * q3) * v + 2 * (q1 * q3 + q0 * q2) * w
+        dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1 * q1 + q3 * q3)) * v + 2 * (q2 * q3 - q0 * q1) * w
+        dz = gx * u + gy * v + gz * w
+        return [du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz]
+
+    return rhs
+
+
+# ---------------------------------------------------------------------------
+
+
+def machine():
+    cpu = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+    }
+
+
+def peak_rss_mib():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def workload(n):
+    import parajax as pj
+
+    system = pj.presets.white_wolf()
+    rng = np.random.default_rng(SEED)
+    pitch = np.radians(rng.uniform(-40.0, 40.0, n))
+    lateral = np.radians(rng.uniform(-40.0, 40.0, n))
+    y0 = np.asarray(pj.disturb(system, pitch, lateral))
+    return system, y0
+
+
+def timed(fn, reps=1):
+    """Best wall time of `reps` calls of fn() (each blocks until ready)."""
+    import jax
+
+    best, out = math.inf, None
+    for _ in range(reps):
+        t = time.perf_counter()
+        out = jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def fast_path(system, y0, *, t1=T1, **kw):
+    import parajax as pj
+
+    tr = pj.simulate_ensemble(system, y0, t1, ts=[t1], rtol=kw.pop("rtol", RTOL),
+                              atol=kw.pop("atol", ATOL), **kw)
+    return tr
+
+
+def naive_solver(system, t1=T1, rtol=RTOL, atol=ATOL):
+    import diffrax
+    import jax
+
+    import parajax as pj
+
+    term = diffrax.ODETerm(pj.vector_field)
+
+    def one(y):
+        sol = diffrax.diffeqsolve(
+            term, diffrax.Tsit5(), 0.0, t1, 0.01, y, args=system,
+            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+            max_steps=1_000_000,
+        )
+        return sol.ys[-1], sol.stats["num_steps"]
+
+    return jax.jit(jax.vmap(one))
+
+
+def agreement(a, b, steps, rtol=RTOL, atol=ATOL):
+    """max over cases and components of |a - b| / (steps (atol + rtol |b|))."""
+    bound = steps[:, None] * (atol + rtol * np.abs(b))
+    return float(np.max(np.abs(a - b) / bound))
+
+
+def run_scipy(system, y0, n_sub):
+    from scipy.integrate import solve_ivp
+
+    a = system.aero
+    rhs = make_numpy_rhs(
+        *(float(x) for x in (system.k, system.i, system.r_c, system.r_ch, system.C_T0,
+                             a.alpha0, a.C_Na, a.C_Ta))
+    )
+    finals, nfev = [], []
+    t = time.perf_counter()
+    for y in y0[:n_sub]:
+        sol = solve_ivp(rhs, (0.0, T1), list(y), method="RK45", rtol=RTOL, atol=ATOL)
+        finals.append(sol.y[:, -1])
+        nfev.append(sol.nfev)
+    dt = time.perf_counter() - t
+    return dt, np.array(finals), np.array(nfev)
+
+
+def worker(args):
+    """One measurement in a fresh process (for the 1-core vs 2-core runs)."""
+    import jax
+
+    import parajax as pj  # noqa: F401
+
+    system, y0 = workload(args.n)
+    fast_path(system, y0[: min(args.n, args.chunk)], chunk_size=args.chunk)  # compile
+    dt, tr = timed(lambda: fast_path(system, y0, chunk_size=args.chunk).state, reps=args.reps)
+    res = {"devices": len(jax.devices()), "traj_per_s": args.n / dt, "wall_s": dt}
+    if args.worker_naive:
+        f = naive_solver(system)
+        yj = jax.numpy.asarray(y0)
+        timed(lambda: f(yj))
+        dtn, _ = timed(lambda: f(yj), reps=args.reps)
+        res["naive_traj_per_s"] = args.n / dtn
+    print(json.dumps(res))
+    return 0
+
+
+def run_worker(n, chunk, devices, pin_one_core, naive=False, reps=2):
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+    cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--n", str(n),
+           "--chunk", str(chunk), "--reps", str(reps)]
+    if naive:
+        cmd.append("--worker-naive")
+    if pin_one_core:
+        cmd = ["taskset", "-c", "0"] + cmd
+    out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def cli_cache_check():
+    """Two successive `parajax simulate` processes sharing a fresh cache dir."""
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, PARAJAX_CACHE_DIR=d)
+        env.pop("XLA_FLAGS", None)
+        cmd = [sys.executable, "-m", "parajax._cli", "simulate", "--lateral", "40", "--json"]
+        times = []
+        for _ in range(2):
+            t = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            times.append(time.perf_counter() - t)
+        nfiles = sum(len(f) for _, _, f in os.walk(d))
+    return {"cli_first_s": times[0], "cli_second_s": times[1], "cache_entries": nfiles}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=4096, help="ensemble size (default 4096)")
+    ap.add_argument("--chunk", type=int, default=4096, help="simulate_ensemble chunk_size")
+    ap.add_argument("--scipy-n", type=int, default=16, help="cases run through scipy")
+    ap.add_argument("--ref-n", type=int, default=32, help="cases with a tight reference")
+    ap.add_argument("--reps", type=int, default=2, help="timed repetitions (best kept)")
+    ap.add_argument("--json", action="store_true", help="print one JSON line")
+    ap.add_argument("--out", default=None, help="also write the JSON to this file")
+    ap.add_argument("--scaling", action="store_true", help="throughput for N = 256 ... 65536")
+    ap.add_argument("--no-cores", action="store_true", help="skip the 1 vs 2 core runs")
+    ap.add_argument("--no-baselines", action="store_true", help="parajax only (large N)")
+    ap.add_argument("--float32", action="store_true", help="also time float32 mode")
+    ap.add_argument("--techniques", action="store_true",
+                    help="also time the fast path with each technique switched off")
+    ap.add_argument("--cli-cache", action="store_true", help="time two CLI runs (cache)")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker-naive", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.n < 1 or args.chunk < 1:
+        ap.error("--n and --chunk must be positive")
+    if args.worker:
+        return worker(args)
+
+    import diffrax
+    import jax
+    import jax.numpy as jnp
+
+    import parajax as pj
+
+    load0 = os.getloadavg()[0]
+    res = {"n": args.n, "t1": T1, "rtol": RTOL, "atol": ATOL, "chunk_size": args.chunk}
+    system, y0 = workload(args.n)
+    n_sub = min(args.scipy_n, args.n)
+
+    # 1. parajax fast path. First call = compile + run; then steady state.
+    t = time.perf_counter()
+    jax.block_until_ready(fast_path(system, y0, chunk_size=args.chunk).state)
+    first = time.perf_counter() - t
+    dt_fast, tr = timed(lambda: fast_path(system, y0, chunk_size=args.chunk), reps=args.reps)
+    fast_final = np.asarray(tr.state[:, -1])
+    steps = np.asarray(tr.num_steps)
+    codes = np.asarray(tr.result)
+    res["compile_s"] = max(first - dt_fast, 0.0)
+    res["first_call_s"] = first
+    res["steps_mean"] = float(steps.mean())
+    res["steps_max"] = int(steps.max())
+    res["all_success"] = bool(np.all(codes == pj.Result.success))
+    tps = {"parajax": args.n / dt_fast}
+
+    if not args.no_baselines:
+        # 2. naive jit(vmap(diffeqsolve))
+        f = naive_solver(system)
+        yj = jnp.asarray(y0)
+        t = time.perf_counter()
+        jax.block_until_ready(f(yj))
+        res["naive_first_call_s"] = time.perf_counter() - t
+        dt_naive, (nfinal, nsteps) = timed(lambda: f(yj), reps=args.reps)
+        nfinal, nsteps = np.asarray(nfinal), np.asarray(nsteps)
+        tps["naive_vmap"] = args.n / dt_naive
+        res["naive_steps_mean"] = float(nsteps.mean())
+        res["naive_steps_max"] = int(nsteps.max())
+
+        # 3. scipy loop over a subset, scaled
+        dt_sp, sfinal, nfev = run_scipy(system, y0, n_sub)
+        tps["scipy"] = n_sub / dt_sp
+        res["scipy_n"] = n_sub
+        res["scipy_nfev_mean"] = float(nfev.mean())
+
+        res["agree_parajax_vs_naive_max_ratio"] = agreement(fast_final, nfinal, nsteps)
+        res["agree_scipy_vs_naive_max_ratio"] = agreement(sfinal, nfinal[:n_sub], nsteps[:n_sub])
+        res["max_abs_diff_parajax_vs_naive"] = float(np.max(np.abs(fast_final - nfinal)))
+        # tight reference: each method's actual global error
+        n_ref = min(args.ref_n, args.n)
+        g = naive_solver(system, rtol=1e-11, atol=1e-13)
+        ref, _ = (np.asarray(a) for a in g(jnp.asarray(y0[:n_ref])))
+        res["ref_n"] = n_ref
+        res["global_err_parajax"] = float(np.max(np.abs(fast_final[:n_ref] - ref)))
+        res["global_err_naive_vmap"] = float(np.max(np.abs(nfinal[:n_ref] - ref)))
+        m = min(n_ref, n_sub)
+        res["global_err_scipy"] = float(np.max(np.abs(sfinal[:m] - ref[:m])))
+        res["agree"] = bool(
+            res["agree_parajax_vs_naive_max_ratio"] <= 1.0
+            and res["agree_scipy_vs_naive_max_ratio"] <= 1.0
+        )
+        res["ratio_vs_scipy"] = tps["parajax"] / tps["scipy"]
+        res["ratio_vs_naive_vmap"] = tps["parajax"] / tps["naive_vmap"]
+    res["traj_per_s"] = tps
+
+    if args.float32:
+        fast_path(system, y0, chunk_size=args.chunk, dtype=jnp.float32)
+        dt32, tr32 = timed(
+            lambda: fast_path(system, y0, chunk_size=args.chunk, dtype=jnp.float32),
+            reps=args.reps,
+        )
+        f32 = np.asarray(tr32.state[:, -1])
+        ok = np.asarray(tr32.result) == pj.Result.success
+        dyn = slice(0, 9)  # velocities, rates, quaternion (positions grow with t)
+        res["float32"] = {
+            "traj_per_s": args.n / dt32,
+            "success_fraction": float(ok.mean()),
+            "max_abs_err_uvwpq_quat": float(np.max(np.abs(f32[ok, dyn] - fast_final[ok, dyn]))),
+            "max_abs_err_xyz": float(np.max(np.abs(f32[ok, 9:] - fast_final[ok, 9:]))),
+            "steps_mean": float(np.asarray(tr32.num_steps).mean()),
+        }
+
+    if args.techniques:
+        tech = {}
+        for name, kw in [
+            ("all_on", {}),
+            ("no_sort", {"sort": False}),
+            ("generic_vector_field", {"fast_vector_field": False}),
+            ("one_device", {"devices": 1}),
+            ("chunk_1024", {"chunk_size": 1024}),
+            ("chunk_512", {"chunk_size": 512}),
+        ]:
+            kw = {"chunk_size": args.chunk, **kw}
+            fast_path(system, y0, **kw)
+            d, _ = timed(lambda kw=kw: fast_path(system, y0, **kw).state, reps=args.reps)
+            tech[name] = args.n / d
+        res["techniques_traj_per_s"] = tech
+
+    if args.scaling:
+        sc = []
+        for n in (256, 1024, 4096, 16384, 65536):
+            s_sys, s_y0 = workload(n)
+            fast_path(s_sys, s_y0[: min(n, args.chunk)], chunk_size=args.chunk)
+            d, _ = timed(lambda: fast_path(s_sys, s_y0, chunk_size=args.chunk).state)
+            sc.append({"n": n, "traj_per_s": n / d, "peak_rss_mib": peak_rss_mib()})
+        res["scaling"] = sc
+
+    if not args.no_cores:
+        one = run_worker(args.n, args.chunk, devices=1, pin_one_core=True, reps=args.reps)
+        two = run_worker(args.n, args.chunk, devices=2, pin_one_core=False, reps=args.reps)
+        res["cores"] = {
+            "one_core_traj_per_s": one["traj_per_s"],
+            "two_core_traj_per_s": two["traj_per_s"],
+            "speedup": two["traj_per_s"] / one["traj_per_s"],
+        }
+
+    if args.cli_cache:
+        res["cli_cache"] = cli_cache_check()
+
+    res["peak_rss_mib"] = peak_rss_mib()
+    res["devices"] = [str(d) for d in jax.devices()]
+    res["load_avg"] = [load0, os.getloadavg()[0]]
+    res["machine"] = machine()
+    res["versions"] = {"jax": jax.__version__, "diffrax": diffrax.__version__,
+                       "numpy": np.__version__}
+    line = json.dumps(res)
+    if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(args.out, "w") as fh:
+            fh.write(line + "\n")
+    if args.json:
+        print(line)
+    else:
+        print(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
