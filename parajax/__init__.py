@@ -14,6 +14,9 @@ from ._aero import TabulatedAero as TabulatedAero  # noqa: E402
 from ._animate import animate as animate  # noqa: E402
 from ._animate import render_frame as render_frame  # noqa: E402
 from ._classify import Motion as Motion  # noqa: E402
+from ._coning import ConingSolution as ConingSolution  # noqa: E402
+from ._coning import coning as coning  # noqa: E402
+from ._coning import coning_state as coning_state  # noqa: E402
 from ._classify import classify as classify  # noqa: E402
 from ._config import ConfigError as ConfigError  # noqa: E402
 from ._config import load_config as load_config  # noqa: E402

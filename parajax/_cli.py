@@ -24,6 +24,7 @@ COMMANDS = {
     "reproduce": "parajax._cli_reproduce",
     "stability": "parajax._cli_stability",
     "charts": "parajax._cli_stability",
+    "coning": "parajax._cli_coning",
 }
 
 

@@ -39,6 +39,9 @@ def residual(system, sol, t, sense=1):
     return pj.vector_field(t, y, system) - dy
 
 
+max_residual = jax.jit(lambda system, sol, t: jnp.max(jnp.abs(residual(system, sol, t))))
+
+
 def gamma_dot_of(traj):
     """Azimuth rate of the symmetry axis about the vertical (Fig. 10)."""
     R = quat_to_dcm(traj.quat)
@@ -152,7 +155,7 @@ def test_printed_coefficients_equal_derived_only_when_k_equals_i():
     # only the derived pair gives an exact orbit
     sol = coning(s2)
     assert bool(sol.valid)
-    assert float(jnp.max(jnp.abs(residual(s2, sol, 1.3)))) < 1e-12
+    assert float(max_residual(s2, sol, 1.3)) < 1e-12
 
 
 # ---------------------------------------------------------------------------
@@ -316,7 +319,7 @@ def test_all_roots_found_and_lowest_returned():
     # each root is an exact orbit
     for j in range(3):
         sj = _rebuild(system, sol.roots[j])
-        assert float(jnp.max(jnp.abs(residual(system, sj, 0.7)))) < 1e-10
+        assert float(max_residual(system, sj, 0.7)) < 1e-10
     # fewer slots than roots: the count is still reported
     sol2 = coning(system, max_roots=2)
     assert int(sol2.n_roots) == 3 and np.asarray(sol2.root_mask).all()
@@ -363,22 +366,23 @@ def test_tabulated_aero():
     al = np.radians(np.arange(0.0, 91.0, 1.0))
     CN = np.asarray(poly.aero.C_N(jnp.asarray(al)))
     CT = 0.7 + np.asarray(poly.aero.delta_C_T(jnp.asarray(al)))
-    tab = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.TabulatedAero(al, CN, CT))
-    sol = coning(tab)
-    assert bool(sol.valid)
-    # the spline of a quadratic is close to the quadratic
-    assert abs(float(sol.beta) - float(coning(poly).beta)) < 1e-4
-    # exact orbit of the tabulated model itself
-    assert float(jnp.max(jnp.abs(residual(tab, sol, 2.0)))) < 1e-12
 
-    # differentiable with respect to the table values
     def f(cn):
-        return coning(pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.TabulatedAero(al, cn, CT))).beta
+        system = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.TabulatedAero(al, cn, CT))
+        sol = coning(system)
+        return sol.beta, (sol.valid, jnp.max(jnp.abs(residual(system, sol, 2.0))))
 
-    g = jax.grad(f)(jnp.asarray(CN))
-    j = 40
-    h = 1e-6
-    fd = (float(f(CN + h * (np.arange(91) == j))) - float(f(CN - h * (np.arange(91) == j)))) / (2 * h)
+    vg = jax.jit(jax.value_and_grad(f, has_aux=True))
+    (beta, (valid, res)), g = vg(jnp.asarray(CN))
+    assert bool(valid)
+    # the spline of a quadratic is close to the quadratic
+    assert abs(float(beta) - float(coning(poly).beta)) < 1e-4
+    # exact orbit of the tabulated model itself
+    assert float(res) < 1e-12
+    # differentiable with respect to the table values
+    j, h = 40, 1e-6
+    e = h * (np.arange(al.size) == j)
+    fd = (float(vg(CN + e)[0][0]) - float(vg(CN - e)[0][0])) / (2 * h)
     np.testing.assert_allclose(float(g[j]), fd, rtol=1e-5)
 
 
@@ -389,19 +393,17 @@ def test_tabulated_aero():
 
 def test_vmap_equals_loop_and_jit():
     systems = random_systems(4, seed=3)
-    batch = coning(systems)
+    grid = jax.tree_util.tree_map(lambda x: x.reshape(2, 2), systems)
+    batch = coning(grid)
+    assert batch.beta.shape == (2, 2) and batch.roots.shape == (2, 2, 4)
     jitted = jax.jit(coning)(systems)
     for j in range(4):
         one = coning(member(systems, j))
         for name in ("beta", "Vc", "gamma_dot", "sigma", "a", "b"):
-            np.testing.assert_array_equal(np.asarray(getattr(batch, name))[j], getattr(one, name))
+            np.testing.assert_array_equal(np.asarray(getattr(batch, name)).ravel()[j], getattr(one, name))
             np.testing.assert_allclose(
                 np.asarray(getattr(jitted, name))[j], getattr(one, name), rtol=1e-15
             )
-    grid = random_systems(12, seed=4)
-    grid = jax.tree_util.tree_map(lambda x: x.reshape(3, 4), grid)
-    sol = coning(grid)
-    assert sol.beta.shape == (3, 4) and sol.roots.shape == (3, 4, 4)
 
 
 def test_errors():
