@@ -169,7 +169,12 @@ class _KeyLines:
                 if end < 0:
                     return None, pos
                 raw = s[pos + 1 : end]
-                parts.append(raw.encode().decode("unicode_escape") if c == '"' else raw)
+                if c == '"' and "\\" in raw:  # let tomllib undo the escapes
+                    try:
+                        raw = next(iter(tomllib.loads(s[pos : end + 1] + " = 0")))
+                    except tomllib.TOMLDecodeError:
+                        pass
+                parts.append(raw)
                 pos = end + 1
             else:
                 m = _BARE.match(s, pos)

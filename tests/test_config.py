@@ -155,6 +155,7 @@ diameter = 8.5  # diameter = 9 in a comment
 [a.b]
 c.d = 1
 inline = { e = 1 }
+"esc\\"aped" = 2
 '''
     tomllib.loads(text)  # the scanner only ever sees valid TOML
     kl = _KeyLines(text)
@@ -169,6 +170,7 @@ inline = { e = 1 }
     assert kl.lines[("a", "b", "c", "d")] == 12
     assert kl.line_of(("a", "b", "inline", "e")) == 13  # falls back to the inline table
     assert kl.line_of(("nowhere", "x")) == 1
+    assert kl.lines[("a", "b", 'esc"aped')] == 14
     assert kl.table == ("a", "b")
 
 
