@@ -615,8 +615,9 @@ name = "personnel parachute, 100 kg"
 mass = 8.0          # canopy mass m_c, kg (>= 0)
 diameter = 8.5      # nominal diameter D0, m; reference area A = pi D0^2 / 4
 porosity = 0.10     # geometric porosity, fraction in [0, 1)
-# B_m = 0.34        # optional apparent-mass coefficient of Eq. 25; by default
-# B_i = 0.14        #   both come from parajax.apparent_mass(porosity)
+# B_m = 0.32        # optional apparent-mass coefficient of Eq. 25 and
+# B_i = 0.15        #   apparent-inertia coefficient of Eq. 26; by default both
+#                   #   come from parajax.apparent_mass(porosity) (these values)
 
 [payload]
 mass = 100.0        # payload mass m_p, kg (> 0)
