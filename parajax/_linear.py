@@ -530,7 +530,8 @@ def paper_comparison() -> list[dict]:
         0.352,
         float(cna_min(base)),
         0.001,
-        "quartic boundary with C_Ta = -0.1, alpha0 = 25 deg; corrected E3, K2 (errata 1-2)",
+        "quartic boundary with C_Ta = -0.1, alpha0 = 25 deg, corrected E3 and K2 (errata 1-2); "
+        "rounds to 0.353; the printed E3/K2 would give 0.520",
     )
     add(
         "C_Na(min), basic system, Eq. 29",
@@ -545,7 +546,8 @@ def paper_comparison() -> list[dict]:
         0.0478,
         float(lin.dominant_damping),
         0.0001,
-        "-Re of the least-damped quartic root",
+        "-Re of the least-damped quartic root; Jacobian and a simulated 1 deg response give "
+        "the same; no misprint tried reproduces 0.0478 (errata, E5)",
     )
     add(
         "period T*, Eq. 18 (C_Na = 0.552)",
@@ -589,6 +591,7 @@ def paper_comparison() -> list[dict]:
             0.045,
             float(cna_min_conservative(s)),
             0.001,
-            "Table 1 with C_T0 = 0.8; the paper quotes one value for all altitudes",
+            "Table 1 with C_T0 = 0.8; the paper quotes one rounded value for all three "
+            "altitudes, which span 0.042-0.046 (errata, E7)",
         )
     return rows

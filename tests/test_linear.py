@@ -308,3 +308,16 @@ def test_sensitivities_batched():
         gj = L.sensitivities(sj)
         for name in L.SENSITIVITY_PARAMS:
             assert float(g[name][j]) == pytest.approx(float(gj[name]), rel=1e-12, abs=1e-15)
+
+
+def test_paper_comparison_rows():
+    rows = L.paper_comparison()
+    assert len(rows) == 10
+    for r in rows:
+        assert set(r) == {"name", "paper", "parajax", "rel_diff", "verdict", "note"}
+        assert r["rel_diff"] == pytest.approx((r["parajax"] - r["paper"]) / abs(r["paper"]))
+        assert r["verdict"] in ("agrees", "differs")
+    by = {r["name"]: r for r in rows}
+    assert by["C_Na(min), basic system, Eq. 24"]["verdict"] == "agrees"
+    assert by["period T*, Eq. 28 (C_Na = 0.552)"]["verdict"] == "agrees"
+    assert by["damping rate, Eq. 18 (C_Na = 0.552)"]["verdict"] == "differs"
