@@ -641,7 +641,7 @@ def plot_fig11(path: str, *, n: int = 400) -> str:
                 np.degrees(betas),
                 a * np.tan(betas) + b / np.tan(betas),
                 color="k",
-                label=rf"$a\tan\beta + b\cot\beta$ (a = {a:.2f}, b = {b:.2f})",
+                label=rf"$a\,\tan\beta + b\,\cot\beta$ (a = {a:.2f}, b = {b:.2f})",
             )
             rhs_done = True
         sol = coning(system)
