@@ -12,18 +12,22 @@ from parajax._animate import frame_geometry
 from parajax._cli import main
 
 T1 = 200.0
-TS = np.linspace(0.0, T1, 1001)
+# Same t1, save grid and batch shape as the `parajax animate --t1 200` run in
+# test_cli_animate, so all three solves share one compilation.
+TS = np.linspace(0.0, T1, 2001)
+EXAMPLES = os.path.join(os.path.dirname(__file__), os.pardir, "examples")
 
 
 @pytest.fixture(scope="module")
 def trajs():
-    """The basic system gliding undisturbed (member 0) and after a 40 deg
-    lateral displacement (member 1), which settles into coning."""
+    """The basic system gliding undisturbed, and after a 40 deg lateral
+    displacement, which settles into coning."""
     s = pj.presets.white_wolf()
-    y0 = np.stack([np.asarray(pj.glide_state(s)), np.asarray(pj.disturb(s, 0.0, math.radians(40)))])
-    traj = pj.simulate(s, y0, T1, ts=TS)
-    assert np.all(np.asarray(traj.result) == int(pj.Result.success))
-    return traj[0], traj[1]
+    glide = pj.simulate(s, pj.glide_state(s), T1, ts=TS)
+    cone = pj.simulate(s, pj.disturb(s, 0.0, math.radians(40)), T1, ts=TS)
+    for traj in (glide, cone):
+        assert int(traj.result) == int(pj.Result.success)
+    return glide, cone
 
 
 def _masks(png):
@@ -151,12 +155,17 @@ def test_animate_errors(trajs, tmp_path):
 
 def test_cli_animate(tmp_path, capsys):
     out = tmp_path / "m.gif"
+    cfg = os.path.join(EXAMPLES, "white_wolf_basic.toml")  # --config end to end
     argv = [
         "animate",
+        "--config",
+        cfg,
         "--lateral",
         "40",
         "--t1",
-        "20",
+        "200",
+        "--start",
+        "150",
         "--frames",
         "4",
         "--dpi",
@@ -168,7 +177,8 @@ def test_cli_animate(tmp_path, capsys):
     assert main(argv) == 0
     with Image.open(out) as im:
         assert im.n_frames == 4
-    assert '"frames": 4' in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert '"frames": 4' in printed and '"motion": "coning"' in printed
     assert main(["animate", "--out", str(tmp_path / "m.png")]) == 2
     assert ".gif or .mp4" in capsys.readouterr().err
     assert main(["animate", "--t1", "10", "--start", "10", "--out", str(out)]) == 2

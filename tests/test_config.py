@@ -319,10 +319,3 @@ def test_cli_bad_config_is_one_line(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"{bad}:9: key 'lines.lenght': unknown key; did you mean 'length'?" in err
-
-
-def test_simulate_runs_from_config(capsys):
-    cfg = os.path.join(EXAMPLES, "white_wolf_basic.toml")
-    assert main(["simulate", "--config", cfg, "--lateral", "40", "--t1", "60", "--json"]) == 0
-    out = capsys.readouterr().out
-    assert '"motion": "coning"' in out
