@@ -208,6 +208,13 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         "deg",
         "late (max-min)/2 of theta",
     )
+    row(
+        "Fig. 8, 40° lateral: phi amplitude",
+        38.7,
+        math.degrees(g("lateral_amplitude", "stable_lateral_40")),
+        "deg",
+        "late (max-min)/2 of phi (the paper: equal to the theta amplitude)",
+    )
     row("Fig. 8, 40° lateral: canopy speed Vc*", 1.038, Vc40, "-", "at t* end")
     row(
         "Fig. 8, 40° lateral: coning rate gamma-dot",

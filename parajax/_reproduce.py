@@ -31,11 +31,166 @@ def _step_large(out):
     return figs_6_to_9(out)
 
 
+def _as_report_rows(rows, section, link, unit=""):
+    """Map a module's comparison rows onto the report's three verdicts.
+
+    The modules grade a row 'agrees' (inside the paper's printing precision)
+    or 'close (<1 %)', both reported as reproduced; anything else differs
+    and links to the page that explains it.
+    """
+    out = []
+    for r in rows:
+        ok = r["verdict"] in ("agrees", "close (<1 %)")
+        rel = r.get("rel_diff")
+        out.append(
+            {
+                "section": section,
+                "name": r["name"],
+                "paper": r["paper"],
+                "parajax": r["parajax"],
+                "unit": r.get("unit", unit),
+                "rel_diff": abs(rel) if rel is not None else None,
+                "verdict": "reproduced" if ok else "differs: see errata",
+                "link": None if ok else link,
+                "note": r.get("note", ""),
+            }
+        )
+    return out
+
+
+def _step_charts(out):
+    from ._charts import write_charts
+    from ._linear import paper_comparison
+
+    files = write_charts(out)
+    rows = _as_report_rows(paper_comparison(), "glide-point stability", "docs/errata.md")
+    return files, rows
+
+
+def _write_table(path_base, header, rows):
+    import csv
+
+    with open(path_base + ".csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join(_fmt(v) for v in r) + " |" for r in rows]
+    with open(path_base + ".md", "w") as fh:
+        fh.write("\n".join(md) + "\n")
+    return [path_base + ".csv", path_base + ".md"]
+
+
+def _step_coning(out):
+    from . import presets
+    from ._coning import paper_comparison, plot_fig11, sand_table2
+
+    files = [plot_fig11(os.path.join(out, "fig11.png"))]
+    rows = _as_report_rows(paper_comparison(), "coning (Eqs. 33-38)", "docs/coning.md")
+
+    # Table 1: the SAND input data, as used by the presets.
+    t1 = []
+    for alt in (180600, 143300, 121800):
+        s = presets.get(f"sand-{alt}")
+        t1.append([alt, float(s.k), float(s.i), float(s.r_c), float(s.r_ch)])
+        for key, val in zip(("k", "i", "r_c", "r_ch"), t1[-1][1:]):
+            rows.append(
+                {
+                    "section": "SAND Table 1 (input data)",
+                    "name": f"Table 1, {alt} ft: {key}",
+                    "paper": val,
+                    "parajax": None,
+                    "unit": "-",
+                    "rel_diff": None,
+                    "verdict": "not reproducible: missing data",
+                    "link": "docs/coning.md",
+                    "note": "input to the model; recomputing it needs the canopy mass, "
+                    "apparent mass and line length, which the paper does not give",
+                }
+            )
+    files += _write_table(os.path.join(out, "table1"), ["altitude_ft", "k", "i", "r_c", "r_ch"], t1)
+
+    # Table 2: SAND coning, derived coning theory beside the paper.
+    t2 = []
+    for r in sand_table2():
+        alt = r["altitude_ft"]
+        t2.append(
+            [
+                alt,
+                r["beta_deg"],
+                r["paper_beta_deg"],
+                r["gamma_dot"],
+                r["paper_gamma_dot"],
+                r["rps"],
+                r["paper_rps"],
+                r["observed_rps"],
+                r["V0_over_L"],
+            ]
+        )
+        for key, ours, paper, unit in (
+            ("beta", r["beta_deg"], r["paper_beta_deg"], "deg"),
+            ("gamma-dot", r["gamma_dot"], r["paper_gamma_dot"], "-"),
+            ("theoretical rate", r["rps"], r["paper_rps"], "rev/s"),
+            ("observed rate (flight data) vs parajax", r["rps"], r["observed_rps"], "rev/s"),
+        ):
+            rel = abs(ours - paper) / abs(paper)
+            ok = rel <= 0.01 if key != "observed rate (flight data) vs parajax" else rel <= 0.1
+            rows.append(
+                {
+                    "section": "SAND Table 2 (coning)",
+                    "name": f"Table 2, {alt} ft: {key}",
+                    "paper": paper,
+                    "parajax": ours,
+                    "unit": unit,
+                    "rel_diff": rel,
+                    "verdict": "reproduced" if ok else "differs: see errata",
+                    "link": None if ok else "docs/coning.md",
+                    "note": f"a = {r['a']:.3g}, b = {r['b']:.3g} (derived); printed formulas "
+                    f"give a = {r['a_printed']:.3g}, b = {r['b_printed']:.3g}; "
+                    f"V0/L = {r['V0_over_L']:.3g} 1/s (derived, see docs/coning.md)",
+                }
+            )
+    # The flight observation quoted in the text: "coned continuously at beta ~ 40 deg".
+    for r in sand_table2():
+        rel = abs(r["beta_deg"] - 40.0) / 40.0
+        rows.append(
+            {
+                "section": "SAND Table 2 (coning)",
+                "name": f"observed coning angle ~40° (flight) vs parajax, {r['altitude_ft']} ft",
+                "paper": 40.0,
+                "parajax": r["beta_deg"],
+                "unit": "deg",
+                "rel_diff": rel,
+                "verdict": "reproduced" if rel <= 0.1 else "differs: see errata",
+                "link": None if rel <= 0.1 else "docs/coning.md",
+                "note": "flight data quoted to one figure; 10 % tolerance",
+            }
+        )
+    files += _write_table(
+        os.path.join(out, "table2"),
+        [
+            "altitude_ft",
+            "beta_deg",
+            "paper_beta_deg",
+            "gamma_dot",
+            "paper_gamma_dot",
+            "rps",
+            "paper_rps",
+            "observed_rps",
+            "V0_over_L_per_s",
+        ],
+        t2,
+    )
+    return files, rows
+
+
 def steps() -> list[tuple[str, Callable]]:
     """The ordered reproduction steps (name, fn(out) -> (files, rows))."""
     return [
         ("Fig. 2 coefficient curves", _step_fig2),
+        ("Figs. 3-5 design charts, stability numbers", _step_charts),
         ("Figs. 6-9 large disturbances", _step_large),
+        ("Fig. 11, Tables 1-2, coning numbers", _step_coning),
     ]
 
 
