@@ -38,5 +38,9 @@ from ._linear import cubic_coefficients as cubic_coefficients  # noqa: E402
 from ._linear import linearize as linearize  # noqa: E402
 from ._linear import quartic_coefficients as quartic_coefficients  # noqa: E402
 from ._linear import routh_margin as routh_margin  # noqa: E402
+from ._linear import cubic_roots as cubic_roots  # noqa: E402
+from ._linear import lateral_period as lateral_period  # noqa: E402
+from ._linear import quartic_roots as quartic_roots  # noqa: E402
+from ._linear import sensitivities as cna_min_sensitivities  # noqa: E402
 
 from ._version import __version__ as __version__  # noqa: E402

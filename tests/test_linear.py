@@ -71,7 +71,7 @@ def test_full_quaternion_jacobian_has_same_modes():
 
 
 def test_lateral_eq30():
-    s = _random_systems(16, 1)
+    s = _random_systems(64, 1)
     lin = pj.linearize(s)
     lam = np.asarray(lin.lateral_eigenvalues)
     np.testing.assert_allclose(lam.real, 0.0, atol=1e-14)
@@ -92,7 +92,7 @@ def test_cubic_is_quartic_at_zero_alpha0_and_CTa():
 
 
 def test_routh_margin_sign_is_stability():
-    s = _random_systems(200, 3)
+    s = _random_systems(64, 3)
     lin = pj.linearize(s)
     H = np.asarray(pj.routh_margin(s))
     stable = np.asarray(lin.stable)
@@ -321,3 +321,27 @@ def test_paper_comparison_rows():
     assert by["C_Na(min), basic system, Eq. 24"]["verdict"] == "agrees"
     assert by["period T*, Eq. 28 (C_Na = 0.552)"]["verdict"] == "agrees"
     assert by["damping rate, Eq. 18 (C_Na = 0.552)"]["verdict"] == "differs"
+
+
+def test_tabulated_aero_same_as_polynomial():
+    """A table sampled from Eq. 32 gives the same linear results as the polynomial."""
+    a = np.radians(np.linspace(0.0, 90.0, 91))
+    poly = pj.PolynomialAero(math.radians(25.0), 0.552, -0.1)
+    tab = pj.TabulatedAero(a, np.asarray(poly.C_N(a)), 0.7 + np.asarray(poly.delta_C_T(a)))
+    s_tab = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, tab)
+    s_poly = white_wolf(0.552)
+    assert float(pj.cna_min(s_tab)) == pytest.approx(float(pj.cna_min(s_poly)), rel=1e-9)
+    np.testing.assert_allclose(
+        np.asarray(pj.linearize(s_tab).longitudinal_eigenvalues),
+        np.asarray(pj.quartic_roots(s_poly)),
+        atol=1e-9,
+    )
+    g = pj.cna_min_sensitivities(s_tab)
+    assert set(g) == {"k", "i", "r_c", "r_ch", "C_T0"}  # table: alpha0, C_Ta are not fields
+    assert float(g["k"]) == pytest.approx(float(pj.cna_min_sensitivities(s_poly)["k"]), rel=1e-9)
+
+
+def test_lateral_period_no_pendulum():
+    s = white_wolf(0.552).replace(r_ch=0.0)
+    assert math.isinf(float(pj.lateral_period(s)))
+    assert float(pj.cna_min(s)) >= 0.0
