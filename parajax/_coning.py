@@ -406,9 +406,7 @@ def coning_state(
     x = s * jnp.sin(beta) * jnp.cos(gamma)
     y = s * jnp.sin(beta) * jnp.sin(gamma)
     z = Vc * t + s * jnp.cos(beta)
-    out = jnp.concatenate(
-        [jnp.stack([u, v, w, p, q], -1), quat, jnp.stack([x, y, z], -1)], axis=-1
-    )
+    out = jnp.concatenate([jnp.stack([u, v, w, p, q], -1), quat, jnp.stack([x, y, z], -1)], axis=-1)
     assert out.shape[-1] == N_STATE
     return out
 
@@ -583,8 +581,8 @@ def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
         pa, pb = (float(x) for x in printed_coefficients(system))
         cosb = math.cos(math.radians(paper["beta_deg"]))
 
-        def gd_at_paper_beta(ratio):
-            return math.sqrt((1.0 + r_c) * C_T0 * ratio / (2.0 * k * cosb))
+        # gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2k cos beta) at a root of Eq. 35
+        gd_scale = (1.0 + r_c) * C_T0 / (2.0 * k * cosb)
 
         gd = float(sol.gamma_dot)
         rows.append(
@@ -603,8 +601,8 @@ def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
                 "b": b,
                 "a_printed": pa,
                 "b_printed": pb,
-                "gamma_dot_at_paper_beta_derived": gd_at_paper_beta(a / b),
-                "gamma_dot_at_paper_beta_printed": gd_at_paper_beta(pa / pb),
+                "gamma_dot_at_paper_beta_derived": math.sqrt(gd_scale * a / b),
+                "gamma_dot_at_paper_beta_printed": math.sqrt(gd_scale * pa / pb),
                 "valid": bool(sol.valid),
                 **dim,
             }
@@ -634,7 +632,12 @@ def plot_fig11(path: str, *, n: int = 400) -> str:
         betas = np.linspace(a0 + 1e-3, math.pi / 2 - 1e-3, n)
         CN = np.asarray(system.aero.C_N(jnp.asarray(betas)))
         CT = float(system.C_T0) + np.asarray(system.aero.delta_C_T(jnp.asarray(betas)))
-        ax.plot(np.degrees(betas), CT / CN, color=color, label=f"{label}: $C_T/C_N$, $C_{{N\\alpha}}$ = {C_Na}")
+        ax.plot(
+            np.degrees(betas),
+            CT / CN,
+            color=color,
+            label=f"{label}: $C_T/C_N$, $C_{{N\\alpha}}$ = {C_Na}",
+        )
         a, b = (float(x) for x in coning_coefficients(system))
         if not rhs_done:
             ax.plot(

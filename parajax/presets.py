@@ -11,7 +11,15 @@ import math
 from ._aero import PolynomialAero
 from ._system import System
 
-__all__ = ["white_wolf", "white_wolf_unstable", "sand", "SAND_TABLE1", "SAND_C_TA", "PRESETS", "get"]
+__all__ = [
+    "white_wolf",
+    "white_wolf_unstable",
+    "sand",
+    "SAND_TABLE1",
+    "SAND_C_TA",
+    "PRESETS",
+    "get",
+]
 
 
 def white_wolf(C_Na: float = 0.552, *, C_Ta: float = -0.1, alpha0_deg: float = 25.0) -> System:

@@ -40,7 +40,9 @@ def test_coning_sand_preset_and_set(capsys):
 
 
 def test_coning_invalid_system_reports_null(capsys):
-    d = run_json(capsys, ["coning", "--set", "k=5", "--set", "i=0.5", "--set", "r_ch=0.2", "--json"])
+    d = run_json(
+        capsys, ["coning", "--set", "k=5", "--set", "i=0.5", "--set", "r_ch=0.2", "--json"]
+    )
     assert d["valid"] is False
     assert d["beta_deg"] is None and d["gamma_dot"] is None and d["roots_deg"] == []
 

@@ -114,31 +114,32 @@ def test_state_obeys_eq33():
     np.testing.assert_allclose(math.tan(float(sol.sigma)), tan_sigma, rtol=1e-13)
 
 
-def test_eq35_eq36_eq37_against_scipy_reference():
+def scipy_coning(C_Na, alpha0_deg, k=1.0, i=1.0, r_c=0.1, r_ch=0.1, C_T0=0.7, C_Ta=-0.1):
     """Independent NumPy/SciPy solution of Eqs. 35-37 (explicit tan/cot form)."""
+    a0 = math.radians(alpha0_deg)
+    D = i * (1 + r_c) ** 2 - k * r_ch
+    b = (i * (1 + r_c) ** 2 + k) / D
+    a = b - 1.0
+
+    def CN(x):
+        return a0 * C_Na * (x / a0) * (x / a0 - 1)
+
+    def CT(x):
+        return C_T0 + 0.5 * C_Ta * a0 * ((x / a0) ** 2 - 1)
+
+    def f(x):
+        return CT(x) / CN(x) - a * math.tan(x) - b / math.tan(x)
+
+    beta = brentq(f, a0 + 1e-9, math.pi / 2 - 1e-9, xtol=1e-15)
+    Vc = math.sqrt(C_T0 * math.sin(beta) / (b * CN(beta)))
+    gd2 = (1 + r_c) / (2 * k) * (CT(beta) * Vc**2 - C_T0 * math.cos(beta))
+    return a, b, beta, Vc, math.sqrt(gd2) / math.sin(beta)
+
+
+def test_eq35_eq36_eq37_against_scipy_reference():
     for C_Na, alpha0 in ((0.552, 25.0), (0.152, 25.0), (0.3, 12.0), (0.9, 33.0)):
-        system = pj.presets.white_wolf(C_Na=C_Na, alpha0_deg=alpha0)
-        sol = coning(system)
-        k, i, r_c, r_ch, C_T0 = 1.0, 1.0, 0.1, 0.1, 0.7
-        a0 = math.radians(alpha0)
-        D = i * (1 + r_c) ** 2 - k * r_ch
-        b = (i * (1 + r_c) ** 2 + k) / D
-        a = b - 1.0
-
-        def CN(x):
-            return a0 * C_Na * (x / a0) * (x / a0 - 1)
-
-        def CT(x):
-            return C_T0 + 0.5 * (-0.1) * a0 * ((x / a0) ** 2 - 1)
-
-        def f(x):
-            return CT(x) / CN(x) - a * math.tan(x) - b / math.tan(x)
-
-        beta = brentq(f, a0 + 1e-9, math.pi / 2 - 1e-9, xtol=1e-15)
-        Vc = math.sqrt(C_T0 * math.sin(beta) / (b * CN(beta)))
-        gd = math.sqrt((1 + r_c) / (2 * k) * (CT(beta) * Vc**2 - C_T0 * math.cos(beta))) / math.sin(
-            beta
-        )
+        sol = coning(pj.presets.white_wolf(C_Na=C_Na, alpha0_deg=alpha0))
+        a, b, beta, Vc, gd = scipy_coning(C_Na, alpha0)
         np.testing.assert_allclose(float(sol.beta), beta, rtol=1e-12)
         np.testing.assert_allclose(float(sol.Vc), Vc, rtol=1e-12)
         np.testing.assert_allclose(float(sol.gamma_dot), gd, rtol=1e-12)
@@ -163,37 +164,47 @@ def test_printed_coefficients_equal_derived_only_when_k_equals_i():
 # ---------------------------------------------------------------------------
 
 
-def _two_systems():
-    return pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.PolynomialAero(math.radians(25), [0.552, 0.152], -0.1))
+@pytest.fixture(scope="module")
+def runs():
+    """One batched simulation (one compile) for must-shows 2 and 3.
 
-
-def test_simulation_stays_on_orbit():
-    systems = _two_systems()
+    Members: the Eq. 31 systems with C_Na = 0.552 and 0.152, started (0, 1)
+    on their coning orbits and (2, 3) from the paper's lateral disturbances,
+    40 deg and 1 deg (Figs. 8-9). t* = 500, rtol = atol = 1e-10.
+    """
+    C_Na = jnp.array([0.552, 0.152, 0.552, 0.152])
+    systems = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.PolynomialAero(math.radians(25), C_Na, -0.1))
     sol = coning(systems)
+    lateral = pj.disturb(systems, 0.0, jnp.radians(jnp.array([0.0, 0.0, 40.0, 1.0])))
+    y0 = jnp.concatenate([coning_state(sol, 0.0)[:2], lateral[2:]])
     ts = jnp.linspace(0.0, 500.0, 501)
-    traj = pj.simulate(systems, coning_state(sol, 0.0), 500.0, ts=ts, rtol=1e-10, atol=1e-10)
+    traj = pj.simulate(systems, y0, 500.0, ts=ts, rtol=1e-10, atol=1e-10)
+    return sol, traj
+
+
+def test_simulation_stays_on_orbit(runs):
+    sol, traj = runs
     assert np.all(np.asarray(traj.result) == 0)
-    dbeta = np.abs(np.asarray(traj.coning_angle) - np.asarray(sol.beta)[:, None])
-    dgd = np.abs(np.asarray(gamma_dot_of(traj)) - np.asarray(sol.gamma_dot)[:, None])
+    beta = np.asarray(sol.beta)[:2, None]
+    gd = np.asarray(sol.gamma_dot)[:2, None]
+    dbeta = np.abs(np.asarray(traj.coning_angle)[:2] - beta)
+    dgd = np.abs(np.asarray(gamma_dot_of(traj))[:2] - gd)
     assert dbeta.max() < 1e-6, dbeta.max()
     assert dgd.max() < 1e-6, dgd.max()
     # the whole state follows Eq. 34 (not just beta and gamma-dot)
-    ref = jax.vmap(lambda t: coning_state(sol, t))(ts)  # (n, 2, 12)
+    ref = jax.vmap(lambda t: coning_state(sol, t))(traj.ts)  # (n, 4, 12)
     np.testing.assert_allclose(
-        np.asarray(traj.state)[..., :5], np.moveaxis(np.asarray(ref), 0, 1)[..., :5], atol=1e-6
+        np.asarray(traj.state)[:2, :, :5], np.moveaxis(np.asarray(ref), 0, 1)[:2, :, :5], atol=1e-6
     )
 
 
-def test_lateral_disturbances_converge_to_algebraic_solution():
+def test_lateral_disturbances_converge_to_algebraic_solution(runs):
     """Paper: basic system 40 deg lateral (Fig. 8), unstable 1 deg lateral (Fig. 9)."""
-    systems = _two_systems()
-    sol = coning(systems)
-    y0 = pj.disturb(systems, 0.0, jnp.radians(jnp.array([40.0, 1.0])))
-    traj = pj.simulate(systems, y0, 600.0)
-    s = pj.classify(traj)
+    sol, traj = runs
+    s = pj.classify(traj[2:])
     assert np.all(np.asarray(s.motion) == int(pj.Motion.coning))
-    dbeta = np.degrees(np.abs(np.asarray(s.coning_angle) - np.asarray(sol.beta)))
-    dgd = np.abs(np.abs(np.asarray(s.coning_rate)) - np.asarray(sol.gamma_dot))
+    dbeta = np.degrees(np.abs(np.asarray(s.coning_angle) - np.asarray(sol.beta)[2:]))
+    dgd = np.abs(np.abs(np.asarray(s.coning_rate)) - np.asarray(sol.gamma_dot)[2:])
     assert np.all(dbeta < 0.05), dbeta
     assert np.all(dgd < 1e-3), dgd
 
@@ -274,7 +285,13 @@ class ThreeRootAero(pj.AbstractAero):
     kappa: float = eqx.field(static=True)
 
     def C_N(self, alpha):
-        h = self.kappa * (self.r1 - alpha) * (self.r2 - alpha) * (self.r3 - alpha) / (alpha - self.alpha0_)
+        h = (
+            self.kappa
+            * (self.r1 - alpha)
+            * (self.r2 - alpha)
+            * (self.r3 - alpha)
+            / (alpha - self.alpha0_)
+        )
         return self.C_T0 / (self.a * jnp.tan(alpha) + self.b / jnp.tan(alpha) + h)
 
     def delta_C_T(self, alpha):
@@ -400,7 +417,9 @@ def test_vmap_equals_loop_and_jit():
     for j in range(4):
         one = coning(member(systems, j))
         for name in ("beta", "Vc", "gamma_dot", "sigma", "a", "b"):
-            np.testing.assert_array_equal(np.asarray(getattr(batch, name)).ravel()[j], getattr(one, name))
+            np.testing.assert_array_equal(
+                np.asarray(getattr(batch, name)).ravel()[j], getattr(one, name)
+            )
             np.testing.assert_allclose(
                 np.asarray(getattr(jitted, name))[j], getattr(one, name), rtol=1e-15
             )
@@ -430,8 +449,16 @@ def test_errors():
 def test_standard_atmosphere_against_1976_tables():
     # U.S. Standard Atmosphere 1976 tabulated densities (kg/m^3)
     # at geometric altitude
-    table = ((0.0, 1.2250), (11000.0, 0.36480), (20000.0, 0.088910), (30000.0, 0.018410),
-             (40000.0, 3.9957e-3), (50000.0, 1.0269e-3), (60000.0, 3.0968e-4), (70000.0, 8.2829e-5))
+    table = (
+        (0.0, 1.2250),
+        (11000.0, 0.36480),
+        (20000.0, 0.088910),
+        (30000.0, 0.018410),
+        (40000.0, 3.9957e-3),
+        (50000.0, 1.0269e-3),
+        (60000.0, 3.0968e-4),
+        (70000.0, 8.2829e-5),
+    )
     for z, rho in table:
         np.testing.assert_allclose(_coning.standard_atmosphere_density(z), rho, rtol=2e-3)
 
