@@ -345,3 +345,27 @@ def test_lateral_period_no_pendulum():
     s = white_wolf(0.552).replace(r_ch=0.0)
     assert math.isinf(float(pj.lateral_period(s)))
     assert float(pj.cna_min(s)) >= 0.0
+
+
+def test_grad_through_from_physical_line_length():
+    """d C_Na(min)/d L through System.from_physical (SI units) matches FD."""
+    aero = pj.PolynomialAero(math.radians(20.0), 0.3, -0.2)
+
+    def crit(L):
+        s = pj.System.from_physical(
+            canopy_mass=5.0, payload_mass=50.0, diameter=8.0, line_length=L, V0=7.0, aero=aero
+        )
+        return pj.cna_min(s)
+
+    fd = (float(crit(10.0 + 1e-4)) - float(crit(10.0 - 1e-4))) / 2e-4
+    assert float(jax.grad(crit)(10.0)) == pytest.approx(fd, rel=1e-6)
+
+
+def test_linearize_is_differentiable():
+    s = white_wolf(0.552)
+
+    def damping(k):
+        return pj.linearize(s.replace(k=k)).dominant_damping
+
+    fd = (float(damping(1.0 + 1e-5)) - float(damping(1.0 - 1e-5))) / 2e-5
+    assert float(jax.grad(damping)(1.0)) == pytest.approx(fd, rel=1e-6)
