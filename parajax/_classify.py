@@ -87,6 +87,11 @@ def _axis_azimuth_rate(traj: Trajectory):
     return jnp.where(safe, (ex * dey - ey * dex) / jnp.where(safe, h2, 1.0), 0.0)
 
 
+# Jitted: run eagerly, the ~60 small array operations below would each be
+# compiled on first use for every new batch shape (several seconds of CPU,
+# e.g. on every CLI call); one compiled function is cheaper and, unlike the
+# eager pieces, lands in the persistent compilation cache.
+@eqx.filter_jit
 def classify(
     traj: Trajectory,
     *,

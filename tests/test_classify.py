@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-import equinox as eqx
 import numpy as np
 import pytest
 import reference as ref
@@ -56,7 +55,7 @@ def runs():
     traj = pj.simulate(
         system, pj.disturb(system, pitch, lateral), T1, ts=TS, rtol=1e-10, atol=1e-12
     )
-    summary = eqx.filter_jit(pj.classify)(traj)
+    summary = pj.classify(traj)
     refs = []
     for j, (_, cna, *_rest) in enumerate(CASES):
         s = ref.basic(cna)
