@@ -1,0 +1,113 @@
+"""Thresholds and the minimal seed against brute force on the final motion
+class at t* = 600 (the tests' own bisection, independent of the smooth
+functional and the Newton iteration of parajax._threshold)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import parajax as pj
+from parajax._threshold import find_threshold, minimal_seed, parse_direction
+
+T1 = 600.0
+TS = np.linspace(450.0, 600.0, 31)  # coarse late window for the reference
+
+
+def final_motion(system, pitch_deg, lateral_deg):
+    """Final motion codes of a batch of disturbances (degrees), at t* = 600."""
+    y0 = pj.disturb(system, np.radians(pitch_deg), np.radians(lateral_deg))
+    traj = pj.simulate(system, y0, T1, ts=TS)
+    return np.asarray(pj.classify(traj, late_fraction=1.0).motion)
+
+
+def brute_threshold(system, dirs, target, max_deg=60.0, n=8, rounds=4):
+    """Per ray (rows of dirs: (pitch, lateral) unit vectors), the first
+    magnitude whose final motion is `target`: a scan, then rounds of n
+    candidates per bracket, all rays and candidates in one batch per round."""
+    dirs = np.atleast_2d(dirs)
+    k = dirs.shape[0]
+    cand = np.linspace(max_deg / (2 * n), max_deg, 2 * n)[None].repeat(k, 0)
+    lo, hi = np.zeros(k), np.full(k, np.inf)
+    for r in range(rounds + 1):
+        if r > 0:
+            span = np.where(np.isfinite(hi), hi - lo, 0.0)
+            cand = lo[:, None] + span[:, None] * np.arange(1, n + 1)[None] / (n + 1)
+        m = cand.shape[1]
+        mot = final_motion(system, (cand * dirs[:, :1]).ravel(), (cand * dirs[:, 1:2]).ravel()).reshape(k, m)
+        hit = mot == target
+        any_hit = hit.any(1)
+        first = hit.argmax(1)
+        rows = np.arange(k)
+        new_hi = np.where(any_hit, cand[rows, first], hi)
+        new_lo = np.where(any_hit, np.where(first > 0, cand[rows, np.maximum(first - 1, 0)], lo), cand[:, -1])
+        keep = np.isfinite(hi) | (r == 0)
+        lo = np.where(keep, new_lo, lo)
+        hi = np.where(keep, new_hi, hi)
+    return 0.5 * (lo + hi), hi - lo
+
+
+@pytest.fixture(scope="module")
+def basic():
+    return pj.presets.white_wolf()
+
+
+@pytest.mark.parametrize(
+    "direction, mode, ray",
+    [("-pitch", "pitch", (-1.0, 0.0)), ("pitch", "pitch", (1.0, 0.0)), ("lateral", "coning", (0.0, 1.0))],
+)
+def test_threshold_agrees_with_brute_force_bisection(basic, direction, mode, ray):
+    r = find_threshold(basic, direction, mode)
+    target = pj.Motion.pitching_oscillation if mode == "pitch" else pj.Motion.coning
+    ref, width = brute_threshold(basic, np.array([ray]), target)
+    assert width[0] < 0.05
+    assert r.verified and r.mode == mode
+    assert abs(float(r.threshold_deg) - ref[0]) < 0.1, (float(r.threshold_deg), ref[0])
+    assert r.solves > 0 and r.newton_steps + r.bisection_steps > 0
+    # the class really changes across it
+    s = float(r.threshold_deg)
+    m = final_motion(basic, np.array([ray[0] * (s - 0.05), ray[0] * (s + 0.05)]),
+                     np.array([ray[1] * (s - 0.05), ray[1] * (s + 0.05)]))
+    assert m[0] != target and m[1] == target
+
+
+def test_threshold_batched_over_systems_matches_single(basic):
+    systems = basic.replace(C_Na=np.array([0.552, 0.45]))
+    r = find_threshold(systems, "-pitch", "pitch")
+    assert r.threshold_deg.shape == (2,)
+    single = find_threshold(pj.presets.white_wolf(C_Na=0.45), "-pitch", "pitch")
+    assert abs(float(r.threshold_deg[1]) - float(single.threshold_deg)) < 0.02
+    ref, _ = brute_threshold(pj.presets.white_wolf(C_Na=0.45), np.array([[-1.0, 0.0]]), pj.Motion.pitching_oscillation)
+    assert abs(float(r.threshold_deg[1]) - ref[0]) < 0.1
+
+
+def test_minimal_seed_is_on_the_boundary_and_below_single_axis(basic):
+    res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=12, steps=3)
+    lateral_axis = find_threshold(basic, "lateral", "coning")
+    assert res.norm_deg <= float(lateral_axis.threshold_deg) + 1e-9
+    assert res.final_motion == "coning"
+    np.testing.assert_allclose(math.hypot(res.seed["pitch"], res.seed["lateral"]), res.norm_deg, rtol=1e-12)
+    # on the boundary: a small step past transitions, a small step short does not
+    p, q = res.seed["pitch"], res.seed["lateral"]
+    m = final_motion(basic, np.array([0.99 * p, 1.01 * p]), np.array([0.99 * q, 1.01 * q]))
+    assert m[0] != pj.Motion.coning and m[1] == pj.Motion.coning
+    # brute-force polar scan of the pitch x lateral plane
+    ang = np.radians(np.arange(0.0, 360.0, 15.0))
+    rays = np.stack([np.cos(ang), np.sin(ang)], 1)
+    thr, _ = brute_threshold(basic, rays, pj.Motion.coning, max_deg=30.0, rounds=2)
+    best = np.min(thr)
+    assert res.norm_deg <= best + 0.1
+    assert res.norm_deg >= best - 1.5  # a 15 deg polar grid is not far off the optimum
+
+
+def test_bad_arguments():
+    s = pj.presets.white_wolf()
+    with pytest.raises(ValueError, match="mode must be"):
+        find_threshold(s, "pitch", "wobble")
+    with pytest.raises(ValueError, match="unknown component"):
+        parse_direction("yaw")
+    with pytest.raises(ValueError, match="non-zero"):
+        parse_direction([0, 0, 0, 0])
+    with pytest.raises(ValueError, match="components"):
+        minimal_seed(s, "coning", ("pitch",))
+    np.testing.assert_allclose(parse_direction({"pitch": 3.0, "lateral": 4.0}), [0.6, 0.8, 0, 0])
