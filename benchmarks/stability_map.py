@@ -33,7 +33,9 @@ import parajax as pj
 
 def build(mass_ratio, C_Na):
     B_m, B_i = pj.apparent_mass(0.0)
-    aero = pj.PolynomialAero(jnp.full_like(C_Na, math.radians(25.0)), C_Na, jnp.full_like(C_Na, -0.1))
+    aero = pj.PolynomialAero(
+        jnp.full_like(C_Na, math.radians(25.0)), C_Na, jnp.full_like(C_Na, -0.1)
+    )
     return pj.System.from_practical(1.0, 1.0, mass_ratio, 0.7, B_m, B_i, aero)
 
 

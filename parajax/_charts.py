@@ -76,12 +76,12 @@ def fig4_data(froudes=(0.5, 1.0, 2.0, 5.0), slendernesses=(0.5, 1.0, 2.0), C_T0=
     """(mass_ratio, {(froude, slenderness): curve}) for Fig. 4 (Eq. 29)."""
     fr = np.asarray(froudes, dtype=float)[:, None, None]
     sl = np.asarray(slendernesses, dtype=float)[None, :, None]
-    out = evaluate_grid(
-        fr, sl, MASS_RATIO[None, None, :], C_T0, 0.0, math.radians(20.0), 0.0, True
-    )
+    out = evaluate_grid(fr, sl, MASS_RATIO[None, None, :], C_T0, 0.0, math.radians(20.0), 0.0, True)
     out = np.asarray(out)
     return MASS_RATIO, {
-        (float(f), float(s)): out[a, b] for a, f in enumerate(froudes) for b, s in enumerate(slendernesses)
+        (float(f), float(s)): out[a, b]
+        for a, f in enumerate(froudes)
+        for b, s in enumerate(slendernesses)
     }
 
 
@@ -89,12 +89,12 @@ def fig5_data(C_T0s=(0.5, 0.7, 1.0), porosities=(0.0, 0.2, 0.4)):
     """(mass_ratio, {(C_T0, porosity): curve}) for Fig. 5 (Eq. 29)."""
     ct = np.asarray(C_T0s, dtype=float)[:, None, None]
     po = np.asarray(porosities, dtype=float)[None, :, None]
-    out = evaluate_grid(
-        1.0, 1.0, MASS_RATIO[None, None, :], ct, po, math.radians(20.0), 0.0, True
-    )
+    out = evaluate_grid(1.0, 1.0, MASS_RATIO[None, None, :], ct, po, math.radians(20.0), 0.0, True)
     out = np.asarray(out)
     return MASS_RATIO, {
-        (float(c), float(p)): out[a, b] for a, c in enumerate(C_T0s) for b, p in enumerate(porosities)
+        (float(c), float(p)): out[a, b]
+        for a, c in enumerate(C_T0s)
+        for b, p in enumerate(porosities)
     }
 
 
@@ -166,7 +166,9 @@ def write_charts(outdir: str) -> list[str]:
     colors = {}
     for (c, p), y in c5.items():
         color = colors.setdefault(c, f"C{len(colors)}")
-        ax.plot(mr, y, styles.get(p, "-"), color=color, label=rf"$C_{{T0}}$={c:g}, porosity {p:.0%}")
+        ax.plot(
+            mr, y, styles.get(p, "-"), color=color, label=rf"$C_{{T0}}$={c:g}, porosity {p:.0%}"
+        )
     save(
         fig,
         ax,

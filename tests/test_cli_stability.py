@@ -33,7 +33,9 @@ def test_stability_json(capsys):
     assert KEYS <= set(out)
     s = white_wolf(0.552)
     assert out["cna_min"] == pytest.approx(float(pj.cna_min(s)), rel=1e-12)
-    assert out["cna_min_conservative"] == pytest.approx(float(pj.cna_min_conservative(s)), rel=1e-12)
+    assert out["cna_min_conservative"] == pytest.approx(
+        float(pj.cna_min_conservative(s)), rel=1e-12
+    )
     assert out["stable"] is True and out["stable_jacobian"] is True
     lam = np.array(out["longitudinal_eigenvalues"])
     assert lam.shape == (4, 2) and np.all(lam[:, 0] < 0)
@@ -91,5 +93,7 @@ def test_chart_trends():
     assert np.all(c5[(0.7, 0.4)] < c5[(0.7, 0.0)])  # porosity slightly stabilises
     # one grid point against a direct evaluation
     B_m, B_i = pj.apparent_mass(0.0)
-    s = pj.System.from_practical(1.0, 1.0, mr[50], 0.7, B_m, B_i, pj.PolynomialAero(np.radians(10.0), 1.0, -0.4))
+    s = pj.System.from_practical(
+        1.0, 1.0, mr[50], 0.7, B_m, B_i, pj.PolynomialAero(np.radians(10.0), 1.0, -0.4)
+    )
     assert c3[10.0][50] == pytest.approx(float(pj.cna_min(s)), rel=1e-12)

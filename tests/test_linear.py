@@ -22,7 +22,9 @@ def _random_systems(n, seed):
         r_ch=rng.uniform(0.0, 0.5, n),
         C_T0=rng.uniform(0.3, 1.2, n),
         aero=pj.PolynomialAero(
-            np.radians(rng.uniform(5.0, 40.0, n)), rng.uniform(0.05, 1.0, n), rng.uniform(-0.4, 0.2, n)
+            np.radians(rng.uniform(5.0, 40.0, n)),
+            rng.uniform(0.05, 1.0, n),
+            rng.uniform(-0.4, 0.2, n),
         ),
     )
 
@@ -182,9 +184,7 @@ def test_conservative_is_not_always_conservative():
 def test_jit_vmap_consistent():
     s = _random_systems(10, 8)
     batched = np.asarray(jax.jit(pj.cna_min)(s))
-    single = [
-        float(pj.cna_min(jax.tree_util.tree_map(lambda x: x[j], s))) for j in range(10)
-    ]
+    single = [float(pj.cna_min(jax.tree_util.tree_map(lambda x, j=j: x[j], s))) for j in range(10)]
     np.testing.assert_allclose(batched, single, rtol=1e-14)
     vm = jax.vmap(pj.cna_min)(s)
     np.testing.assert_allclose(vm, batched, rtol=1e-14)
@@ -239,9 +239,7 @@ def test_three_sources_agree_basic_system():
     for j, s, (a, b), tol_g, tol_T in cases:
         quartic = np.asarray(L.quartic_roots(s))
         lin = pj.linearize(s)
-        np.testing.assert_allclose(
-            np.asarray(lin.longitudinal_eigenvalues), quartic, atol=1e-12
-        )
+        np.testing.assert_allclose(np.asarray(lin.longitudinal_eigenvalues), quartic, atol=1e-12)
         m = ts <= b
         g, w = _fit_dominant(ts[m], theta[j][m], a)
         lam = quartic[0]  # least-damped root, +imaginary member of the pair
@@ -304,7 +302,7 @@ def test_sensitivities_batched():
     s = _random_systems(6, 9)
     g = L.sensitivities(s)
     for j in range(6):
-        sj = jax.tree_util.tree_map(lambda x: x[j], s)
+        sj = jax.tree_util.tree_map(lambda x, j=j: x[j], s)
         gj = L.sensitivities(sj)
         for name in L.SENSITIVITY_PARAMS:
             assert float(g[name][j]) == pytest.approx(float(gj[name]), rel=1e-12, abs=1e-15)
