@@ -22,6 +22,7 @@ COMMANDS = {
     "init": "parajax._cli_init",
     "animate": "parajax._cli_animate",
     "reproduce": "parajax._cli_reproduce",
+    "design": "parajax._cli_design",
     "stability": "parajax._cli_stability",
     "charts": "parajax._cli_stability",
     "coning": "parajax._cli_coning",
