@@ -49,7 +49,6 @@ differentiated.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import equinox as eqx
@@ -279,7 +278,7 @@ def _coning_one(system: System, n_grid: int, max_roots: int):
     )
 
 
-@functools.partial(eqx.filter_jit)
+@eqx.filter_jit
 def _coning_flat(system, n_grid, max_roots):
     return jax.vmap(lambda s: _coning_one(s, n_grid, max_roots))(system)
 
@@ -299,7 +298,8 @@ def coning(system: System, *, n_grid: int = 256, max_roots: int = 4) -> ConingSo
     Returns:
         a `ConingSolution` of the system's batch shape. Jittable, vmappable,
         and differentiable (beta, Vc, gamma_dot, ... with respect to every
-        system leaf) through the implicit function theorem.
+        system leaf) through the implicit function theorem. Members with
+        `valid = False` have NaN values and zero gradients.
 
     Example:
         >>> sol = parajax.coning(parajax.presets.white_wolf())
@@ -312,10 +312,8 @@ def coning(system: System, *, n_grid: int = 256, max_roots: int = 4) -> ConingSo
     if not isinstance(max_roots, (int, np.integer)) or max_roots < 1:
         raise ValueError(f"max_roots must be an integer >= 1, got {max_roots!r}")
     shape = tree_batch_shape(system)
-    n = int(np.prod(shape)) if shape else 1
     flat = flatten_batch(system, shape)
     sol = _coning_flat(flat, int(n_grid), int(max_roots))
-    del n
     return unflatten_batch(sol, shape)
 
 

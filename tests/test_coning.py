@@ -367,6 +367,14 @@ def _rebuild(system, beta):
     )
 
 
+def test_linear_aero():
+    system = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.LinearAero(math.radians(25), 0.552, -0.1))
+    sol = coning(system)
+    assert bool(sol.valid) and int(sol.n_roots) == 1
+    assert math.radians(25) < float(sol.beta) < math.pi / 2
+    assert float(max_residual(system, sol, 0.9)) < 1e-12
+
+
 def test_no_root_is_flagged_not_nan_silently():
     # i (1 + r_c)^2 < k r_ch: b < 0, Eq. 35 has no root with C_N > 0
     bad = pj.presets.white_wolf().replace(k=5.0, i=0.5, r_ch=0.2)
@@ -392,8 +400,8 @@ def test_tabulated_aero():
     vg = jax.jit(jax.value_and_grad(f, has_aux=True))
     (beta, (valid, res)), g = vg(jnp.asarray(CN))
     assert bool(valid)
-    # the spline of a quadratic is close to the quadratic
-    assert abs(float(beta) - float(coning(poly).beta)) < 1e-4
+    # the spline through a quadratic is (away from the ends) the quadratic
+    assert abs(float(beta) - float(coning(poly).beta)) < 1e-8
     # exact orbit of the tabulated model itself
     assert float(res) < 1e-12
     # differentiable with respect to the table values
