@@ -52,6 +52,7 @@ from ._system import System
 __all__ = ["simulate_ensemble", "bucket_size"]
 
 _RUNNING = -1
+_UNROLL = False
 _MIN_BUCKET = 64
 
 # Tsit5 tableau (Tsitouras 2011), taken from diffrax so both paths use the
@@ -191,6 +192,12 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
     A = [[float(x) for x in a] for a in _A]
     B = [float(x) for x in _B]
     E = [float(x) for x in _E]
+    A_pad = np.zeros((7, 7))
+    for m, a in enumerate(_A):
+        A_pad[m + 1, : a.shape[0]] = a
+    A_pad = jnp.asarray(A_pad, dtype)
+    B_arr = jnp.asarray(np.append(_B[:6], 0.0), dtype)
+    E_arr = jnp.asarray(_E, dtype)
 
     t = jnp.full((W,), t0, dtype)
     f0 = vf(y0)
@@ -205,7 +212,13 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
         dt = jnp.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1).astype(dtype)
     else:
         dt = jnp.full((W,), dt0, dtype)
-    code = jnp.full((W,), _RUNNING, jnp.int32)
+    # As diffrax's Event, the stopping conditions are tested at t0 too: such a
+    # member takes no step and, like in `simulate`, saves nothing.
+    alpha0_hit, div0_hit = _events(y0, system)
+    code = jnp.where(
+        div0_hit, Result.diverged, jnp.where(alpha0_hit, Result.left_alpha_range, _RUNNING)
+    ).astype(jnp.int32)
+    out = out.at[0].set(jnp.where((code == _RUNNING)[None], out[0], jnp.inf))
     nsteps = jnp.zeros((W,), jnp.int32)
     lanes = jnp.arange(W)
 
@@ -218,13 +231,28 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
         target = jnp.where(j < S, ts[jnp.minimum(j, S - 1)], t1)
         clip = t + dt >= target
         h = jnp.where(run, jnp.where(clip, target - t, dt), 0.0)
-        ks = [f]
-        for a in A:
-            yi = y + h * sum(a[m] * ks[m] for m in range(len(ks)) if a[m] != 0)
-            ks.append(vf(yi))
-        # Tsit5 is FSAL: the last stage is evaluated at the new state.
-        y1 = y + h * sum(B[m] * ks[m] for m in range(6))
-        yerr = h * sum(E[m] * ks[m] for m in range(7))
+        if _UNROLL:
+            ks = [f]
+            for a in A:
+                yi = y + h * sum(a[m] * ks[m] for m in range(len(ks)) if a[m] != 0)
+                ks.append(vf(yi))
+            # Tsit5 is FSAL: the last stage is evaluated at the new state.
+            y1 = y + h * sum(B[m] * ks[m] for m in range(6))
+            yerr = h * sum(E[m] * ks[m] for m in range(7))
+            k_last = ks[6]
+        else:
+            # Stages in a loop: the vector field is traced once, which keeps
+            # the compiled program (and its compile time) small.
+            K = jnp.zeros((7,) + y.shape, dtype).at[0].set(f)
+
+            def stage(m, K):
+                yi = y + h * jnp.tensordot(A_pad[m], K, axes=1)
+                return K.at[m].set(vf(yi))
+
+            K = jax.lax.fori_loop(1, 7, stage, K)
+            y1 = y + h * jnp.tensordot(B_arr, K, axes=1)
+            yerr = h * jnp.tensordot(E_arr, K, axes=1)
+            k_last = K[6]
         finite = jnp.all(jnp.isfinite(y1), axis=0)
         ysafe = jnp.where(finite, y1, y)
         sc = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(ysafe))
@@ -243,7 +271,7 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
         dt_new = jnp.where(run & jnp.isfinite(dt_new), dt_new, dt)
         t_new = jnp.where(keep, jnp.where(clip, target, t + h), t)
         y_new = jnp.where(keep, y1, y)
-        f_new = jnp.where(keep, ks[6], f)
+        f_new = jnp.where(keep, k_last, f)
         nsteps = nsteps + run.astype(jnp.int32)
         saved = keep & clip & (j < S)
         if not final_only:

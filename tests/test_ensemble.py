@@ -1,0 +1,188 @@
+"""simulate_ensemble (the fast batched path) against simulate: correctness only."""
+
+import math
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import parajax as pj
+from parajax import _ensemble as E
+
+
+def _cases(system, n, seed=0, deg=40.0):
+    rng = np.random.default_rng(seed)
+    return pj.disturb(
+        system,
+        np.radians(rng.uniform(-deg, deg, n)),
+        np.radians(rng.uniform(-deg, deg, n)),
+    )
+
+
+@pytest.fixture(scope="module")
+def basic():
+    return pj.presets.white_wolf()
+
+
+def test_poly_vector_field_equals_vector_field(basic):
+    y = np.array(_cases(basic, 32, seed=1))
+    rng = np.random.default_rng(2)
+    y[:, 3:5] += rng.normal(0, 0.2, (32, 2))  # rates
+    y[:, 9:] = rng.normal(0, 10, (32, 3))  # positions (unused by the dynamics)
+    y[0] = np.asarray(pj.glide_state(basic))
+    y[1, :5] = [0.0, 0.0, 1.0, 0.0, 0.0]  # zero cross-flow: alpha = 0
+    y[2, 5:9] *= 1.7  # non-unit quaternion
+    ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(jnp.asarray(y))
+    fast = E._poly_vf(basic)(jnp.asarray(y.T)).T
+    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-13)
+
+
+def test_final_state_matches_simulate(basic):
+    y0 = _cases(basic, 24)
+    kw = dict(ts=jnp.array([60.0]), rtol=1e-7, atol=1e-9)
+    ref = pj.simulate(basic, y0, 60.0, **kw)
+    out = pj.simulate_ensemble(basic, y0, 60.0, **kw)
+    assert isinstance(out, pj.Trajectory)
+    assert out.state.shape == ref.state.shape == (24, 1, 12)
+    # same algorithm (Tsit5, the PID controller's default rule): same steps
+    np.testing.assert_array_equal(out.num_steps, ref.num_steps)
+    np.testing.assert_array_equal(out.result, ref.result)
+    np.testing.assert_allclose(out.state, ref.state, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(out.t_end, ref.t_end)
+
+
+def test_dense_save_times_match_simulate(basic):
+    y0 = _cases(basic, 6, seed=3)
+    ts = jnp.array([0.0, 0.7, 5.0, 5.0, 12.25, 30.0])  # includes t0 and a repeat
+    ref = pj.simulate(basic, y0, 30.0, ts=ts, rtol=1e-9, atol=1e-11)
+    out = pj.simulate_ensemble(basic, y0, 30.0, ts=ts, rtol=1e-9, atol=1e-11)
+    np.testing.assert_array_equal(out.ts, ts)
+    np.testing.assert_allclose(out.state[:, 0], y0)
+    # steps are shortened to land on save times, so only tolerance-level agreement
+    np.testing.assert_allclose(out.state, ref.state, atol=1e-6)
+    np.testing.assert_allclose(out.theta, ref.theta, atol=1e-6)
+
+
+def test_broadcasting_and_batched_system(basic):
+    sys_b = basic.replace(C_Na=jnp.array([[0.4], [0.552], [0.7]]))  # (3, 1)
+    y0 = _cases(basic, 4, seed=4)[None]  # (1, 4, 12)
+    ref = pj.simulate(sys_b, y0, 20.0, ts=jnp.array([10.0, 20.0]), rtol=1e-7, atol=1e-9)
+    out = pj.simulate_ensemble(sys_b, y0, 20.0, ts=[10.0, 20.0], rtol=1e-7, atol=1e-9)
+    assert out.result.shape == (3, 4) and out.state.shape == (3, 4, 2, 12)
+    np.testing.assert_allclose(out.state, ref.state, atol=1e-7)
+    np.testing.assert_allclose(out.system.aero.C_Na, ref.system.aero.C_Na)
+
+
+def test_generic_vector_field_path(basic):
+    """`vector_field` itself (the path of every non-polynomial aero model)
+    gives the same solution as the constant-folded field."""
+    y0 = _cases(basic, 20, seed=7)
+    kw = dict(ts=[60.0], rtol=1e-7, atol=1e-9)
+    a = pj.simulate_ensemble(basic, y0, 60.0, fast_vector_field=False, **kw)
+    b = pj.simulate_ensemble(basic, y0, 60.0, fast_vector_field=True, **kw)
+    np.testing.assert_array_equal(a.result, b.result)
+    np.testing.assert_allclose(a.state, b.state, rtol=1e-8, atol=1e-9)
+
+
+@pytest.mark.parametrize("chunk", [64, 4096])
+def test_padding_and_chunking_do_not_change_results(basic, chunk):
+    y0 = _cases(basic, 100, seed=5)
+    kw = dict(ts=[40.0], rtol=1e-6, atol=1e-8)
+    whole = pj.simulate_ensemble(basic, y0, 40.0, chunk_size=4096, sort=False, **kw)
+    part = pj.simulate_ensemble(basic, y0, 40.0, chunk_size=chunk, sort=True, **kw)
+    alone = pj.simulate_ensemble(basic, y0[7:8], 40.0, **kw)  # one member, 64-lane bucket
+    np.testing.assert_allclose(part.state, whole.state, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(part.num_steps, whole.num_steps)
+    np.testing.assert_allclose(alone.state[0], whole.state[7], rtol=1e-12, atol=1e-12)
+
+
+def test_bucket_sizes():
+    assert E.bucket_size(1) == 64
+    assert E.bucket_size(65) == 128
+    assert E.bucket_size(4096) == 4096
+    assert E.bucket_size(5000, chunk_size=4096) == 4096
+    assert E.bucket_size(100, n_devices=2) == 128
+    assert E.bucket_size(3, n_devices=2) == 128
+    sizes = {E.bucket_size(m) for m in range(1, 4097)}
+    assert sizes == {64, 128, 256, 512, 1024, 2048, 4096}
+
+
+def test_stopping_events_match_simulate():
+    # a narrow validity range: the large disturbances leave it (tumbling code)
+    aero = pj.PolynomialAero(math.radians(25), 0.552, -0.1, alpha_range=(0.0, math.radians(50)))
+    s = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, aero)
+    y0 = pj.disturb(s, np.radians([-20.0, -24.0, 5.0, 10.0]), np.radians([0.0, 20.0, 5.0, 0.0]))
+    ts = jnp.linspace(0.0, 40.0, 81)
+    ref = pj.simulate(s, y0, 40.0, ts=ts, rtol=1e-8, atol=1e-10)
+    out = pj.simulate_ensemble(s, y0, 40.0, ts=ts, rtol=1e-8, atol=1e-10)
+    np.testing.assert_array_equal(out.result, ref.result)
+    assert int(pj.Result.left_alpha_range) in np.asarray(out.result).tolist()
+    assert int(pj.Result.success) in np.asarray(out.result).tolist()
+    # a member outside the range at t0 takes no step and saves nothing
+    assert int(out.num_steps[1]) == 0 and not np.isfinite(out.t_end[1])
+    np.testing.assert_array_equal(out.t_end, ref.t_end)
+    np.testing.assert_array_equal(np.isinf(out.state), np.isinf(ref.state))
+    # step budget
+    out = pj.simulate_ensemble(s, y0, 40.0, ts=ts, max_steps=30)
+    expect = np.where(np.arange(4) == 1, int(pj.Result.left_alpha_range), int(pj.Result.max_steps))
+    np.testing.assert_array_equal(out.result, expect)
+    np.testing.assert_array_equal(out.num_steps, np.where(np.arange(4) == 1, 0, 30))
+
+
+def test_float32_error_bounded(basic):
+    # t* = 30: before the neutrally stable lateral motion (Eq. 30) has had
+    # time to amplify roundoff into a heading difference.
+    y0 = _cases(basic, 64, seed=6)
+    r64 = pj.simulate_ensemble(basic, y0, 30.0, ts=[30.0], rtol=1e-6, atol=1e-8)
+    r32 = pj.simulate_ensemble(
+        basic, y0, 30.0, ts=[30.0], rtol=1e-6, atol=1e-8, dtype=jnp.float32
+    )
+    assert np.all(np.asarray(r32.result) == 0)
+    assert r32.state.dtype == jnp.float64  # returned in the library's precision
+    err = np.abs(np.asarray(r32.state - r64.state))[:, 0]
+    assert err[:, :9].max() < 1e-4  # velocities, rates, quaternion (measured 6e-6)
+    assert err[:, 9:].max() < 1e-3  # positions, ~30 by t* = 30 (measured 4e-5)
+    assert err[:, :9].max() > 1e-9  # really a different precision
+
+
+def test_bad_input(basic):
+    y0 = pj.glide_state(basic)
+    with pytest.raises(ValueError, match="t1"):
+        pj.simulate_ensemble(basic, y0, -1.0)
+    with pytest.raises(ValueError, match="chunk_size"):
+        pj.simulate_ensemble(basic, y0, 1.0, chunk_size=0)
+    with pytest.raises(ValueError, match="dtype"):
+        pj.simulate_ensemble(basic, y0, 1.0, dtype=jnp.int32)
+    with pytest.raises(ValueError, match="devices"):
+        pj.simulate_ensemble(basic, y0, 1.0, devices=99)
+    with pytest.raises(ValueError, match="ts"):
+        pj.simulate_ensemble(basic, y0, 1.0, ts=[0.5, 0.2])
+    with pytest.raises(ValueError, match="trailing axis"):
+        pj.simulate_ensemble(basic, jnp.zeros(5), 1.0)
+
+
+_TWO_DEVICE_SCRIPT = """
+import numpy as np, jax, parajax as pj
+assert len(jax.devices()) == 2
+s = pj.presets.white_wolf()
+rng = np.random.default_rng(0)
+y0 = pj.disturb(s, np.radians(rng.uniform(-40, 40, 100)), np.radians(rng.uniform(-40, 40, 100)))
+a = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=2, chunk_size=64)
+b = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=1)
+np.testing.assert_allclose(a.state, b.state, rtol=1e-12, atol=1e-12)
+np.testing.assert_array_equal(a.num_steps, b.num_steps)
+print("ok")
+"""
+
+
+def test_two_host_devices_shard_map():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    out = subprocess.run(
+        [sys.executable, "-c", _TWO_DEVICE_SCRIPT], env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith("ok")
