@@ -19,6 +19,7 @@ from ._cli_common import CLIError
 COMMANDS = {
     "simulate": "parajax._cli_simulate",
     "sweep": "parajax._cli_sweep",
+    "threshold": "parajax._cli_threshold",
     "init": "parajax._cli_init",
     "animate": "parajax._cli_animate",
     "reproduce": "parajax._cli_reproduce",

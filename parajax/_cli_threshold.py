@@ -1,0 +1,79 @@
+"""`parajax threshold`: smallest disturbance giving a pitching oscillation or coning."""
+
+from __future__ import annotations
+
+import math
+
+from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "threshold",
+        help="smallest disturbance whose final motion is a pitching oscillation or coning",
+    )
+    add_system_args(p)
+    p.add_argument("--mode", required=True, choices=("pitch", "coning"), help="target final motion")
+    p.add_argument(
+        "--direction",
+        default=None,
+        help="pitch, -pitch, lateral, -lateral, p, q, or 4 comma-separated numbers over "
+        "(pitch, lateral, p, q) (default: -pitch for --mode pitch, lateral for --mode coning)",
+    )
+    p.add_argument("--minimal-seed", action="store_true", help="smallest-norm seed over --components")
+    p.add_argument("--components", default="pitch,lateral", help="components of the minimal seed")
+    p.add_argument("--t1", type=float, default=600.0, help="classification horizon t* (default 600)")
+    p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
+    p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
+    p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _direction(text):
+    if text is None:
+        return None
+    if "," in text:
+        try:
+            vals = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise CLIError(f"--direction: {text!r} is not 4 comma-separated numbers") from None
+        if len(vals) != 4:
+            raise CLIError(f"--direction needs 4 numbers (pitch, lateral, p, q), got {len(vals)}")
+        return vals
+    return text
+
+
+def run(args) -> int:
+    from ._threshold import find_threshold, minimal_seed, parse_direction
+
+    for name in ("t1", "max_deg", "xtol_deg"):
+        v = getattr(args, name)
+        if not math.isfinite(v) or v <= 0:
+            raise CLIError(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    system = system_from_args(args)
+    if args.minimal_seed:
+        comps = [c.strip() for c in args.components.split(",") if c.strip()]
+        res = minimal_seed(
+            system, args.mode, comps, t1=args.t1, max_deg=args.max_deg, xtol_deg=args.xtol_deg,
+            steps=args.steps,
+        )
+        out = res.to_dict()
+    else:
+        direction = _direction(args.direction) or ("-pitch" if args.mode == "pitch" else "lateral")
+        try:
+            parse_direction(direction)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+        res = find_threshold(
+            system, direction, args.mode, t1=args.t1, max_deg=args.max_deg, xtol_deg=args.xtol_deg
+        )
+        out = res.to_dict()
+        out["direction_name"] = direction if isinstance(direction, str) else None
+    if args.json:
+        emit_json(out)
+    else:
+        for k, v in out.items():
+            if k != "history":
+                print(f"{k:>18}: {v}")
+    return 0
