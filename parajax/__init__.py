@@ -6,6 +6,7 @@ import jax as _jax
 # answer without touching JAX's configuration.
 _jax.config.update("jax_enable_x64", True)
 
+from . import design as design  # noqa: E402
 from . import presets as presets  # noqa: E402
 from ._aero import AbstractAero as AbstractAero  # noqa: E402
 from ._aero import LinearAero as LinearAero  # noqa: E402

@@ -665,10 +665,11 @@ def pitch_threshold_available() -> bool:
 
 
 def objective_from_spec(spec: Any) -> AbstractObjective:
-    """An objective from a name ("margin"), a mapping {name: weight}, or an
-    `AbstractObjective` (returned unchanged)."""
+    """A `Weighted` objective from a name ("margin"), a mapping
+    {name: weight}, or an `AbstractObjective` (a single one is wrapped with
+    weight 1, so equal problems share one compilation whichever form is used)."""
     if isinstance(spec, AbstractObjective):
-        return spec
+        return spec._as_weighted()
     if isinstance(spec, str):
         spec = {spec: 1.0}
     if not isinstance(spec, Mapping) or not spec:
@@ -1107,6 +1108,9 @@ class GridResult:
     spacing: tuple[float, float]
 
 
+_GRID_CHUNK = 8192
+
+
 @eqx.filter_jit
 def _grid_eval(problem, objective, X, LAM):
     def one(x, lam):
@@ -1118,7 +1122,8 @@ def _grid_eval(problem, objective, X, LAM):
 
 def grid_search(problem: Problem, objective: Any = "margin", n: int | tuple[int, int] = 201,
                 ) -> GridResult:
-    """Evaluate the objective on an n x n grid over the box in one vmapped call.
+    """Evaluate the objective on an n x n grid over the box (vmapped, in
+    fixed-size chunks of 8192 points: one compilation for any n).
 
     Arguments:
         problem: the `Problem`.
@@ -1135,7 +1140,18 @@ def grid_search(problem: Problem, objective: Any = "margin", n: int | tuple[int,
     xs = np.linspace(*problem.x_bounds, nx)
     ls = np.linspace(*problem.porosity_bounds, nl)
     X, LAM = np.meshgrid(xs, ls, indexing="ij")
-    score, V0, g = _grid_eval(problem, objective, jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel()))
+    # fixed-size chunks: one compilation for every grid size, bounded memory
+    flat_x, flat_l = X.ravel(), LAM.ravel()
+    n_pts = flat_x.size
+    pad = (-n_pts) % _GRID_CHUNK
+    flat_x = np.concatenate([flat_x, np.full(pad, flat_x[0])])
+    flat_l = np.concatenate([flat_l, np.full(pad, flat_l[0])])
+    parts = [
+        _grid_eval(problem, objective, jnp.asarray(flat_x[i : i + _GRID_CHUNK]),
+                   jnp.asarray(flat_l[i : i + _GRID_CHUNK]))
+        for i in range(0, flat_x.size, _GRID_CHUNK)
+    ]
+    score, V0, g = (np.concatenate([np.asarray(pt[k]) for pt in parts])[:n_pts] for k in range(3))
     score = np.asarray(score).reshape(nx, nl)
     V0 = np.asarray(V0).reshape(nx, nl)
     g = np.moveaxis(np.asarray(g).reshape(nx, nl, -1), -1, 0)

@@ -11,6 +11,7 @@ import json
 import math
 import os
 
+import equinox as eqx
 import jax
 import numpy as np
 import optax
@@ -56,7 +57,7 @@ def test_chain_matches_from_physical_and_hand_values():
     """Eq. 27 route (Problem.evaluate) == direct Eq. 6 route (from_physical)."""
     p = table_problem()
     L, lam = 6.3, 0.17
-    ev = p.evaluate(L, lam)
+    ev = eqx.filter_jit(p.evaluate)(L, lam)
     cols = p.aero.columns(lam)
     m_c = 2.5 + 0.16 * L
     A = math.pi * 5.0**2 / 4
@@ -128,7 +129,7 @@ def test_optimum_agrees_with_dense_grid(kind, objective, optimizer):
     if optimizer is not None:
         sched = optax.exponential_decay(0.05, transition_steps=1000, decay_rate=1e-4)
         opt = getattr(optax, optimizer)(sched)
-    res = d.optimize(p, objective, starts=6, optimizer=opt)
+    res = d.optimize(p, objective, starts=8, optimizer=opt)
     grid = d.grid_search(p, objective, 201)
     assert res.feasible and grid.feasible
     assert res.converged, res.message
@@ -143,7 +144,7 @@ def test_optimum_agrees_with_dense_grid(kind, objective, optimizer):
         assert res.V0 == pytest.approx(8.0, abs=1e-5)  # active constraint
     # every start was run (one vmapped call); more than one reaches the optimum
     # (for fixed-margin the other starts end at the second local optimum)
-    assert res.starts["L"].shape == (6,)
+    assert res.starts["L"].shape == (8,)
     assert np.sum(np.abs(res.starts["objective"] - res.objective) < 1e-6) >= 2
     assert res.history["L"].shape == (res.steps + 1,)
     assert res.history["L"][0] == pytest.approx(res.starts["L0"][res.best])
@@ -165,7 +166,7 @@ def test_optimum_on_slanted_constraint_matches_boundary_search():
 
     ref = minimize_scalar(lambda L: -float(f(L, lam_b(L))), bounds=(2.5, 10.0),
                           method="bounded", options={"xatol": 1e-7})
-    res = d.optimize(p, obj, starts=6)
+    res = d.optimize(p, obj, starts=8)
     assert res.converged
     assert res.L == pytest.approx(ref.x, abs=2e-3)
     assert res.porosity == pytest.approx(lam_b(ref.x), abs=1e-6)
@@ -179,7 +180,8 @@ def test_optimum_on_slanted_constraint_matches_boundary_search():
 def test_explicit_start_points_and_local_optima():
     p = fixed_problem()
     starts = np.array(
-        [[7.0, 0.0], [5.0, 0.4], [12.0, 0.05], [3.0, 0.3], [20.0, 0.38], [10.0, 0.2]]
+        [[7.0, 0.0], [5.0, 0.4], [12.0, 0.05], [3.0, 0.3], [20.0, 0.38], [10.0, 0.2],
+         [15.0, 0.1], [24.0, 0.0]]
     )
     res = d.optimize(p, "margin", starts=starts)
     np.testing.assert_allclose(res.starts["L0"], starts[:, 0], rtol=1e-12)
@@ -202,8 +204,8 @@ def test_infeasible_problem_names_the_violated_constraint():
     # V0 >= 7.16 m/s everywhere in this box (C_T0 <= 0.85): V0_max = 6 is impossible
     p = table_problem(V0_max=6.0)
     with pytest.raises(d.InfeasibleDesignError, match=r"V0 <= 6 m/s.*'V0_max'"):
-        d.optimize(p, "conservative_margin", starts=6)
-    res = d.optimize(p, "conservative_margin", starts=6, on_infeasible="return")
+        d.optimize(p, "conservative_margin", starts=8)
+    res = d.optimize(p, "conservative_margin", starts=8, on_infeasible="return")
     assert not res.feasible and res.violated == ("V0_max",)
     assert math.isnan(res.objective)
     assert res.constraints["V0_max"]["satisfied"] is False
@@ -273,7 +275,7 @@ def test_plot_contour_draws_paths_and_constraint(tmp_path):
     import matplotlib.pyplot as plt
 
     p = table_problem()
-    res = d.optimize(p, "conservative_margin", starts=6)
+    res = d.optimize(p, "conservative_margin", starts=8)
     ax = d.plot_contour(p, "conservative_margin", res, n=41)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert "optimiser path" in labels and any(t.startswith("optimum") for t in labels)
