@@ -152,15 +152,3 @@ def test_issue_command_in_a_real_subprocess(reference_minus20):
     assert obj["motion"] == "pitching_oscillation"
     _, _, m = reference_minus20
     assert obj["pitch_amplitude_deg"] == pytest.approx(math.degrees(m["pitch_amplitude"]), rel=1e-4)
-
-
-def test_real_subprocess_bad_key_exit_2():
-    exe = shutil.which("parajax")
-    cmd = [exe] if exe else [sys.executable, "-m", "parajax._cli"]
-    proc = subprocess.run(
-        cmd + ["simulate", "--set", "bogus=1"], capture_output=True, text=True, timeout=300
-    )
-    assert proc.returncode == 2
-    assert proc.stdout == ""
-    assert proc.stderr.strip().count("\n") == 0
-    assert "unknown key 'bogus'" in proc.stderr

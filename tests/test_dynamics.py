@@ -142,28 +142,27 @@ def test_zero_crossflow_values_and_gradients_finite():
     gradient with respect to the aero parameters are finite, and the Jacobian
     matches central finite differences (the field is C^1 there)."""
     system = pj.presets.white_wolf()
-    f = jax.jit(lambda yy: pj.vector_field(0.0, yy, system))
-    jacf = jax.jit(jax.jacfwd(f))
-    jacr = jax.jit(jax.jacrev(f))
     h = 1e-7
-    fd_jac = jax.jit(
-        lambda yy: jax.vmap(lambda e: (f(yy + e) - f(yy - e)) / (2 * h))(h * jnp.eye(12)[:5]).T
-    )
 
-    @jax.jit
+    def f(yy):
+        return pj.vector_field(0.0, yy, system)
+
     def g(c, yy):
         return jnp.sum(pj.vector_field(0.0, yy, system.replace(C_Na=c, C_Ta=-c))[:5] ** 2)
 
-    dg_fn = jax.jit(jax.grad(g))
+    @jax.jit
+    def everything(yy):
+        fd = jax.vmap(lambda e: (f(yy + e) - f(yy - e)) / (2 * h))(h * jnp.eye(12)[:5]).T
+        fd_g = (g(0.552 + 1e-6, yy) - g(0.552 - 1e-6, yy)) / 2e-6
+        return f(yy), jax.jacfwd(f)(yy), jax.jacrev(f)(yy), fd, jax.grad(g)(0.552, yy), fd_g
+
     for y in (_vertical_state(), jnp.array([0, 0, 1.0, 0, 0, 1, 0, 0, 0, 0, 0, 0])):
         alpha = pj._state.canopy_kinematics(y, system.r_c)[4]
         assert float(alpha) == 0.0
-        assert np.all(np.isfinite(np.asarray(f(y))))
-        J, Jr = np.asarray(jacf(y)), np.asarray(jacr(y))
+        val, J, Jr, fd, dg, fd_g = (np.asarray(x) for x in everything(y))
+        assert np.all(np.isfinite(val))
         assert np.all(np.isfinite(J)) and np.all(np.isfinite(Jr))
         np.testing.assert_allclose(J, Jr, atol=1e-13)
-        np.testing.assert_allclose(J[:, :5], np.asarray(fd_jac(y)), atol=1e-6)
-        dg = float(dg_fn(0.552, y))
+        np.testing.assert_allclose(J[:, :5], fd, atol=1e-6)
         assert np.isfinite(dg)
-        fd = (g(0.552 + 1e-6, y) - g(0.552 - 1e-6, y)) / 2e-6
-        assert dg == pytest.approx(float(fd), rel=1e-6, abs=1e-12)
+        assert float(dg) == pytest.approx(float(fd_g), rel=1e-6, abs=1e-12)

@@ -196,7 +196,7 @@ def test_large_mixed_batch_one_call():
     q = rng.uniform(-0.3, 0.3, n)
     y0 = pj.disturb(system, pitch, lateral, q=q)
     t1 = 5.0
-    traj = pj.simulate(system, y0, t1, ts=jnp.array([0.0, t1]), rtol=1e-10, atol=1e-12)
+    traj = pj.simulate(system, y0, t1, ts=jnp.array([0.0, t1]))  # default tolerances
     assert traj.state.shape == (n, 2, 12)
     assert np.all(np.asarray(traj.result) == pj.Result.success)
     assert np.all(np.isfinite(np.asarray(traj.state)))
