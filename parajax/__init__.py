@@ -18,6 +18,8 @@ from ._classify import Motion as Motion  # noqa: E402
 from ._coning import ConingSolution as ConingSolution  # noqa: E402
 from ._coning import coning as coning  # noqa: E402
 from ._coning import coning_state as coning_state  # noqa: E402
+from ._coning import ConingStability as ConingStability  # noqa: E402
+from ._coning import coning_stability as coning_stability  # noqa: E402
 from ._classify import classify as classify  # noqa: E402
 from ._config import ConfigError as ConfigError  # noqa: E402
 from ._config import load_config as load_config  # noqa: E402

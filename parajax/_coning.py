@@ -65,6 +65,8 @@ __all__ = [
     "ConingSolution",
     "coning",
     "coning_state",
+    "ConingStability",
+    "coning_stability",
     "coning_coefficients",
     "printed_coefficients",
     "plot_fig11",
@@ -407,6 +409,114 @@ def coning_state(
     out = jnp.concatenate([jnp.stack([u, v, w, p, q], -1), quat, jnp.stack([x, y, z], -1)], axis=-1)
     assert out.shape[-1] == N_STATE
     return out
+
+
+# ---------------------------------------------------------------------------
+# Linear stability of the orbit
+# ---------------------------------------------------------------------------
+
+
+class ConingStability(eqx.Module):
+    """Linear stability of a coning orbit (see `coning_stability`).
+
+    Fields:
+        eigenvalues: (..., 6) complex eigenvalues of the orbit's linearisation
+            in the co-rotating frame, with the two neutral directions of the
+            symmetry (orbit phase and |g|) removed. Sorted by real part, the
+            largest last.
+        max_real: the largest real part: the slowest decay rate (< 0) or the
+            growth rate (> 0) of a small disturbance of the orbit.
+        stable: max_real < 0, False where the solution is not valid.
+    """
+
+    eigenvalues: Array
+    max_real: Float[Array, "..."]
+    stable: Bool[Array, "..."]
+
+
+def _reduced_field(x, system):
+    """d/dt* of (u, v, w, p, q, g) with g the vertical in body axes (Eqs. 5, 2)."""
+    from ._dynamics import vector_field
+    from ._state import euler_to_quat
+
+    gx, gy, gz = x[5], x[6], x[7]
+    # any attitude with this vertical: Eqs. 5 depend on attitude only via g
+    theta = jnp.arctan2(-gx, jnp.sqrt(gy**2 + gz**2))
+    phi = jnp.arctan2(gy, gz)
+    y = jnp.concatenate([x[:5], euler_to_quat(0.0, theta, phi), jnp.zeros(3)])
+    d5 = vector_field(0.0, y, system)[:5]
+    # a fixed earth vector seen from the body: dg/dt* = g x (p, q, 0)
+    dg = jnp.cross(x[5:], jnp.stack([x[3], x[4], jnp.zeros_like(x[3])]))
+    return jnp.concatenate([d5, dg])
+
+
+def _rotate90(x):
+    # generator of a rotation about the body z axis acting on (u,v), (p,q), (g_x,g_y)
+    return jnp.stack([-x[1], x[0], 0.0 * x[2], -x[4], x[3], -x[6], x[5], 0.0 * x[7]])
+
+
+def _stability_one(system, sol):
+    from ._state import quat_to_dcm
+
+    valid = sol.valid
+    safe = jax.tree_util.tree_map(
+        lambda v: jnp.where(valid, v, 0.5) if jnp.issubdtype(v.dtype, jnp.floating) else v, sol
+    )
+    y = coning_state(safe, 0.0)
+    g = quat_to_dcm(y[5:9])[2, :]
+    x = jnp.concatenate([y[:5], g])
+    # In the frame turning with the body-axis oscillation (omega about body z)
+    # the orbit is an equilibrium of F(x) = f(x) - omega * J x.
+    A = jax.jacfwd(lambda z: _reduced_field(z, system) - safe.omega * _rotate90(z))(x)
+    # Two exact null directions: the orbit phase (J x) and the length of g
+    # (the dynamics see only g/|g|). The other eigenvalues are those of the
+    # map induced on the quotient, Q^T A Q with Q an orthonormal complement.
+    null = jnp.stack([jnp.concatenate([jnp.zeros(5), g]), _rotate90(x)], axis=1)
+    Qfull, _ = jnp.linalg.qr(jnp.concatenate([null, jnp.eye(8)], axis=1))
+    Q = Qfull[:, 2:8]
+    ev = jnp.linalg.eigvals(Q.T @ A @ Q)
+    ev = ev[jnp.argsort(ev.real)]
+    max_real = jnp.where(valid, ev.real[-1], jnp.nan)
+    return ConingStability(
+        eigenvalues=jnp.where(valid, ev, jnp.nan), max_real=max_real, stable=valid & (max_real < 0)
+    )
+
+
+@eqx.filter_jit
+def _stability_flat(system, sol):
+    return jax.vmap(_stability_one)(system, sol)
+
+
+def coning_stability(system: System, solution: ConingSolution) -> ConingStability:
+    """Linear stability of the coning orbit of `solution` (the one `coning` returned).
+
+    The reduced state (u, v, w, p, q, g), g the vertical in body axes, obeys
+    Eqs. 5 and dg/dt* = g x (p, q, 0). In a frame turning at omega about the
+    body z axis the orbit of Eq. 34 is an equilibrium; the eigenvalues of its
+    Jacobian (an autodiff Jacobian of `vector_field`, the neutral phase and
+    |g| directions removed) decide stability. The orbit analysed is the
+    gamma_dot > 0 one; its mirror image is the same motion reflected.
+
+    Arguments:
+        system: the system(s) passed to `coning`.
+        solution: its result.
+
+    Returns:
+        a `ConingStability` of the batch shape. `jnp.linalg.eigvals` runs on
+        the CPU backend only (a JAX restriction), so use this on CPU.
+    """
+    if not isinstance(solution, ConingSolution):
+        raise ValueError(f"solution must be a ConingSolution, got {type(solution).__name__}")
+    shape = tuple(np.broadcast_shapes(tree_batch_shape(system), solution.valid.shape))
+    flat_sys = flatten_batch(system, shape)
+    n = int(np.prod(shape)) if shape else 1
+    flat_sol = jax.tree_util.tree_map(
+        lambda x: jnp.broadcast_to(x, shape + x.shape[solution.valid.ndim :]).reshape(
+            (n,) + x.shape[solution.valid.ndim :]
+        ),
+        solution,
+    )
+    return unflatten_batch(_stability_flat(flat_sys, flat_sol), shape)
 
 
 # ---------------------------------------------------------------------------

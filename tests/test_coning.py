@@ -164,27 +164,40 @@ def test_printed_coefficients_equal_derived_only_when_k_equals_i():
 # ---------------------------------------------------------------------------
 
 
+# A system from the benchmark's random draw whose coning orbit is linearly
+# unstable (coning_stability: max real part +0.0138): k, i, r_c, r_ch, C_T0,
+# alpha0 (deg), C_Na, C_Ta.
+UNSTABLE_CONE = (3.05882927, 1.27741985, 0.28941025, 0.1533983, 0.93386633, 33.65047085,
+                 0.06509302, -0.02625451)  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def runs():
-    """One batched simulation (one compile) for must-shows 2 and 3.
+    """One batched simulation (one compile) for the orbit, lateral and stability checks.
 
-    Members: the Eq. 31 systems with C_Na = 0.552 and 0.152, started (0, 1)
-    on their coning orbits and (2, 3) from the paper's lateral disturbances,
-    40 deg and 1 deg (Figs. 8-9). t* = 500, rtol = atol = 1e-10.
+    Members (t* = 500, rtol = atol = 1e-10):
+        0, 1: Eq. 31 systems with C_Na = 0.552 and 0.152, started on their orbits;
+        2, 3: the same, from the paper's 40 deg and 1 deg lateral disturbances (Figs. 8-9);
+        4, 5: the same, started on the orbit with w disturbed by 1e-3;
+        6: UNSTABLE_CONE, started on its orbit with w disturbed by 1e-6.
     """
-    C_Na = jnp.array([0.552, 0.152, 0.552, 0.152])
-    systems = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, pj.PolynomialAero(math.radians(25), C_Na, -0.1))
+    ww = (1.0, 1.0, 0.1, 0.1, 0.7, 25.0, None, -0.1)
+    rows = [ww[:6] + (c,) + ww[7:] for c in (0.552, 0.152) * 3] + [UNSTABLE_CONE]
+    k, i, r_c, r_ch, C_T0, a0, C_Na, C_Ta = (jnp.array(col) for col in zip(*rows))
+    systems = pj.System(k, i, r_c, r_ch, C_T0, pj.PolynomialAero(jnp.radians(a0), C_Na, C_Ta))
     sol = coning(systems)
-    lateral = pj.disturb(systems, 0.0, jnp.radians(jnp.array([0.0, 0.0, 40.0, 1.0])))
-    y0 = jnp.concatenate([coning_state(sol, 0.0)[:2], lateral[2:]])
+    lateral = pj.disturb(systems, 0.0, jnp.radians(jnp.array([0.0, 0.0, 40.0, 1.0, 0, 0, 0])))
+    kick = jnp.zeros((7, 12)).at[4:6, 2].set(1e-3).at[6, 2].set(1e-6)
+    orbit = coning_state(sol, 0.0)
+    y0 = jnp.concatenate([orbit[:2], lateral[2:4], orbit[4:] + kick[4:]])
     ts = jnp.linspace(0.0, 500.0, 501)
     traj = pj.simulate(systems, y0, 500.0, ts=ts, rtol=1e-10, atol=1e-10)
-    return sol, traj
+    return systems, sol, traj
 
 
 def test_simulation_stays_on_orbit(runs):
-    sol, traj = runs
-    assert np.all(np.asarray(traj.result) == 0)
+    _, sol, traj = runs
+    assert np.all(np.asarray(traj.result)[:6] == 0)
     beta = np.asarray(sol.beta)[:2, None]
     gd = np.asarray(sol.gamma_dot)[:2, None]
     dbeta = np.abs(np.asarray(traj.coning_angle)[:2] - beta)
@@ -200,13 +213,49 @@ def test_simulation_stays_on_orbit(runs):
 
 def test_lateral_disturbances_converge_to_algebraic_solution(runs):
     """Paper: basic system 40 deg lateral (Fig. 8), unstable 1 deg lateral (Fig. 9)."""
-    sol, traj = runs
-    s = pj.classify(traj[2:])
+    _, sol, traj = runs
+    s = pj.classify(traj[2:4])
     assert np.all(np.asarray(s.motion) == int(pj.Motion.coning))
-    dbeta = np.degrees(np.abs(np.asarray(s.coning_angle) - np.asarray(sol.beta)[2:]))
-    dgd = np.abs(np.abs(np.asarray(s.coning_rate)) - np.asarray(sol.gamma_dot)[2:])
+    dbeta = np.degrees(np.abs(np.asarray(s.coning_angle) - np.asarray(sol.beta)[2:4]))
+    dgd = np.abs(np.abs(np.asarray(s.coning_rate)) - np.asarray(sol.gamma_dot)[2:4])
     assert np.all(dbeta < 0.05), dbeta
     assert np.all(dgd < 1e-3), dgd
+
+
+def test_stability_eigenvalues_match_simulation(runs):
+    systems, sol, traj = runs
+    st = _coning.coning_stability(systems, sol)
+    max_real = np.asarray(st.max_real)
+    # the paper's two coning orbits are stable ("a stable rotation")
+    assert np.all(np.asarray(st.stable)[:6]) and not bool(st.stable[6])
+    np.testing.assert_allclose(max_real[:2], [-0.1597794, -0.1128687], rtol=1e-6)
+    err = np.abs(np.asarray(traj.coning_angle) - np.asarray(sol.beta)[:, None])
+    t = np.asarray(traj.ts)
+
+    def envelope(j, t0, t1):
+        return err[j, (t >= t0) & (t < t1)].max()
+
+    # a 1e-3 disturbance decays at the slowest eigenvalue's rate
+    for j in (4, 5):
+        rate = math.log(envelope(j, 100, 120) / envelope(j, 20, 40)) / 80.0
+        assert abs(rate - max_real[j]) < 0.15 * abs(max_real[j]), (j, rate, max_real[j])
+    # and a 1e-6 disturbance of the unstable orbit grows
+    assert max_real[6] > 0
+    assert envelope(6, 480, 500) > 100 * envelope(6, 20, 40)
+    rate6 = math.log(envelope(6, 400, 420) / envelope(6, 200, 220)) / 200.0
+    assert abs(rate6 - max_real[6]) < 0.3 * max_real[6], (rate6, max_real[6])
+
+
+def test_stability_batch_equals_single():
+    systems = random_systems(8, seed=5)
+    sol = coning(systems)
+    st = _coning.coning_stability(systems, sol)
+    one = _coning.coning_stability(member(systems, 1), member(sol, 1))
+    np.testing.assert_allclose(np.asarray(st.eigenvalues)[1], one.eigenvalues, rtol=1e-10)
+    v = np.asarray(sol.valid)
+    assert np.all(np.isnan(np.asarray(st.max_real)[~v]))
+    with pytest.raises(ValueError, match="ConingSolution"):
+        _coning.coning_stability(systems, "x")
 
 
 # ---------------------------------------------------------------------------
