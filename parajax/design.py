@@ -640,7 +640,8 @@ class Weighted(AbstractObjective):
     def describe(self) -> str:
         w = np.asarray(self.weights)
         return " + ".join(
-            f"{wi:g}*{'-' if t.sense == 'min' else ''}{t.name}" for wi, t in zip(w, self.terms)
+            f"{wi:g}*" + (f"(-{t.name})" if t.sense == "min" else t.name)
+            for wi, t in zip(w, self.terms)
         )
 
 
