@@ -67,6 +67,13 @@ def zero_period(t, x):
     return float(np.mean(np.diff(tz)))
 
 
+def axis_azimuth_rate(sol, sel):
+    """gamma-dot: slope of the unwrapped azimuth of the symmetry axis."""
+    e = np.stack([ref.dcm(th, ph, ps)[:, 2] for th, ph, ps in sol.y[5:8, sel].T])
+    gamma = np.unwrap(np.arctan2(e[:, 1], e[:, 0]))
+    return float(np.polyfit(sol.t[sel], gamma, 1)[0])
+
+
 def coning_closed_form(s):
     """beta (Eq. 35), Vc (Eq. 36) and gamma-dot (Eq. 37)."""
     b = ((1 + s.r_c) ** 2 + 1) / ((1 + s.r_c) ** 2 - s.r_ch)
@@ -113,11 +120,13 @@ def main():
         Vc_ref = np.sqrt(
             sol.y[2] ** 2 + (sol.y[0] - sol.y[4] / 1.1) ** 2 + (sol.y[1] + sol.y[3] / 1.1) ** 2
         )
+        # gamma-dot only where the axis really cones (its azimuth is defined)
+        gd = abs(axis_azimuth_rate(sol, late)) if m["beta_min"] > math.radians(10) else math.nan
         print(
             f"  reference: late theta amp {deg(m['pitch_amplitude']):.3f}"
             f" phi amp {deg(m['lateral_amplitude']):.3f} beta {deg(m['coning_angle']):.3f}"
             f" alpha {deg(m['alpha_min']):.2f}..{deg(m['alpha_max']):.2f}"
-            f" Vc {Vc_ref[late].mean():.4f}"
+            f" Vc {Vc_ref[late].mean():.4f} |gdot| {gd:.4f}"
         )
         if ld == 0.0 and abs(pd) <= 10.0 and name == "basic":
             rate, per = damping_and_period(sol.t, sol.y[5])
