@@ -802,7 +802,7 @@ def open_sweep(store: str):
 
 
 class _ProcessPool:
-    """`n` worker processes (``python -m parajax._sweep --worker``), each
+    """`n` worker processes (`_worker_main` in a fresh interpreter), each
     solving one chunk at a time. Tasks and results travel as length-prefixed
     pickles over the workers' stdin/stdout. Unlike multiprocessing's spawn,
     the workers never re-import the caller's ``__main__``, so a plain script
@@ -821,7 +821,7 @@ class _ProcessPool:
             env["PARAJAX_CACHE_DIR"] = cache
         self.procs = [
             subprocess.Popen(
-                [sys.executable, "-m", "parajax._sweep", "--worker"],
+                [sys.executable, "-c", "from parajax._sweep import _worker_main; _worker_main()"],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
                 env=env,
@@ -1063,9 +1063,3 @@ def sweep(
             bar.close()
     return open_sweep(store)
 
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    if sys.argv[1:] == ["--worker"]:
-        _worker_main()
