@@ -249,8 +249,20 @@ def simulate(
     n = int(np.prod(shape)) if shape else 1
     y_flat = jnp.broadcast_to(y0, shape + (N_STATE,)).reshape(n, N_STATE)
     solver = _default_solver() if solver is None else solver
+    # Times and tolerances go in as arrays (traced), so one compilation serves
+    # every t1, rtol and atol; only shapes, the solver and max_steps are static.
+    f64 = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     ys, code, t_end, nsteps = _solve_flat(
-        sys_flat, y_flat, ts, t0, t1, rtol, atol, dt0, solver, int(max_steps)
+        sys_flat,
+        y_flat,
+        ts,
+        jnp.asarray(t0, f64),
+        jnp.asarray(t1, f64),
+        jnp.asarray(rtol, f64),
+        jnp.asarray(atol, f64),
+        None if dt0 is None else jnp.asarray(dt0, f64),
+        solver,
+        int(max_steps),
     )
     sys_b = unflatten_batch(sys_flat, shape)
     return Trajectory(
