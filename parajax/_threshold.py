@@ -183,7 +183,36 @@ def _make_solvers():
             return jax.vmap(lambda a, b, c: one(a, b, c, None))(system, s, d)
         return jax.vmap(one)(system, s, d, dd)
 
-    return classify_flat, functional_jvp
+    return _padded(classify_flat), _padded(functional_jvp)
+
+
+def _padded(fn):
+    """Call `fn` on batches padded to the next power of two (>= 2), repeating
+    the last member, and cut the outputs back: the search calls its solves
+    with many batch sizes (scan, probes, Newton steps, members still
+    running), and padding keeps the number of distinct compilations small.
+    Members never interact, so padding does not change any result."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    def pad(x, n, m):
+        if not eqx.is_array(x) and not isinstance(x, np.ndarray):
+            return x
+        x = jnp.asarray(x)
+        if x.ndim == 0 or x.shape[0] != n or m == n:
+            return x
+        return jnp.concatenate([x, jnp.repeat(x[-1:], m - n, axis=0)], axis=0)
+
+    def wrapped(system, s, d, *rest):
+        n = int(np.shape(s)[0])
+        m = max(2, 1 << (n - 1).bit_length())
+        system_p = jax.tree_util.tree_map(lambda x: pad(x, n, m), system)
+        rest = tuple(pad(r, n, m) if isinstance(r, (np.ndarray, jax.Array)) else r for r in rest)
+        out = fn(system_p, pad(s, n, m), pad(d, n, m), *rest)
+        return jax.tree_util.tree_map(lambda y: y[:n], out)
+
+    return wrapped
 
 
 _SOLVERS = None
@@ -593,8 +622,8 @@ def minimal_seed(
         g = np.zeros(theta.size)
         for j in range(theta.size):
             f, dfs, dfd = functional_jvp(sys1, np.array([s]), d[None], D[:, j][None], *fargs)
-            solves += 1
-            solves_total += 1
+            solves += 2  # two tangent solves: d/ds and d/dd
+            solves_total += 2
             g[j] = -float(dfd[0]) / float(dfs[0]) if float(dfs[0]) != 0 else 0.0
         if not np.all(np.isfinite(g)):
             break

@@ -15,10 +15,15 @@ TS = np.linspace(450.0, 600.0, 31)  # coarse late window for the reference
 
 
 def final_motion(system, pitch_deg, lateral_deg):
-    """Final motion codes of a batch of disturbances (degrees), at t* = 600."""
-    y0 = pj.disturb(system, np.radians(pitch_deg), np.radians(lateral_deg))
+    """Final motion codes of a batch of disturbances (degrees), at t* = 600.
+    Batches are padded to a multiple of 64 so that few shapes are compiled."""
+    pitch_deg, lateral_deg = np.broadcast_arrays(np.asarray(pitch_deg, float), np.asarray(lateral_deg, float))
+    n = pitch_deg.size
+    m = -(-n // 64) * 64
+    pad = lambda x: np.concatenate([x.ravel(), np.full(m - n, x.ravel()[-1])])  # noqa: E731
+    y0 = pj.disturb(system, np.radians(pad(pitch_deg)), np.radians(pad(lateral_deg)))
     traj = pj.simulate(system, y0, T1, ts=TS)
-    return np.asarray(pj.classify(traj, late_fraction=1.0).motion)
+    return np.asarray(pj.classify(traj, late_fraction=1.0).motion)[:n]
 
 
 def brute_threshold(system, dirs, target, max_deg=60.0, n=8, rounds=4):
