@@ -184,6 +184,37 @@ def _step_coning(out):
     return files, rows
 
 
+def _step_threshold(out):
+    import math
+
+    from . import presets
+    from ._threshold import find_threshold
+
+    system = presets.white_wolf()
+    half = math.degrees(float(system.alpha0)) / 2.0
+    rows = []
+    for direction in ("-pitch", "pitch"):
+        res = find_threshold(system, direction, "pitch")
+        thr = float(res.threshold_deg)
+        rel = abs(thr - half) / half
+        ok = rel <= 0.1
+        rows.append(
+            {
+                "section": "large-disturbance",
+                "name": f"rule of thumb: pitch jump beyond alpha0/2 ({direction} direction)",
+                "paper": half,
+                "parajax": thr,
+                "unit": "deg",
+                "rel_diff": rel,
+                "verdict": "reproduced" if ok else "differs: see errata",
+                "link": None if ok else "docs/sweeps.md",
+                "note": f"find_threshold, {int(res.solves)} solves, verified at t* = 600: "
+                f"{bool(res.verified)}; the paper states a rule of thumb, not a computed value",
+            }
+        )
+    return [], rows
+
+
 def steps() -> list[tuple[str, Callable]]:
     """The ordered reproduction steps (name, fn(out) -> (files, rows))."""
     return [
@@ -191,6 +222,7 @@ def steps() -> list[tuple[str, Callable]]:
         ("Figs. 3-5 design charts, stability numbers", _step_charts),
         ("Figs. 6-9 large disturbances", _step_large),
         ("Fig. 11, Tables 1-2, coning numbers", _step_coning),
+        ("pitch-transition thresholds", _step_threshold),
     ]
 
 
@@ -220,6 +252,18 @@ def _fmt(v):
     return str(v)
 
 
+_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _link(target: str, from_dir: str) -> str:
+    """A repo-relative docs link made relative to the report's folder (in a
+    source checkout); otherwise left repo-relative."""
+    full = os.path.join(_ROOT, target)
+    if os.path.exists(full):
+        return os.path.relpath(full, from_dir)
+    return target
+
+
 def write_report_md(path, rows, files, meta):
     lines = [
         "# parajax reproduction of White & Wolf (1968)",
@@ -246,7 +290,7 @@ def write_report_md(path, rows, files, meta):
             ]
         verdict = r["verdict"]
         if r.get("link"):
-            verdict = f"[{verdict}]({r['link']})"
+            verdict = f"[{verdict}]({_link(r['link'], os.path.dirname(os.path.abspath(path)))})"
         lines.append(
             f"| {r['name']} | {_fmt(r['paper'])} | {_fmt(r['parajax'])} | {r.get('unit', '')} | "
             f"{_fmt(r['rel_diff'])} | {verdict} | {r.get('note', '')} |"
