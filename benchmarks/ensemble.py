@@ -219,7 +219,7 @@ def worker(args):
     import parajax as pj  # noqa: F401
 
     system, y0 = workload(args.n)
-    fast_path(system, y0[: min(args.n, args.chunk)], chunk_size=args.chunk)  # compile
+    fast_path(system, y0, chunk_size=args.chunk)  # compile
     dt, tr = timed(lambda: fast_path(system, y0, chunk_size=args.chunk).state, reps=args.reps)
     res = {"devices": len(jax.devices()), "traj_per_s": args.n / dt, "wall_s": dt}
     if args.worker_naive:
@@ -236,7 +236,9 @@ def run_worker(n, chunk, devices, pin_one_core, naive=False, reps=2):
     env = dict(os.environ)
     env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--n", str(n),
-           "--chunk", str(chunk), "--reps", str(reps)]
+           "--reps", str(reps)]
+    if chunk is not None:
+        cmd += ["--chunk", str(chunk)]
     if naive:
         cmd.append("--worker-naive")
     if pin_one_core:
@@ -260,11 +262,65 @@ def cli_cache_check():
     return {"cli_first_s": times[0], "cli_second_s": times[1], "cache_entries": nfiles}
 
 
+def effective_chunk():
+    import jax
+
+    from parajax import _ensemble as E
+
+    ndev = len(jax.devices())
+    cpu = jax.devices()[0].platform == "cpu"
+    return (E._CPU_CHUNK if cpu else E._ACCEL_CHUNK) * ndev
+
+
+def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
+    """Cost split of the fast path on this machine.
+
+    vf_ns: one vector-field evaluation per member, (12, lanes) layout, timed
+    alone (200 chained evaluations over the whole batch). lane_step_ns: wall
+    time of the fast path per lane per loop iteration (a lane is busy or
+    idle; the loop of a chunk runs max-steps-of-the-chunk iterations).
+    A Tsit5 step costs 6 evaluations, so vf_fraction = 6 vf_ns / lane_step_ns
+    and the rest is solver overhead (stage sums, error norm, controller,
+    events, loop). lockstep_waste = lanes x iterations / sum of steps.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    import parajax as pj
+    from parajax import _ensemble as E
+
+    n = y0.shape[0]
+    yT = jnp.asarray(y0.T)
+    out = {}
+    for name, vf in (("vf_ns_fast", E._poly_vf(system)),
+                     ("vf_ns_generic", E._generic_vf(system, None))):
+        g = jax.jit(lambda x, vf=vf: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
+        jax.block_until_ready(g(yT))
+        d, _ = timed(lambda: g(yT), reps=3)
+        out[name] = d / 200 / n * 1e9
+    ndev = len(jax.devices())
+    chunk = args.chunk or effective_chunk()
+    order = np.argsort(E._disturbance_size(y0), kind="stable")
+    lane_iters = 0
+    for start in range(0, n, chunk):
+        idx = order[start:start + chunk]
+        lane_iters += E.bucket_size(idx.size, ndev, chunk) * int(steps[idx].max())
+    out["lockstep_waste"] = lane_iters / float(steps.sum())
+    out["lockstep_waste_unsorted"] = n * float(steps.max()) / float(steps.sum())
+    # per lane-iteration cost in core-seconds (all devices' cores busy)
+    out["lane_step_ns"] = dt_fast * min(ndev, os.cpu_count() or 1) / lane_iters * 1e9
+    out["vf_fraction"] = 6 * out["vf_ns_fast"] / out["lane_step_ns"]
+    if naive_tps:
+        out["naive_lane_step_ns"] = 1e9 / naive_tps / naive_steps_max
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=4096, help="ensemble size (default 4096)")
-    ap.add_argument("--chunk", type=int, default=4096, help="simulate_ensemble chunk_size")
-    ap.add_argument("--scipy-n", type=int, default=16, help="cases run through scipy")
+    ap.add_argument("--chunk", type=int, default=None,
+                    help="simulate_ensemble chunk_size (default: the library's)")
+    ap.add_argument("--scipy-n", type=int, default=32, help="cases run through scipy")
     ap.add_argument("--ref-n", type=int, default=32, help="cases with a tight reference")
     ap.add_argument("--reps", type=int, default=2, help="timed repetitions (best kept)")
     ap.add_argument("--json", action="store_true", help="print one JSON line")
@@ -276,10 +332,12 @@ def main(argv=None):
     ap.add_argument("--techniques", action="store_true",
                     help="also time the fast path with each technique switched off")
     ap.add_argument("--cli-cache", action="store_true", help="time two CLI runs (cache)")
+    ap.add_argument("--profile", action="store_true",
+                    help="where the time goes: vector field, solver overhead, lockstep")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-naive", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.n < 1 or args.chunk < 1:
+    if args.n < 1 or (args.chunk is not None and args.chunk < 1):
         ap.error("--n and --chunk must be positive")
     if args.worker:
         return worker(args)
@@ -291,20 +349,26 @@ def main(argv=None):
     import parajax as pj
 
     load0 = os.getloadavg()[0]
-    res = {"n": args.n, "t1": T1, "rtol": RTOL, "atol": ATOL, "chunk_size": args.chunk}
+    res = {"n": args.n, "t1": T1, "rtol": RTOL, "atol": ATOL,
+           "chunk_size": args.chunk or effective_chunk()}
     system, y0 = workload(args.n)
     n_sub = min(args.scipy_n, args.n)
 
     # 1. parajax fast path. First call = compile + run; then steady state.
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     jax.block_until_ready(fast_path(system, y0, chunk_size=args.chunk).state)
-    first = time.perf_counter() - t
+    first, first_cpu = time.perf_counter() - t, time.process_time() - c
+    c = time.process_time()
     dt_fast, tr = timed(lambda: fast_path(system, y0, chunk_size=args.chunk), reps=args.reps)
+    run_cpu = (time.process_time() - c) / args.reps
     fast_final = np.asarray(tr.state[:, -1])
     steps = np.asarray(tr.num_steps)
     codes = np.asarray(tr.result)
     res["compile_s"] = max(first - dt_fast, 0.0)
     res["first_call_s"] = first
+    # CPU seconds spent compiling (first call's CPU time minus a steady call's):
+    # much less sensitive than wall time to other users of a shared machine.
+    res["compile_cpu_s"] = max(first_cpu - run_cpu, 0.0)
     res["steps_mean"] = float(steps.mean())
     res["steps_max"] = int(steps.max())
     res["all_success"] = bool(np.all(codes == pj.Result.success))
@@ -341,9 +405,13 @@ def main(argv=None):
         res["global_err_naive_vmap"] = float(np.max(np.abs(nfinal[:n_ref] - ref)))
         m = min(n_ref, n_sub)
         res["global_err_scipy"] = float(np.max(np.abs(sfinal[:m] - ref[:m])))
+        # scipy's RK45 (Dormand-Prince) takes other steps than Tsit5, so in the
+        # neutrally stable lateral mode (Eq. 30) the two differ by their global
+        # errors, not by the local tolerance. Its check: it is as accurate as
+        # naive_vmap against the tight reference (within a factor of 3).
         res["agree"] = bool(
             res["agree_parajax_vs_naive_max_ratio"] <= 1.0
-            and res["agree_scipy_vs_naive_max_ratio"] <= 1.0
+            and res["global_err_scipy"] <= 3.0 * res["global_err_naive_vmap"]
         )
         res["ratio_vs_scipy"] = tps["parajax"] / tps["scipy"]
         res["ratio_vs_naive_vmap"] = tps["parajax"] / tps["naive_vmap"]
@@ -367,26 +435,30 @@ def main(argv=None):
         }
 
     if args.techniques:
-        tech = {}
-        for name, kw in [
-            ("all_on", {}),
-            ("no_sort", {"sort": False}),
-            ("generic_vector_field", {"fast_vector_field": False}),
-            ("one_device", {"devices": 1}),
-            ("chunk_1024", {"chunk_size": 1024}),
-            ("chunk_512", {"chunk_size": 512}),
-        ]:
-            kw = {"chunk_size": args.chunk, **kw}
-            fast_path(system, y0, **kw)
-            d, _ = timed(lambda kw=kw: fast_path(system, y0, **kw).state, reps=args.reps)
-            tech[name] = args.n / d
-        res["techniques_traj_per_s"] = tech
+        variants = {
+            "all_on": {},
+            "no_sort": {"sort": False},
+            "generic_vector_field": {"fast_vector_field": False},
+            "one_device": {"devices": 1},
+            "chunk_4096": {"chunk_size": 4096},
+            "chunk_1024": {"chunk_size": 1024},
+            "chunk_256": {"chunk_size": 256},
+        }
+        best = {}
+        for kw in variants.values():  # compile every variant first
+            fast_path(system, y0, **{"chunk_size": args.chunk, **kw})
+        for _ in range(max(args.reps, 2)):  # interleaved rounds: load drifts hit all
+            for name, kw in variants.items():
+                kw = {"chunk_size": args.chunk, **kw}
+                d, _ = timed(lambda kw=kw: fast_path(system, y0, **kw).state)
+                best[name] = min(best.get(name, math.inf), d)
+        res["techniques_traj_per_s"] = {k: args.n / v for k, v in best.items()}
 
     if args.scaling:
         sc = []
         for n in (256, 1024, 4096, 16384, 65536):
             s_sys, s_y0 = workload(n)
-            fast_path(s_sys, s_y0[: min(n, args.chunk)], chunk_size=args.chunk)
+            fast_path(s_sys, s_y0[: min(n, 4096)], chunk_size=args.chunk)
             d, _ = timed(lambda: fast_path(s_sys, s_y0, chunk_size=args.chunk).state)
             sc.append({"n": n, "traj_per_s": n / d, "peak_rss_mib": peak_rss_mib()})
         res["scaling"] = sc
@@ -402,6 +474,10 @@ def main(argv=None):
 
     if args.cli_cache:
         res["cli_cache"] = cli_cache_check()
+
+    if args.profile:
+        res["profile"] = profile(system, y0, steps, args, dt_fast,
+                                 tps.get("naive_vmap"), res.get("naive_steps_max"))
 
     res["peak_rss_mib"] = peak_rss_mib()
     res["devices"] = [str(d) for d in jax.devices()]

@@ -52,8 +52,10 @@ from ._system import System
 __all__ = ["simulate_ensemble", "bucket_size"]
 
 _RUNNING = -1
-_UNROLL = False
+_UNROLL = False  # unrolled stages: measured slower and 2x the compile time
 _MIN_BUCKET = 64
+_CPU_CHUNK = 256  # lanes per device
+_ACCEL_CHUNK = 65536
 
 # Tsit5 tableau (Tsitouras 2011), taken from diffrax so both paths use the
 # very same coefficients.
@@ -180,6 +182,12 @@ def _events(y, system):
     return out, bad | big
 
 
+def _wsum(c, K):
+    # A (7,) x (7, 12, W) contraction; measured 20x faster on CPU than the
+    # same sum written elementwise with traced coefficients.
+    return jnp.tensordot(c, K, axes=1)
+
+
 def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, final_only):
     """Integrate W lanes; y0 (12, W); ts (S,) strictly increasing, in [t0, t1].
 
@@ -246,12 +254,12 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
             K = jnp.zeros((7,) + y.shape, dtype).at[0].set(f)
 
             def stage(m, K):
-                yi = y + h * jnp.tensordot(A_pad[m], K, axes=1)
+                yi = y + h * _wsum(A_pad[m], K)
                 return K.at[m].set(vf(yi))
 
             K = jax.lax.fori_loop(1, 7, stage, K)
-            y1 = y + h * jnp.tensordot(B_arr, K, axes=1)
-            yerr = h * jnp.tensordot(E_arr, K, axes=1)
+            y1 = y + h * _wsum(B_arr, K)
+            yerr = h * _wsum(E_arr, K)
             k_last = K[6]
         finite = jnp.all(jnp.isfinite(y1), axis=0)
         ysafe = jnp.where(finite, y1, y)
@@ -364,7 +372,7 @@ def simulate_ensemble(
     atol: float = 1e-10,
     dt0: float | None = 0.01,
     max_steps: int = 200_000,
-    chunk_size: int = 4096,
+    chunk_size: int | None = None,
     sort: bool = True,
     devices: int | None = None,
     dtype=None,
@@ -377,7 +385,10 @@ def simulate_ensemble(
     Performance options:
         chunk_size: lanes integrated together (per call of the compiled
             kernel). Bounds memory (about 1.2 kB + 96 B per save time per lane)
-            and the lockstep waste of an adaptive vectorised loop.
+            and the lockstep waste of an adaptive vectorised loop. Default:
+            256 per device on a CPU (a chunk's stage buffers then stay in
+            cache; measured fastest, see benchmarks/README.md), 65536 per
+            device on an accelerator.
         sort: order members by disturbance size before chunking, so that
             members needing similar step counts share a chunk.
         devices: number of JAX devices to split each chunk over (default:
@@ -400,7 +411,7 @@ def simulate_ensemble(
         raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
     if not (0 < rtol < 1 and 0 < atol < 1):
         raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
-    if int(chunk_size) < 1:
+    if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
     if dt0 is not None and not (np.isfinite(dt0) and dt0 > 0):
         raise ValueError(f"dt0 must be a positive number or None, got {dt0}")
@@ -426,6 +437,10 @@ def simulate_ensemble(
     if not 1 <= ndev <= ndev_all:
         raise ValueError(f"devices must be in [1, {ndev_all}], got {devices}")
 
+    if chunk_size is None:
+        cpu = jax.devices()[0].platform == "cpu"
+        chunk_size = (_CPU_CHUNK if cpu else _ACCEL_CHUNK) * ndev
+    chunk_size = int(chunk_size)
     shape = tuple(np.broadcast_shapes(tree_batch_shape(system), y0.shape[:-1]))
     n = int(np.prod(shape)) if shape else 1
     y_flat = np.broadcast_to(y0, shape + (N_STATE,)).reshape(n, N_STATE)
@@ -476,10 +491,10 @@ def simulate_ensemble(
         out_code[idx] = c[:m]
         out_steps[idx] = s[:m]
 
-    for start in range(0, n, int(chunk_size)):
-        idx = order[start : start + int(chunk_size)]
+    for start in range(0, n, chunk_size):
+        idx = order[start : start + chunk_size]
         m = idx.shape[0]
-        W = bucket_size(m, ndev, int(chunk_size))
+        W = bucket_size(m, ndev, chunk_size)
         pad = np.concatenate([idx, np.full(W - m, idx[-1])])  # pad with a copy
         yc = jnp.asarray(y_flat[pad].T, dtype)
         dc = [
