@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+
 import tomllib
 
 from ._cli_common import CLIError, emit_json
@@ -50,10 +51,19 @@ def register(sub) -> None:
     )
     p.add_argument("spec", help="design spec (TOML); see examples/design_margin.toml")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--plot", default=None, metavar="PNG",
-                   help="write the contour plot with the optimiser path here")
-    p.add_argument("--grid", type=int, default=0, metavar="N",
-                   help="also run an N x N grid search and report its best point")
+    p.add_argument(
+        "--plot",
+        default=None,
+        metavar="PNG",
+        help="write the contour plot with the optimiser path here",
+    )
+    p.add_argument(
+        "--grid",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also run an N x N grid search and report its best point",
+    )
     p.set_defaults(func=run)
 
 
@@ -99,9 +109,7 @@ def load_spec(path: str):
         if key in _TOP:
             continue
         if key not in _TABLES:
-            raise CLIError(
-                f"{path}: unknown table '{key}'; allowed: {', '.join(sorted(_TABLES))}"
-            )
+            raise CLIError(f"{path}: unknown table '{key}'; allowed: {', '.join(sorted(_TABLES))}")
         if not isinstance(val, dict):
             raise CLIError(f"{path}: '{key}' must be a table")
         allowed = _TABLES[key]
@@ -116,8 +124,11 @@ def load_spec(path: str):
         if need not in doc:
             raise CLIError(f"{path}: missing table [{need}]")
     canopy, payload = doc["canopy"], doc["payload"]
-    for tname, tab, key in (("canopy", canopy, "mass"), ("canopy", canopy, "diameter"),
-                            ("payload", payload, "mass")):
+    for tname, tab, key in (
+        ("canopy", canopy, "mass"),
+        ("canopy", canopy, "diameter"),
+        ("payload", payload, "mass"),
+    ):
         if key not in tab:
             raise CLIError(f"{path}: key '{tname}.{key}': missing required key")
     design = doc["design"]
@@ -172,7 +183,10 @@ def load_spec(path: str):
                 raise CLIError(f"{path}: key 'aero.porosity_table.{c}': missing required key")
             vals[c] = _numlist(path, f"aero.porosity_table.{c}", tab[c])
         model = d.PorosityTable(
-            vals["porosity"], vals["C_T0"], np.radians(vals["alpha0_deg"]), vals["C_Na"],
+            vals["porosity"],
+            vals["C_T0"],
+            np.radians(vals["alpha0_deg"]),
+            vals["C_Na"],
             vals["C_Ta"],
         )
     else:
@@ -200,21 +214,27 @@ def load_spec(path: str):
     objective = d.objective_from_spec(obj_spec)
     opt = doc.get("optimizer", {})
     options = {}
-    for key, cast, lo in (("steps", int, 1), ("starts", int, 1), ("seed", int, 0),
-                          ("outer", int, 1)):
+    for key, cast, lo in (
+        ("steps", int, 1),
+        ("starts", int, 1),
+        ("seed", int, 0),
+        ("outer", int, 1),
+    ):
         if key in opt:
             v = opt[key]
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise CLIError(f"{path}: key 'optimizer.{key}': expected an integer >= {lo}, "
-                               f"got {v!r}")
+                raise CLIError(
+                    f"{path}: key 'optimizer.{key}': expected an integer >= {lo}, got {v!r}"
+                )
             options[key] = cast(v)
     for key in ("learning_rate", "penalty"):
         if key in opt:
             options[key] = _num(path, f"optimizer.{key}", opt[key], lo=0.0, lo_open=True)
     name = opt.get("name", "adam")
     if name not in _OPTIMIZERS:
-        raise CLIError(f"{path}: key 'optimizer.name': must be one of {', '.join(_OPTIMIZERS)}, "
-                       f"got {name!r}")
+        raise CLIError(
+            f"{path}: key 'optimizer.name': must be one of {', '.join(_OPTIMIZERS)}, got {name!r}"
+        )
     if name != "adam":
         import optax
 

@@ -362,8 +362,14 @@ class Problem(eqx.Module):
         variable = "line_length" if line_length is not None else "slenderness"
         unit = " m" if variable == "line_length" else ""
         self.variable = variable
-        xb = _bounds(variable, line_length if line_length is not None else slenderness,
-                     0.0, math.inf, lo_open=True, unit=unit)
+        xb = _bounds(
+            variable,
+            line_length if line_length is not None else slenderness,
+            0.0,
+            math.inf,
+            lo_open=True,
+            unit=unit,
+        )
         pb = _bounds("porosity", porosity, 0.0, 1.0, hi_open=True)
         self.box = jnp.array([xb, pb], dtype=float)
         vlo = 0.0 if V0_min is None else float(V0_min)
@@ -624,8 +630,7 @@ class Weighted(AbstractObjective):
         self.weights = _f(weights)
         if self.weights.shape[-1:] != (len(terms),):
             raise ValueError(
-                f"Weighted: need one weight per term ({len(terms)}), got shape "
-                f"{self.weights.shape}"
+                f"Weighted: need one weight per term ({len(terms)}), got shape {self.weights.shape}"
             )
 
     def _as_weighted(self):
@@ -803,9 +808,21 @@ def _raw(problem, objective):
 
 def _scales(problem, objective, u0):
     """Typical gradient size (infinity norm in unit coordinates) of the score
-    and of each constraint at the starts (median over starts)."""
-    jac = jax.vmap(jax.jacfwd(_raw(problem, objective)))(u0)  # (n, 1 + n_con, 2)
-    mag = jnp.nanmedian(jnp.max(jnp.abs(jac), axis=-1), axis=0)
+    and of each constraint at the starts (median over starts).
+
+    Only an order of magnitude is needed, so central differences with a step
+    of 1e-3 of the box are used: they reuse the primal graph, which keeps the
+    compilation small (a forward-mode Jacobian would add a third copy of the
+    physics to the compiled optimiser).
+    """
+    h = 1e-3
+    offsets = jnp.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
+    # points stay inside the box so the interpolation tables are not left
+    pts = jnp.clip(u0[:, None, :], h, 1.0 - h) + offsets[None]  # (n, 4, 2)
+    vals = jax.vmap(jax.vmap(_raw(problem, objective)))(pts)  # (n, 4, 1 + n_con)
+    d_x = (vals[:, 0] - vals[:, 1]) / (2 * h)
+    d_l = (vals[:, 2] - vals[:, 3]) / (2 * h)
+    mag = jnp.nanmedian(jnp.maximum(jnp.abs(d_x), jnp.abs(d_l)), axis=0)
     s_f = jnp.where(jnp.isfinite(mag[0]) & (mag[0] > 0), mag[0], 1.0)
     # a constraint whose value hardly changes over the box (fixed
     # coefficients: V0 does not depend on porosity) keeps a floor, so it is
@@ -824,23 +841,21 @@ def _solve_one(problem, objective, u0, optimizer, steps, outer, rho, scales):
     def step(carry, k):
         u, state, mu = carry
         (_, (score, g, gs, viol)), grad = vg(u, mu, scales)
+        # projected gradient of the (scaled) augmented Lagrangian at u
+        pg = jnp.max(jnp.abs(u - jnp.clip(u - grad, 0.0, 1.0)))
         updates, state = optimizer.update(grad, state, u)
         u_new = jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0)
         # multiplier update at the end of each inner block
         upd = (k + 1) % inner == 0
         mu = jnp.where(upd, jnp.maximum(0.0, mu + rho * gs), mu)
-        return (u_new, state, mu), (u, score, viol)
+        return (u_new, state, mu), (u, score, g, viol, pg)
 
     mu0 = jnp.zeros((n_con,))
     carry = (u0, optimizer.init(u0), mu0)
-    (u, _, mu), (path, scores, viols) = jax.lax.scan(step, carry, jnp.arange(steps))
-    (_, (score, g, _, viol)), grad = vg(u, mu, scales)
-    # projected gradient of the (scaled) augmented Lagrangian, unit coordinates
-    pg = u - jnp.clip(u - grad, 0.0, 1.0)
-    path = jnp.concatenate([path, u[None]], axis=0)
-    scores = jnp.concatenate([scores, score[None]])
-    viols = jnp.concatenate([viols, viol[None]])
-    return u, score, g, viol, jnp.max(jnp.abs(pg)), path, scores, viols
+    # steps + 1 evaluations: the last one only records the final point (its
+    # update is discarded), so the physics is compiled once, not twice
+    _, (path, scores, gs_, viols, pgs) = jax.lax.scan(step, carry, jnp.arange(steps + 1))
+    return path[-1], scores[-1], gs_[-1], viols[-1], pgs[-1], path, scores, viols
 
 
 def _starts_unit(problem, starts, seed) -> jnp.ndarray:
@@ -993,7 +1008,8 @@ def optimize(
     if violated:
         parts = [_violation_text(problem, n, ev) for n in violated]
         message = (
-            "infeasible: no (L, porosity) in the box meets " + "; ".join(parts)
+            "infeasible: no (L, porosity) in the box meets "
+            + "; ".join(parts)
             + f" (closest point found: L = {float(ev.L):.4g} m, porosity = "
             f"{float(ev.porosity):.4g}, V0 = {float(ev.V0):.4g} m/s)"
         )
@@ -1003,8 +1019,9 @@ def optimize(
     else:
         objective_value = float(score[best])
         message = (
-            "converged" if conv[best] else
-            f"not converged: projected gradient {pgn[best]:.2e} > gtol {gtol:g}"
+            "converged"
+            if conv[best]
+            else f"not converged: projected gradient {pgn[best]:.2e} > gtol {gtol:g}"
         )
     return DesignResult(
         feasible=not violated,
@@ -1121,8 +1138,11 @@ def _grid_eval(problem, objective, X, LAM):
     return jax.vmap(one)(X, LAM)
 
 
-def grid_search(problem: Problem, objective: Any = "margin", n: int | tuple[int, int] = 201,
-                ) -> GridResult:
+def grid_search(
+    problem: Problem,
+    objective: Any = "margin",
+    n: int | tuple[int, int] = 201,
+) -> GridResult:
     """Evaluate the objective on an n x n grid over the box (vmapped, in
     fixed-size chunks of 8192 points: one compilation for any n).
 
@@ -1148,8 +1168,12 @@ def grid_search(problem: Problem, objective: Any = "margin", n: int | tuple[int,
     flat_x = np.concatenate([flat_x, np.full(pad, flat_x[0])])
     flat_l = np.concatenate([flat_l, np.full(pad, flat_l[0])])
     parts = [
-        _grid_eval(problem, objective, jnp.asarray(flat_x[i : i + _GRID_CHUNK]),
-                   jnp.asarray(flat_l[i : i + _GRID_CHUNK]))
+        _grid_eval(
+            problem,
+            objective,
+            jnp.asarray(flat_x[i : i + _GRID_CHUNK]),
+            jnp.asarray(flat_l[i : i + _GRID_CHUNK]),
+        )
         for i in range(0, flat_x.size, _GRID_CHUNK)
     ]
     score, V0, g = (np.concatenate([np.asarray(pt[k]) for pt in parts])[:n_pts] for k in range(3))
@@ -1212,6 +1236,15 @@ class ParetoFront:
     feasible: np.ndarray
 
 
+@eqx.filter_jit
+def _term_grid(problem, objectives, X, LAM):
+    def one(x, lam):
+        ev = problem.evaluate(x, lam)
+        return jnp.stack([t.value(ev) for t in objectives])
+
+    return jax.vmap(one)(X, LAM)
+
+
 def pareto_front(
     problem: Problem,
     objectives: Sequence[AbstractObjective] | None = None,
@@ -1246,10 +1279,15 @@ def pareto_front(
     if len(objectives) != 2:
         raise ValueError(f"pareto_front needs exactly two objectives, got {len(objectives)}")
     if scales is None:
+        xs = np.linspace(*problem.x_bounds, 41)
+        ls = np.linspace(*problem.porosity_bounds, 41)
+        X, LAM = np.meshgrid(xs, ls, indexing="ij")
+        vals = np.asarray(
+            _term_grid(problem, objectives, jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel()))
+        )
         scales = []
-        for obj in objectives:
-            gr = grid_search(problem, obj, 41)
-            v = gr.objective[np.isfinite(gr.objective)]
+        for v in vals.T:
+            v = v[np.isfinite(v)]
             span = float(v.max() - v.min()) if v.size else 1.0
             scales.append(span if span > 0 else 1.0)
     scales = np.asarray(scales, dtype=float)
@@ -1331,8 +1369,14 @@ def plot_contour(
     cs = ax.contourf(X, LAM, Z, levels=levels, cmap="viridis")
     ax.figure.colorbar(cs, ax=ax, label=_objective_label(objective))
     if not grid.feasible_mask.all():
-        ax.contourf(X, LAM, (~grid.feasible_mask).astype(float), levels=[0.5, 1.5],
-                    colors="none", hatches=["///"])
+        ax.contourf(
+            X,
+            LAM,
+            (~grid.feasible_mask).astype(float),
+            levels=[0.5, 1.5],
+            colors="none",
+            hatches=["///"],
+        )
     for name, gj in zip(grid.constraint_names, grid.constraints):
         if np.nanmin(gj) < 0 < np.nanmax(gj):
             c = ax.contour(X, LAM, gj, levels=[0.0], colors="red", linewidths=1.5)
@@ -1342,21 +1386,53 @@ def plot_contour(
         if all_paths:
             for k in range(result.starts["path_L"].shape[0]):
                 if k != result.best:
-                    ax.plot(result.starts["path_L"][k], result.starts["path_porosity"][k],
-                            color="white", lw=0.7, alpha=0.6)
+                    ax.plot(
+                        result.starts["path_L"][k],
+                        result.starts["path_porosity"][k],
+                        color="white",
+                        lw=0.7,
+                        alpha=0.6,
+                    )
         ax.plot(h["L"], h["porosity"], color="white", lw=2.0, label="optimiser path")
         ax.plot(h["L"][0], h["porosity"][0], "o", color="white", ms=6)
         if all_paths:
-            ax.plot(result.starts["L0"], result.starts["porosity0"], "o", color="white",
-                    ms=3, alpha=0.7, label="starts")
-            ax.plot(result.starts["L"], result.starts["porosity"], ".", color="orange",
-                    ms=5, label="start end points")
+            ax.plot(
+                result.starts["L0"],
+                result.starts["porosity0"],
+                "o",
+                color="white",
+                ms=3,
+                alpha=0.7,
+                label="starts",
+            )
+            ax.plot(
+                result.starts["L"],
+                result.starts["porosity"],
+                ".",
+                color="orange",
+                ms=5,
+                label="start end points",
+            )
         if result.feasible:
-            ax.plot(result.L, result.porosity, "*", color="gold", mec="k", ms=16,
-                    label=f"optimum ({result.objective:.4g})")
+            ax.plot(
+                result.L,
+                result.porosity,
+                "*",
+                color="gold",
+                mec="k",
+                ms=16,
+                label=f"optimum ({result.objective:.4g})",
+            )
     if grid.feasible:
-        ax.plot(grid.best_L, grid.best_porosity, "x", color="red", ms=10, mew=2,
-                label=f"grid best ({grid.best_objective:.4g})")
+        ax.plot(
+            grid.best_L,
+            grid.best_porosity,
+            "x",
+            color="red",
+            ms=10,
+            mew=2,
+            label=f"grid best ({grid.best_objective:.4g})",
+        )
     ax.set_xlabel("line length L (m)")
     ax.set_ylabel(r"porosity $\lambda$")
     ax.set_xlim(xs.min(), xs.max())
@@ -1372,4 +1448,3 @@ def _objective_label(objective) -> str:
             return ("-" if t.sense == "min" else "") + t.name + (f" ({t.unit})" if t.unit else "")
         return "score = " + objective.describe()
     return objective.name
-

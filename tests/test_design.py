@@ -36,8 +36,13 @@ FIXED = dict(payload_mass=50.0, canopy_mass=2.5, diameter=5.0, line_mass_per_len
 
 
 def table_problem(**kw):
-    args = dict(FIXED, line_length=(2.0, 25.0), porosity=(0.0, 0.4), V0_max=8.0,
-                aero=d.PorosityTable(**TABLE))
+    args = dict(
+        FIXED,
+        line_length=(2.0, 25.0),
+        porosity=(0.0, 0.4),
+        V0_max=8.0,
+        aero=d.PorosityTable(**TABLE),
+    )
     args.update(kw)
     return d.Problem(**args)
 
@@ -66,8 +71,13 @@ def test_chain_matches_from_physical_and_hand_values():
     assert float(ev.froude) == pytest.approx(V0**2 / (9.80665 * L), rel=1e-13)
     assert float(ev.slenderness) == pytest.approx(5.0 / L, rel=1e-14)
     ref = pj.System.from_physical(
-        canopy_mass=m_c, payload_mass=50.0, diameter=5.0, line_length=L, V0=V0,
-        porosity=lam, aero=ev.system.aero,
+        canopy_mass=m_c,
+        payload_mass=50.0,
+        diameter=5.0,
+        line_length=L,
+        V0=V0,
+        porosity=lam,
+        aero=ev.system.aero,
     )
     for f in ("k", "i", "r_c", "r_ch", "C_T0"):
         assert float(getattr(ev.system, f)) == pytest.approx(float(getattr(ref, f)), rel=1e-12)
@@ -80,8 +90,12 @@ def test_chain_matches_from_physical_and_hand_values():
 def test_porosity_table_interpolates_through_rows():
     t = d.PorosityTable(**TABLE)
     c = t.columns(np.array(TABLE["porosity"]))
-    for key, col in (("C_T0", TABLE["C_T0"]), ("alpha0", TABLE["alpha0"]),
-                     ("C_Na", TABLE["C_Na"]), ("C_Ta", TABLE["C_Ta"])):
+    for key, col in (
+        ("C_T0", TABLE["C_T0"]),
+        ("alpha0", TABLE["alpha0"]),
+        ("C_Na", TABLE["C_Na"]),
+        ("C_Ta", TABLE["C_Ta"]),
+    ):
         np.testing.assert_allclose(np.asarray(c[key]), col, rtol=1e-12, atol=1e-14)
     # fixed coefficients do not change with porosity
     f = d.FixedCoefficients()
@@ -98,10 +112,12 @@ def test_design_gradients_match_central_differences(objective):
     for L, lam in ((3.0, 0.05), (7.5, 0.17), (15.0, 0.33)):
         g = np.array(grad(L, lam))
         hL, hl = 1e-5 * L, 1e-5
-        fd = np.array([
-            (f(L + hL, lam) - f(L - hL, lam)) / (2 * hL),
-            (f(L, lam + hl) - f(L, lam - hl)) / (2 * hl),
-        ])
+        fd = np.array(
+            [
+                (f(L + hL, lam) - f(L - hL, lam)) / (2 * hL),
+                (f(L, lam + hl) - f(L, lam - hl)) / (2 * hl),
+            ]
+        )
         assert np.all(np.isfinite(g))
         np.testing.assert_allclose(g, fd, rtol=1e-6)
 
@@ -164,8 +180,12 @@ def test_optimum_on_slanted_constraint_matches_boundary_search():
     def lam_b(L):
         return brentq(lambda lam: float(V0(L, lam)) - 8.0, 0.0, 0.4, xtol=1e-14)
 
-    ref = minimize_scalar(lambda L: -float(f(L, lam_b(L))), bounds=(2.5, 10.0),
-                          method="bounded", options={"xatol": 1e-7})
+    ref = minimize_scalar(
+        lambda L: -float(f(L, lam_b(L))),
+        bounds=(2.5, 10.0),
+        method="bounded",
+        options={"xatol": 1e-7},
+    )
     res = d.optimize(p, obj, starts=8)
     assert res.converged
     assert res.L == pytest.approx(ref.x, abs=2e-3)
@@ -180,8 +200,16 @@ def test_optimum_on_slanted_constraint_matches_boundary_search():
 def test_explicit_start_points_and_local_optima():
     p = fixed_problem()
     starts = np.array(
-        [[7.0, 0.0], [5.0, 0.4], [12.0, 0.05], [3.0, 0.3], [20.0, 0.38], [10.0, 0.2],
-         [15.0, 0.1], [24.0, 0.0]]
+        [
+            [7.0, 0.0],
+            [5.0, 0.4],
+            [12.0, 0.05],
+            [3.0, 0.3],
+            [20.0, 0.38],
+            [10.0, 0.2],
+            [15.0, 0.1],
+            [24.0, 0.0],
+        ]
     )
     res = d.optimize(p, "margin", starts=starts)
     np.testing.assert_allclose(res.starts["L0"], starts[:, 0], rtol=1e-12)
