@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 
 import tomllib
 
@@ -285,7 +286,7 @@ def run(args) -> int:
         emit_json(out)
     else:
         if not res.feasible:
-            print(res.message)
+            print(res.message, file=sys.stderr)
         for key in ("feasible", "converged", "L", "slenderness", "porosity", "objective", "V0"):
             v = out[key]
             print(f"{key:>12}: {v:.6g}" if isinstance(v, float) else f"{key:>12}: {v}")
