@@ -153,7 +153,8 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
             dt0,
             y,
             args=sys,
-            saveat=diffrax.SaveAt(ts=ts),
+            # the extra t1 save records where the member actually stopped
+            saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
             stepsize_controller=controller,
             event=event,
             max_steps=max_steps,
@@ -175,18 +176,20 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
         )
         # a non-finite state can also surface as a step-size failure
         code = jnp.where((code == Result.failed) & div_hit, Result.diverged, code).astype(jnp.int32)
-        ys = jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.inf)
-        t_end = sol.ts[-1] if False else _t_end(sol, ts, t1)
+        ys_ts, _ = sol.ys
+        ys = jnp.where(jnp.isfinite(ys_ts), ys_ts, jnp.inf)
+        t_end = _t_end(sol, t1)
         return ys, code, t_end, sol.stats["num_steps"]
 
     return jax.vmap(one)(system, y0)
 
 
-def _t_end(sol, ts, t1):
-    # Last save time whose state is finite (+inf fill marks the rest).
-    reached = jnp.all(jnp.isfinite(sol.ys), axis=-1)
-    last = jnp.max(jnp.where(reached, ts, -jnp.inf))
-    return jnp.where(sol.result == diffrax.RESULTS.successful, t1, last)
+def _t_end(sol, t1):
+    """Time the member reached: t1 on success, else where it stopped (the
+    event time, or the last accepted step on a solver failure)."""
+    t_stop = sol.ts[1][-1]
+    t_stop = jnp.where(jnp.isfinite(t_stop), t_stop, -jnp.inf)
+    return jnp.where(sol.result == diffrax.RESULTS.successful, t1, t_stop)
 
 
 def simulate(

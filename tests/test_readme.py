@@ -66,10 +66,13 @@ def test_cli_command_runs(cmd, tmp_path):
         args = args[:2] + ["--out", str(tmp_path / "out"), "--no-progress"]
     env = dict(os.environ, MPLBACKEND="Agg")
     cwd = ROOT
-    for flag in ("--out",):
+    # every output the command writes goes into the temporary folder
+    for flag in ("--out", "--plot"):
         if flag in args and args[1] != "reproduce":
             j = args.index(flag)
             args[j + 1] = str(tmp_path / os.path.basename(args[j + 1]))
+    if args[1] == "init":
+        args = args[:2] + [str(tmp_path / os.path.basename(args[2]))]
     r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=900, env=env)
     assert r.returncode == 0, f"{cmd}\n{r.stdout[-1500:]}\n{r.stderr[-1500:]}"
     if args[1] == "reproduce":
