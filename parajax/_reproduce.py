@@ -215,6 +215,87 @@ def _step_threshold(out):
     return [], rows
 
 
+def _step_inputs(out):
+    """Printed numbers that are data, not results: how parajax uses each."""
+    import math
+
+    from . import presets
+    from ._system import apparent_mass
+
+    rows = []
+
+    def add(name, paper, ours, note, verdict=None, link=None):
+        rel = None if ours is None else abs(ours - paper) / abs(paper)
+        if verdict is None:
+            verdict = "reproduced" if rel is not None and rel <= 0.01 else "differs: see errata"
+        rows.append(
+            {
+                "section": "input data (anchors and wind-tunnel/flight data)",
+                "name": name,
+                "paper": paper,
+                "parajax": ours,
+                "unit": "-",
+                "rel_diff": rel,
+                "verdict": verdict,
+                "link": link,
+                "note": note,
+            }
+        )
+
+    for lam, (pm, pi_) in ((0.0, (0.7, 0.23)), (0.4, (0.03, 0.04))):
+        B_m, B_i = (float(x) for x in apparent_mass(lam))
+        anchor = "anchor of the log-linear apparent_mass assumption (passes through it)"
+        add(f"B_m at {lam:.0%} porosity (Ref. 16)", pm, B_m, anchor)
+        add(f"B_i at {lam:.0%} porosity (Ref. 17)", pi_, B_i, anchor)
+    gone = "not reproducible: missing data"
+    data = "docs/coning.md"
+    add(
+        "measured C_Ta range lower end, Ref. 2",
+        -0.4,
+        None,
+        "wind-tunnel data; used as the Fig. 3 C_Ta",
+        gone,
+        "docs/errata.md",
+    )
+    add(
+        "measured C_Na range upper end, Ref. 2",
+        0.4,
+        None,
+        "wind-tunnel data",
+        gone,
+        "docs/errata.md",
+    )
+    sand = presets.get("sand-180600")
+    for name, paper, ours in (
+        ("SAND C_T0 (Ref. 2, porosity 0.042)", 0.8, float(sand.C_T0)),
+        ("SAND alpha0 deg (Ref. 2)", 19.0, math.degrees(float(sand.aero.alpha0))),
+        ("SAND C_Na (Ref. 2)", 0.2, float(sand.aero.C_Na)),
+    ):
+        add(
+            name,
+            paper,
+            None,
+            f"wind-tunnel datum, used as given by the SAND presets ({ours:g})",
+            gone,
+            data,
+        )
+    for name, paper in (
+        ("SAND nominal diameter, ft", 50.5),
+        ("SAND payload, lb", 700.0),
+        ("SAND canopy porosity (fully extended skirt), %", 14.3),
+    ):
+        add(
+            name,
+            paper,
+            None,
+            "flight-test datum; diameter and payload feed the rev/s "
+            "conversion of Table 2, porosity is not used",
+            gone,
+            data,
+        )
+    return [], rows
+
+
 def steps() -> list[tuple[str, Callable]]:
     """The ordered reproduction steps (name, fn(out) -> (files, rows))."""
     return [
@@ -223,6 +304,7 @@ def steps() -> list[tuple[str, Callable]]:
         ("Figs. 6-9 large disturbances", _step_large),
         ("Fig. 11, Tables 1-2, coning numbers", _step_coning),
         ("pitch-transition thresholds", _step_threshold),
+        ("input data", _step_inputs),
     ]
 
 

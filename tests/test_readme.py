@@ -76,5 +76,18 @@ def test_cli_command_runs(cmd, tmp_path):
     r = subprocess.run(args, cwd=cwd, capture_output=True, text=True, timeout=900, env=env)
     assert r.returncode == 0, f"{cmd}\n{r.stdout[-1500:]}\n{r.stderr[-1500:]}"
     if args[1] == "reproduce":
-        for name in ("report.md", "report.json", "fig2.png", "fig11.png", "table2.md"):
-            assert (tmp_path / "out" / name).exists(), name
+        import json
+
+        out = tmp_path / "out"
+        for name in ["report.md", "report.json", "table1.md", "table2.md"] + [
+            f"fig{n}.png" for n in (2, 3, 4, 5, 6, 7, 8, 9, 11)
+        ]:
+            assert (out / name).exists(), name
+        rows = json.loads((out / "report.json").read_text())["rows"]
+        assert rows and all(r["verdict"] for r in rows)
+        # the committed reproduction table must be what the code produces now
+        committed = (ROOT / "docs" / "reproduction.md").read_text()
+        for r in rows:
+            assert f"| {r['name']} |" in committed, f"docs/reproduction.md lacks {r['name']!r}"
+            line = next(ln for ln in committed.splitlines() if ln.startswith(f"| {r['name']} |"))
+            assert r["verdict"] in line, f"verdict of {r['name']!r} changed: {r['verdict']}"
