@@ -26,6 +26,31 @@ RUN = {"t1": 600.0, "n_late": 61}
 CHUNK = 32
 
 
+@pytest.fixture(scope="module", autouse=True)
+def shared_compilation_cache(tmp_path_factory):
+    """A persistent XLA cache shared by this process and the worker processes
+    it starts (subprocess CLI, local workers, Dask workers): the chunk solve
+    is compiled once instead of once per process."""
+    import jax
+
+    path = str(tmp_path_factory.mktemp("xla-cache"))
+    old_env = {k: os.environ.get(k) for k in ("JAX_COMPILATION_CACHE_DIR", "PARAJAX_CACHE_DIR",
+                                               "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}
+    old_cfg = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
+    os.environ.update({"JAX_COMPILATION_CACHE_DIR": path, "PARAJAX_CACHE_DIR": path,
+                       "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"})
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    yield path
+    for k, v in old_env.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    jax.config.update("jax_compilation_cache_dir", old_cfg[0])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])
+
+
 def grid_spec(n_pitch=4, n_lat=3, **extra):
     spec = {
         "chunk_size": CHUNK,
@@ -219,7 +244,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     path = tmp_path / "spec.toml"
     path.write_text(_toml(spec))
     store = tmp_path / "killed"
-    env = dict(os.environ, PARAJAX_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ)
     proc = subprocess.Popen(
         [sys.executable, "-m", "parajax._cli", "sweep", str(path), "--out", str(store),
          "--workers", "1", "--no-progress"],
@@ -289,6 +314,45 @@ def test_dask_local_cluster_equals_local(tmp_path):
     dask = sweep(spec, tmp_path / "dask", dask_workers=2, progress=False).load()
     assert_same(local, dask)
     assert set(np.unique(local.motion.values)) >= {pj.Motion.glide, pj.Motion.coning}
+
+
+def test_dask_worker_killed_mid_chunk_is_retried(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import threading
+
+    spec = grid_spec(n_pitch=16, n_lat=3)
+    local = sweep(spec, tmp_path / "local", workers=1, progress=False).load()
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster, distributed.Client(cluster) as client:
+        pids = client.run(os.getpid)  # worker address -> pid
+        killed = {}
+
+        def kill_when_busy():
+            # kill the first worker seen holding a chunk task: mid-chunk
+            deadline = time.time() + 120
+            while time.time() < deadline and not killed:
+                for addr, keys in client.processing().items():
+                    if keys and addr in pids:
+                        os.kill(pids[addr], signal.SIGKILL)
+                        killed["pid"] = pids[addr]
+                        break
+                time.sleep(0.005)
+
+        killer = threading.Thread(target=kill_when_busy)
+        killer.start()
+        ds = sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False).load()
+        killer.join()
+        assert killed, "no worker was seen processing a chunk"
+        assert killed["pid"] not in client.run(os.getpid).values()  # it really died
+    assert_same(local, ds)
+
+
+def test_local_worker_processes_equal_in_process(tmp_path):
+    spec = grid_spec(n_pitch=16, n_lat=3)
+    a = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
+    b = sweep(spec, tmp_path / "b", workers=2, progress=False).load()
+    assert_same(a, b)
 
 
 def test_open_sweep_refuses_non_store(tmp_path):
