@@ -83,8 +83,14 @@ def main():
     from parajax._sweep import load_spec
 
     spec = load_spec(SPEC)
-    out = {"n_cases": spec.n_cases, "chunk_size": spec.chunk_size, "n_chunks": spec.n_chunks,
-           "cpu_count": os.cpu_count(), "load_avg_start": os.getloadavg(), "runs": []}
+    out = {
+        "n_cases": spec.n_cases,
+        "chunk_size": spec.chunk_size,
+        "n_chunks": spec.n_chunks,
+        "cpu_count": os.cpu_count(),
+        "load_avg_start": os.getloadavg(),
+        "runs": [],
+    }
     base = tempfile.mkdtemp(prefix="parajax-bench-")
     try:
         for w in args.workers:
@@ -94,31 +100,40 @@ def main():
                 t0 = time.perf_counter()
                 pj.sweep(spec, store, workers=w, progress=False, max_chunks=1)  # create + compile
                 t1 = time.perf_counter()
-                ds = pj.sweep(spec, store, resume=True, workers=w, progress=False,
-                              max_chunks=None if n_chunks is None else n_chunks - 1)
+                ds = pj.sweep(
+                    spec,
+                    store,
+                    resume=True,
+                    workers=w,
+                    progress=False,
+                    max_chunks=None if n_chunks is None else n_chunks - 1,
+                )
                 t2 = time.perf_counter()
             done = int(ds.chunk_done.sum())
             cases_timed = (done - 1) * spec.chunk_size
             rate = cases_timed / (t2 - t1)
-            out["runs"].append({
-                "workers": w,
-                "chunks_done": done,
-                "cases_timed": cases_timed,
-                "first_chunk_s": round(t1 - t0, 2),
-                "timed_s": round(t2 - t1, 2),
-                "case_rate_per_s": round(rate, 1),
-                "peak_rss_MiB": round(mem.peak / 2**20, 1),
-                "full_run_estimate_h": round(spec.n_cases / rate / 3600, 2),
-                "note": "timed part includes the worker processes' start-up and compilation"
-                if w > 1 else "in-process, compiled in the first chunk",
-            })
+            out["runs"].append(
+                {
+                    "workers": w,
+                    "chunks_done": done,
+                    "cases_timed": cases_timed,
+                    "first_chunk_s": round(t1 - t0, 2),
+                    "timed_s": round(t2 - t1, 2),
+                    "case_rate_per_s": round(rate, 1),
+                    "peak_rss_MiB": round(mem.peak / 2**20, 1),
+                    "full_run_estimate_h": round(spec.n_cases / rate / 3600, 2),
+                    "note": "timed part includes the worker processes' start-up and compilation"
+                    if w > 1
+                    else "in-process, compiled in the first chunk",
+                }
+            )
             shutil.rmtree(store, ignore_errors=True)
     finally:
         shutil.rmtree(base, ignore_errors=True)
     out["load_avg_end"] = os.getloadavg()
     out["full_memory_statement"] = (
-        "peak RSS of the full 10^6-case run = peak of the measured fraction: per-chunk memory is "
-        "constant and the only per-case state kept in memory is the 4000-entry chunk_done flag array"
+        "peak RSS of the full 10^6-case run = peak of the measured fraction: per-chunk memory "
+        "is constant; the only state that grows with the sweep is the 4000-entry chunk_done array"
     )
     print(json.dumps(out, indent=1))
 

@@ -141,7 +141,9 @@ def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=N
     if len(inputs) < 2 and (x is None or y is None):
         raise ValueError(f"plot_basin needs two swept inputs, the sweep has {inputs}")
     if x is None or y is None:
-        x, y = (inputs[0], inputs[1]) if x is None and y is None else (x or inputs[0], y or inputs[1])
+        x, y = (
+            (inputs[0], inputs[1]) if x is None and y is None else (x or inputs[0], y or inputs[1])
+        )
     for name in (x, y):
         if name not in inputs:
             raise ValueError(f"{name!r} is not a swept input; choose from {inputs}")
@@ -160,7 +162,9 @@ def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=N
         vals = np.asarray(ds[name].values)
         near = np.unique(vals)[np.argmin(np.abs(np.unique(vals) - val))]
         mask &= vals == near
-    others = [a for i, a in enumerate(axes) if a not in (x, y) and a not in sel and grid_shape[i] > 1]
+    others = [
+        a for i, a in enumerate(axes) if a not in (x, y) and a not in sel and grid_shape[i] > 1
+    ]
     if others:
         raise ValueError(f"the sweep has further grid axes {others}; fix them with sel={{...}}")
 
@@ -207,7 +211,11 @@ def _edges(v):
 def _label(name):
     if name.endswith("_deg"):
         base = name[:-4]
-        sym = {"pitch": r"pitch $\theta_0$", "lateral": r"lateral $\phi_0$", "alpha0": r"$\alpha_0$",
-               "psi": r"$\psi_0$"}
+        sym = {
+            "pitch": r"pitch $\theta_0$",
+            "lateral": r"lateral $\phi_0$",
+            "alpha0": r"$\alpha_0$",
+            "psi": r"$\psi_0$",
+        }
         return f"{sym.get(base, base)} (deg)"
     return name

@@ -25,9 +25,15 @@ def register(sub) -> None:
         help="local worker processes (default: one per core for 8+ chunks; 1 = in-process)",
     )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler tcp://HOST:PORT")
     g.add_argument(
-        "--dask-workers", type=int, default=None, metavar="N", help="start a Dask LocalCluster of N workers"
+        "--scheduler", default=None, metavar="ADDR", help="Dask scheduler tcp://HOST:PORT"
+    )
+    g.add_argument(
+        "--dask-workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="start a Dask LocalCluster of N workers",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write the basin figure here")

@@ -20,9 +20,13 @@ def register(sub) -> None:
         help="pitch, -pitch, lateral, -lateral, p, q, or 4 comma-separated numbers over "
         "(pitch, lateral, p, q) (default: -pitch for --mode pitch, lateral for --mode coning)",
     )
-    p.add_argument("--minimal-seed", action="store_true", help="smallest-norm seed over --components")
+    p.add_argument(
+        "--minimal-seed", action="store_true", help="smallest-norm seed over --components"
+    )
     p.add_argument("--components", default="pitch,lateral", help="components of the minimal seed")
-    p.add_argument("--t1", type=float, default=600.0, help="classification horizon t* (default 600)")
+    p.add_argument(
+        "--t1", type=float, default=600.0, help="classification horizon t* (default 600)"
+    )
     p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
     p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
     p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
@@ -55,7 +59,12 @@ def run(args) -> int:
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
         res = minimal_seed(
-            system, args.mode, comps, t1=args.t1, max_deg=args.max_deg, xtol_deg=args.xtol_deg,
+            system,
+            args.mode,
+            comps,
+            t1=args.t1,
+            max_deg=args.max_deg,
+            xtol_deg=args.xtol_deg,
             steps=args.steps,
         )
         out = res.to_dict()

@@ -79,11 +79,11 @@ import json
 import math
 import os
 import shutil
-import tomllib
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import tomllib
 
 __all__ = ["sweep", "load_spec", "open_sweep", "SweepSpec", "STORE_FORMAT"]
 
@@ -197,7 +197,17 @@ class SweepSpec:
         if not isinstance(spec, Mapping):
             raise ValueError(f"a sweep spec must be a table/dict, got {type(spec).__name__}")
         spec = copy.deepcopy(dict(spec))
-        allowed = {"seed", "chunk_size", "samples", "system", "disturbance", "run", "grid", "random", "name"}
+        allowed = {
+            "seed",
+            "chunk_size",
+            "samples",
+            "system",
+            "disturbance",
+            "run",
+            "grid",
+            "random",
+            "name",
+        }
         unknown = sorted(set(spec) - allowed)
         if unknown:
             raise ValueError(f"unknown top-level spec key(s) {unknown}; allowed: {sorted(allowed)}")
@@ -327,7 +337,11 @@ class SweepSpec:
             "seed": seed,
             "chunk_size": chunk_size,
             "samples": samples,
-            "system": {"constructor": constructor, "preset": preset, **dict(sorted(system.items()))},
+            "system": {
+                "constructor": constructor,
+                "preset": preset,
+                **dict(sorted(system.items())),
+            },
             "disturbance": dict(sorted(disturbance.items())),
             "run": run,
             "grid": grid,
@@ -421,7 +435,6 @@ def build_case_inputs(spec: SweepSpec, params: Mapping[str, np.ndarray]):
     import jax.numpy as jnp
 
     from . import presets
-    from ._aero import PolynomialAero
     from ._state import disturb
     from ._system import System, apparent_mass
 
@@ -447,7 +460,9 @@ def build_case_inputs(spec: SweepSpec, params: Mapping[str, np.ndarray]):
         return base.replace(**aero_changes).aero
 
     if spec.constructor == "preset":
-        changes = {k: get(k) for k in ("k", "i", "r_c", "r_ch", "C_T0", "C_Na", "C_Ta") if k in vals}
+        changes = {
+            k: get(k) for k in ("k", "i", "r_c", "r_ch", "C_T0", "C_Na", "C_Ta") if k in vals
+        }
         if "alpha0_deg" in vals:
             changes["alpha0"] = get("alpha0_deg") * (math.pi / 180.0)
         system = base.replace(**changes) if changes else base
@@ -475,7 +490,9 @@ def build_case_inputs(spec: SweepSpec, params: Mapping[str, np.ndarray]):
             )
         else:
             missing = [
-                k for k in ("canopy_mass", "payload_mass", "diameter", "line_length") if k not in vals
+                k
+                for k in ("canopy_mass", "payload_mass", "diameter", "line_length")
+                if k not in vals
             ]
             if missing:
                 raise ValueError(f"the physical constructor needs {missing}")
@@ -664,7 +681,13 @@ def _variables(spec: SweepSpec):
             (cs, nt, 12),
             {"description": "state history [u v w p q quat0..3 x y z]"},
         )
-    v["chunk_done"] = (("chunk",), (spec.n_chunks,), "int8", (1,), {"description": "1 = chunk finished"})
+    v["chunk_done"] = (
+        ("chunk",),
+        (spec.n_chunks,),
+        "int8",
+        (1,),
+        {"description": "1 = chunk finished"},
+    )
     return v
 
 
@@ -724,11 +747,17 @@ def _check_store(spec: SweepSpec, path: str):
         group = zarr.open_group(path, mode="r+")
         attrs = dict(group.attrs)
     except Exception as exc:  # noqa: BLE001 - any failure means unusable
-        _refuse(path, f"is not a readable Zarr store ({type(exc).__name__}: {exc}); "
-                "delete it or choose another --out")
+        _refuse(
+            path,
+            f"is not a readable Zarr store ({type(exc).__name__}: {exc}); "
+            "delete it or choose another --out",
+        )
     if attrs.get("format") != STORE_FORMAT:
-        _refuse(path, f"is not a parajax sweep store (format {attrs.get('format')!r}, "
-                f"expected {STORE_FORMAT!r}); delete it or choose another --out")
+        _refuse(
+            path,
+            f"is not a parajax sweep store (format {attrs.get('format')!r}, "
+            f"expected {STORE_FORMAT!r}); delete it or choose another --out",
+        )
     stored = attrs.get("spec")
     if stored != spec.to_json():
         try:
@@ -736,11 +765,17 @@ def _check_store(spec: SweepSpec, path: str):
             diff = sorted(k for k in set(old) | set(spec.data) if old.get(k) != spec.data.get(k))
         except Exception:  # noqa: BLE001
             diff = ["spec"]
-        _refuse(path, f"was made from a different spec (differs in: {', '.join(diff)}); "
-                "use a new --out, or the spec it was made from")
+        _refuse(
+            path,
+            f"was made from a different spec (differs in: {', '.join(diff)}); "
+            "use a new --out, or the spec it was made from",
+        )
     if attrs.get("parajax_version") != _version():
-        _refuse(path, f"was made by parajax {attrs.get('parajax_version')}, this is "
-                f"{_version()}; results would not be reproducible, so it is not resumed")
+        _refuse(
+            path,
+            f"was made by parajax {attrs.get('parajax_version')}, this is "
+            f"{_version()}; results would not be reproducible, so it is not resumed",
+        )
     arrays = {}
     for name, (dims, shape, dt, chunks, _) in _variables(spec).items():
         try:
@@ -748,8 +783,11 @@ def _check_store(spec: SweepSpec, path: str):
         except Exception:  # noqa: BLE001
             _refuse(path, f"is damaged: variable {name!r} is missing")
         if tuple(arr.shape) != shape or str(arr.dtype) != dt or tuple(arr.chunks) != chunks:
-            _refuse(path, f"is damaged: variable {name!r} has shape {arr.shape} dtype "
-                    f"{arr.dtype} chunks {arr.chunks}, expected {shape} {dt} {chunks}")
+            _refuse(
+                path,
+                f"is damaged: variable {name!r} has shape {arr.shape} dtype "
+                f"{arr.dtype} chunks {arr.chunks}, expected {shape} {dt} {chunks}",
+            )
         arrays[name] = arr
     try:
         done = np.asarray(arrays["chunk_done"][:])
@@ -1041,10 +1079,18 @@ def sweep(
         todo = todo[: int(max_chunks)]
     if todo:
         spec_json = spec.to_json()
-        sizes = np.minimum(spec.chunk_size, spec.n_cases - spec.chunk_size * np.arange(spec.n_chunks))
+        sizes = np.minimum(
+            spec.chunk_size, spec.n_cases - spec.chunk_size * np.arange(spec.n_chunks)
+        )
         n_done = int(sizes[done].sum())
-        bar = tqdm(total=spec.n_cases, initial=n_done, unit="case", desc="sweep",
-                   disable=not progress, smoothing=0.1)
+        bar = tqdm(
+            total=spec.n_cases,
+            initial=n_done,
+            unit="case",
+            desc="sweep",
+            disable=not progress,
+            smoothing=0.1,
+        )
         if scheduler or dask_workers:
             results = _dask_results(spec_json, todo, scheduler, dask_workers)
         else:
@@ -1062,4 +1108,3 @@ def sweep(
         finally:
             bar.close()
     return open_sweep(store)
-

@@ -57,7 +57,13 @@ import math
 
 import numpy as np
 
-__all__ = ["find_threshold", "minimal_seed", "ThresholdResult", "MinimalSeedResult", "parse_direction"]
+__all__ = [
+    "find_threshold",
+    "minimal_seed",
+    "ThresholdResult",
+    "MinimalSeedResult",
+    "parse_direction",
+]
 
 COMPONENTS = ("pitch", "lateral", "p", "q")
 MODES = {"pitch": 1, "coning": 2}  # mode -> target Motion code
@@ -113,12 +119,11 @@ def _y0(system, s, d):
 
 def _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps):
     """Final motion codes at t1 for a flat batch."""
+    import jax
     import jax.numpy as jnp
 
     from ._classify import classify
     from ._simulate import simulate
-
-    import jax
 
     ts = jnp.linspace(0.75 * t1, t1, n_late)
     y0 = jax.vmap(_y0)(system, s, d)
@@ -172,7 +177,9 @@ def _make_solvers():
         """(F, dF/ds, dF/dd . dd) per member, from one forward-mode solve each."""
 
         def one(sys, s1, d1, dd1):
-            f = lambda s_, d_: _functional_one(sys, s_, d_, T, mode_code, n_late, rtol, atol, max_steps)  # noqa: E731
+            f = lambda s_, d_: _functional_one(
+                sys, s_, d_, T, mode_code, n_late, rtol, atol, max_steps
+            )  # noqa: E731
             val, ds_ = jax.jvp(lambda x: f(x, d1), (s1,), (1.0,))
             if dd is None:
                 return val, ds_, 0.0 * val
@@ -293,7 +300,16 @@ def _scan(system_flat, n, d, mode_code, max_deg, n_scan, opts):
     s = np.tile(grid, n)
     dd = np.repeat(d, n_scan, axis=0)  # d: (n, 4) per member
     motion = np.asarray(
-        classify_flat(sys_rep, s, dd, opts["t1"], opts["n_late"], opts["rtol"], opts["atol"], opts["max_steps"])
+        classify_flat(
+            sys_rep,
+            s,
+            dd,
+            opts["t1"],
+            opts["n_late"],
+            opts["rtol"],
+            opts["atol"],
+            opts["max_steps"],
+        )
     ).reshape(n, n_scan)
     hit = motion == mode_code
     found = hit.any(axis=1)
@@ -308,11 +324,19 @@ def _refine(system_flat, d, mode_code, lo, hi, s0, T, xtol, max_iter, opts, acti
     import jax.numpy as jnp
 
     _, functional_jvp = _solvers()
-    n = lo.shape[0]
     dd = d
-    args = (jnp.asarray(T, dtype=float), mode_code, opts["n_late"], opts["rtol"], opts["atol"], opts["max_steps"])
+    args = (
+        jnp.asarray(T, dtype=float),
+        mode_code,
+        opts["n_late"],
+        opts["rtol"],
+        opts["atol"],
+        opts["max_steps"],
+    )
     # level m between the bracket ends (2 solves per member)
-    fe = np.stack([np.asarray(functional_jvp(system_flat, e, dd, None, *args)[0]) for e in (lo, hi)], 1)
+    fe = np.stack(
+        [np.asarray(functional_jvp(system_flat, e, dd, None, *args)[0]) for e in (lo, hi)], 1
+    )
     counts["solves"] += 2 * active
     m = 0.5 * (fe[:, 0] + fe[:, 1])
     sign = np.where(fe[:, 1] >= fe[:, 0], 1.0, -1.0)  # f(hi) > 0 after orientation
@@ -397,14 +421,25 @@ def find_threshold(
         system = _broadcast_system(system, dirs.shape[0])
     else:
         d0 = parse_direction(direction)
-    for name, val in (("t1", t1), ("max_deg", max_deg), ("horizon", horizon), ("xtol_deg", xtol_deg)):
+    for name, val in (
+        ("t1", t1),
+        ("max_deg", max_deg),
+        ("horizon", horizon),
+        ("xtol_deg", xtol_deg),
+    ):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be a positive number, got {val!r}")
     if max_deg > 180:
         raise ValueError(f"max_deg must be <= 180, got {max_deg}")
     if int(n_scan) < 2:
         raise ValueError(f"n_scan must be >= 2, got {n_scan}")
-    opts = {"t1": float(t1), "n_late": int(n_late), "rtol": rtol, "atol": atol, "max_steps": int(max_steps)}
+    opts = {
+        "t1": float(t1),
+        "n_late": int(n_late),
+        "rtol": rtol,
+        "atol": atol,
+        "max_steps": int(max_steps),
+    }
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = _flat_system(system, n)
@@ -425,11 +460,22 @@ def find_threshold(
     dd2 = np.repeat(d, 2, axis=0)
     sys2 = _repeat_system(sys_flat, 2)
     while todo.any():
-        s, separated = _refine(sys_flat, d, mode_code, a, b, s, T, xtol, max_iter, opts, todo, counts)
+        s, separated = _refine(
+            sys_flat, d, mode_code, a, b, s, T, xtol, max_iter, opts, todo, counts
+        )
         horizons = np.where(todo, T, horizons)
         probe = np.stack([np.maximum(s - xtol, a), np.minimum(s + xtol, b)], 1).reshape(-1)
         mot = np.asarray(
-            classify_flat(sys2, jnp.asarray(probe), dd2, opts["t1"], opts["n_late"], rtol, atol, opts["max_steps"])
+            classify_flat(
+                sys2,
+                jnp.asarray(probe),
+                dd2,
+                opts["t1"],
+                opts["n_late"],
+                rtol,
+                atol,
+                opts["max_steps"],
+            )
         ).reshape(n, 2)
         counts["solves"] += 2 * todo
         ok = (mot[:, 0] != mode_code) & (mot[:, 1] == mode_code)
@@ -452,7 +498,16 @@ def find_threshold(
             act = left & (b - a > xtol)
             p3 = np.stack([a + (b - a) / 3, a + 2 * (b - a) / 3], 1)
             mot = np.asarray(
-                classify_flat(sys2, jnp.asarray(p3.reshape(-1)), dd2, opts["t1"], opts["n_late"], rtol, atol, opts["max_steps"])
+                classify_flat(
+                    sys2,
+                    jnp.asarray(p3.reshape(-1)),
+                    dd2,
+                    opts["t1"],
+                    opts["n_late"],
+                    rtol,
+                    atol,
+                    opts["max_steps"],
+                )
             ).reshape(n, 2)
             counts["solves"] += 2 * act
             hit = mot == mode_code
@@ -510,9 +565,15 @@ class MinimalSeedResult:
     start_norm_deg: float
 
     def to_dict(self):
-        out = {"norm_deg": self.norm_deg, "mode": self.mode, "components": self.components,
-               "final_motion": self.final_motion, "solves": self.solves,
-               "start_norm_deg": self.start_norm_deg, "history": self.history}
+        out = {
+            "norm_deg": self.norm_deg,
+            "mode": self.mode,
+            "components": self.components,
+            "final_motion": self.final_motion,
+            "solves": self.solves,
+            "start_norm_deg": self.start_norm_deg,
+            "history": self.history,
+        }
         for c, v in self.seed.items():
             out[f"{c}_deg" if c in ("pitch", "lateral") else c] = v
         return out
@@ -613,7 +674,14 @@ def minimal_seed(
     state = opt.init(jnp.asarray(theta))
     history = [(theta.tolist(), s_deg)]
     T = float(min(horizon, t1))
-    fargs = (jnp.asarray(T, dtype=float), mode_code, 61, kw.get("rtol", 1e-8), kw.get("atol", 1e-10), kw.get("max_steps", 200_000))
+    fargs = (
+        jnp.asarray(T, dtype=float),
+        mode_code,
+        61,
+        kw.get("rtol", 1e-8),
+        kw.get("atol", 1e-10),
+        kw.get("max_steps", 200_000),
+    )
     for _ in range(int(steps)):
         d = unit(theta)
         s = math.radians(s_deg)
@@ -629,7 +697,9 @@ def minimal_seed(
             break
         upd, state = opt.update(jnp.asarray(np.degrees(g)), state)
         theta = theta + np.asarray(upd)
-        r = find_threshold(system, unit(theta), mode, **{**opts, "max_deg": min(max_deg, s_deg * 1.5)})
+        r = find_threshold(
+            system, unit(theta), mode, **{**opts, "max_deg": min(max_deg, s_deg * 1.5)}
+        )
         solves += int(r.solves)
         solves_total += int(r.solves)
         if not np.isfinite(r.threshold_deg):
@@ -644,8 +714,16 @@ def minimal_seed(
     classify_flat, _ = _solvers()
     mot = int(
         np.asarray(
-            classify_flat(sys1, np.array([math.radians(s_deg) * (1 + 1e-3)]), d[None], float(t1), 61,
-                          kw.get("rtol", 1e-8), kw.get("atol", 1e-10), kw.get("max_steps", 200_000))
+            classify_flat(
+                sys1,
+                np.array([math.radians(s_deg) * (1 + 1e-3)]),
+                d[None],
+                float(t1),
+                61,
+                kw.get("rtol", 1e-8),
+                kw.get("atol", 1e-10),
+                kw.get("max_steps", 200_000),
+            )
         )[0]
     )
     solves += 1

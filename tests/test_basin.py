@@ -2,10 +2,10 @@
 at reduced resolution) and class fractions with Wilson intervals."""
 
 import os
-import tomllib
 
 import numpy as np
 import pytest
+import tomllib
 from scipy.stats import binomtest
 
 import parajax as pj

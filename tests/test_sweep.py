@@ -34,11 +34,25 @@ def shared_compilation_cache(tmp_path_factory):
     import jax
 
     path = str(tmp_path_factory.mktemp("xla-cache"))
-    old_env = {k: os.environ.get(k) for k in ("JAX_COMPILATION_CACHE_DIR", "PARAJAX_CACHE_DIR",
-                                               "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}
-    old_cfg = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
-    os.environ.update({"JAX_COMPILATION_CACHE_DIR": path, "PARAJAX_CACHE_DIR": path,
-                       "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"})
+    old_env = {
+        k: os.environ.get(k)
+        for k in (
+            "JAX_COMPILATION_CACHE_DIR",
+            "PARAJAX_CACHE_DIR",
+            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+        )
+    }
+    old_cfg = (
+        jax.config.jax_compilation_cache_dir,
+        jax.config.jax_persistent_cache_min_compile_time_secs,
+    )
+    os.environ.update(
+        {
+            "JAX_COMPILATION_CACHE_DIR": path,
+            "PARAJAX_CACHE_DIR": path,
+            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        }
+    )
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     yield path
@@ -84,8 +98,14 @@ def assert_same(a, b):
         ({"grid": {"k": {"values": [-1.0, 1.0]}}}, "k must be"),
         ({"grid": {"bogus": {"values": [1.0]}}}, "not a parameter"),
         ({"grid": {"pitch_deg": {"start": 0, "stop": 1}}}, "start, stop, num"),
-        ({"random": {"C_Na": {"dist": "gamma", "low": 0, "high": 1}}, "samples": 3}, "dist must be"),
-        ({"random": {"C_Na": {"dist": "uniform", "low": 1, "high": 0}}, "samples": 3}, "low < high"),
+        (
+            {"random": {"C_Na": {"dist": "gamma", "low": 0, "high": 1}}, "samples": 3},
+            "dist must be",
+        ),
+        (
+            {"random": {"C_Na": {"dist": "uniform", "low": 1, "high": 0}}, "samples": 3},
+            "low < high",
+        ),
         ({"random": {"C_Na": {"dist": "uniform", "low": 0.3, "high": 0.8}}}, "samples"),
         ({"run": {"t1": -5}}, "run.t1"),
         ({"system": {"froude": 2.0}}, "system.froude"),
@@ -112,7 +132,12 @@ def test_case_numbering_and_random_draws_depend_on_case_only():
     a = load_spec({**base, "chunk_size": 4})
     b = load_spec({**base, "chunk_size": 15})
     assert a.n_cases == b.n_cases == 15
-    pa = {k: np.concatenate([chunk_params(a, c)[0][k][: chunk_params(a, c)[1]] for c in range(a.n_chunks)]) for k in a.inputs}
+    pa = {
+        k: np.concatenate(
+            [chunk_params(a, c)[0][k][: chunk_params(a, c)[1]] for c in range(a.n_chunks)]
+        )
+        for k in a.inputs
+    }
     pb, nb = chunk_params(b, 0)
     for k in a.inputs:
         np.testing.assert_array_equal(pa[k], pb[k][:nb])
@@ -128,8 +153,13 @@ def test_case_numbering_and_random_draws_depend_on_case_only():
 def test_practical_constructor_matches_from_practical():
     spec = load_spec(
         {
-            "system": {"constructor": "practical", "slenderness": 0.5, "mass_ratio": 0.1,
-                       "C_T0": 0.8, "porosity": 0.1},
+            "system": {
+                "constructor": "practical",
+                "slenderness": 0.5,
+                "mass_ratio": 0.1,
+                "C_T0": 0.8,
+                "porosity": 0.1,
+            },
             "grid": {"froude": {"values": [2.0, 5.0]}},
         }
     )
@@ -137,7 +167,9 @@ def test_practical_constructor_matches_from_practical():
 
     system, y0 = build_case_inputs(spec, {"froude": np.array([2.0, 5.0])})
     bm, bi = pj.apparent_mass(0.1)
-    ref = pj.System.from_practical(np.array([2.0, 5.0]), 0.5, 0.1, 0.8, bm, bi, pj.presets.white_wolf().aero)
+    ref = pj.System.from_practical(
+        np.array([2.0, 5.0]), 0.5, 0.1, 0.8, bm, bi, pj.presets.white_wolf().aero
+    )
     np.testing.assert_allclose(system.k, ref.k)
     np.testing.assert_allclose(system.i, ref.i)
     assert y0.shape == (2, 12)
@@ -162,13 +194,20 @@ def test_sweep_matches_direct_simulate_and_classify(tmp_path):
         s = pj.classify(traj, late_fraction=1.0)
         assert int(ds.motion[j]) == int(s.motion)
         assert int(ds.result[j]) == int(s.result)
-        np.testing.assert_allclose(float(ds.beta_deg[j]), math.degrees(float(s.coning_angle)), rtol=1e-6, atol=1e-9)
-        np.testing.assert_allclose(float(ds.gamma_dot[j]), float(s.coning_rate), rtol=1e-6, atol=1e-9)
         np.testing.assert_allclose(
-            float(ds.pitch_amplitude_deg[j]), math.degrees(float(s.pitch_amplitude)), rtol=1e-6, atol=1e-9
+            float(ds.beta_deg[j]), math.degrees(float(s.coning_angle)), rtol=1e-6, atol=1e-9
+        )
+        np.testing.assert_allclose(
+            float(ds.gamma_dot[j]), float(s.coning_rate), rtol=1e-6, atol=1e-9
+        )
+        np.testing.assert_allclose(
+            float(ds.pitch_amplitude_deg[j]),
+            math.degrees(float(s.pitch_amplitude)),
+            rtol=1e-6,
+            atol=1e-9,
         )
     # the physics of the paper's basic system: 40 deg lateral cones at ~38.7 deg
-    cone = (lat == 40.0)
+    cone = lat == 40.0
     assert np.all(ds.motion.values[cone] == pj.Motion.coning)
     np.testing.assert_allclose(ds.beta_deg.values[cone], 38.69, atol=0.05)
     assert ds.attrs["parajax_version"] == pj.__version__
@@ -180,8 +219,10 @@ def test_same_seed_bit_identical_and_finished_sweep_does_nothing(tmp_path):
     spec = grid_spec(
         n_pitch=1,
         n_lat=1,
-        random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8},
-                "pitch_deg": {"dist": "uniform", "low": -30.0, "high": 30.0}},
+        random={
+            "C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8},
+            "pitch_deg": {"dist": "uniform", "low": -30.0, "high": 30.0},
+        },
         samples=40,
     )
     spec["grid"] = {"lateral_deg": {"values": [0.0]}}
@@ -246,16 +287,31 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     store = tmp_path / "killed"
     env = dict(os.environ)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "parajax._cli", "sweep", str(path), "--out", str(store),
-         "--workers", "1", "--no-progress"],
-        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        [
+            sys.executable,
+            "-m",
+            "parajax._cli",
+            "sweep",
+            str(path),
+            "--out",
+            str(store),
+            "--workers",
+            "1",
+            "--no-progress",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         start_new_session=True,
     )
     flags = store / "chunk_done" / "c"
     deadline = time.time() + 240
     try:
         while time.time() < deadline:
-            if flags.exists() and any(p.is_file() and not p.name.endswith(".partial") for p in flags.rglob("*")):
+            if flags.exists() and any(
+                p.is_file() and not p.name.endswith(".partial") for p in flags.rglob("*")
+            ):
                 break
             if proc.poll() is not None:
                 pytest.fail(f"sweep exited early: {proc.stderr.read().decode()[-2000:]}")
@@ -296,7 +352,9 @@ def _toml(spec):
 
 
 def test_toml_spec_equals_dict_spec(tmp_path):
-    spec = grid_spec(seed=5, random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8}}, samples=2)
+    spec = grid_spec(
+        seed=5, random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8}}, samples=2
+    )
     path = tmp_path / "s.toml"
     path.write_text(_toml(spec))
     assert load_spec(path).to_json() == load_spec(spec).to_json()
@@ -322,9 +380,12 @@ def test_dask_worker_killed_mid_chunk_is_retried(tmp_path):
 
     spec = grid_spec(n_pitch=16, n_lat=3)
     local = sweep(spec, tmp_path / "local", workers=1, progress=False).load()
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         pids = client.run(os.getpid)  # worker address -> pid
         killed = {}
 
@@ -341,7 +402,9 @@ def test_dask_worker_killed_mid_chunk_is_retried(tmp_path):
 
         killer = threading.Thread(target=kill_when_busy)
         killer.start()
-        ds = sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False).load()
+        ds = sweep(
+            spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        ).load()
         killer.join()
         assert killed, "no worker was seen processing a chunk"
         assert killed["pid"] not in client.run(os.getpid).values()  # it really died

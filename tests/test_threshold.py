@@ -17,7 +17,9 @@ TS = np.linspace(450.0, 600.0, 31)  # coarse late window for the reference
 def final_motion(system, pitch_deg, lateral_deg):
     """Final motion codes of a batch of disturbances (degrees), at t* = 600.
     Batches are padded to a multiple of 64 so that few shapes are compiled."""
-    pitch_deg, lateral_deg = np.broadcast_arrays(np.asarray(pitch_deg, float), np.asarray(lateral_deg, float))
+    pitch_deg, lateral_deg = np.broadcast_arrays(
+        np.asarray(pitch_deg, float), np.asarray(lateral_deg, float)
+    )
     n = pitch_deg.size
     m = -(-n // 64) * 64
     pad = lambda x: np.concatenate([x.ravel(), np.full(m - n, x.ravel()[-1])])  # noqa: E731
@@ -39,13 +41,17 @@ def brute_threshold(system, dirs, target, max_deg=60.0, n=8, rounds=4):
             span = np.where(np.isfinite(hi), hi - lo, 0.0)
             cand = lo[:, None] + span[:, None] * np.arange(1, n + 1)[None] / (n + 1)
         m = cand.shape[1]
-        mot = final_motion(system, (cand * dirs[:, :1]).ravel(), (cand * dirs[:, 1:2]).ravel()).reshape(k, m)
+        mot = final_motion(
+            system, (cand * dirs[:, :1]).ravel(), (cand * dirs[:, 1:2]).ravel()
+        ).reshape(k, m)
         hit = mot == target
         any_hit = hit.any(1)
         first = hit.argmax(1)
         rows = np.arange(k)
         new_hi = np.where(any_hit, cand[rows, first], hi)
-        new_lo = np.where(any_hit, np.where(first > 0, cand[rows, np.maximum(first - 1, 0)], lo), cand[:, -1])
+        new_lo = np.where(
+            any_hit, np.where(first > 0, cand[rows, np.maximum(first - 1, 0)], lo), cand[:, -1]
+        )
         keep = np.isfinite(hi) | (r == 0)
         lo = np.where(keep, new_lo, lo)
         hi = np.where(keep, new_hi, hi)
@@ -59,7 +65,11 @@ def basic():
 
 @pytest.mark.parametrize(
     "direction, mode, ray",
-    [("-pitch", "pitch", (-1.0, 0.0)), ("pitch", "pitch", (1.0, 0.0)), ("lateral", "coning", (0.0, 1.0))],
+    [
+        ("-pitch", "pitch", (-1.0, 0.0)),
+        ("pitch", "pitch", (1.0, 0.0)),
+        ("lateral", "coning", (0.0, 1.0)),
+    ],
 )
 def test_threshold_agrees_with_brute_force_bisection(basic, direction, mode, ray):
     r = find_threshold(basic, direction, mode)
@@ -71,8 +81,11 @@ def test_threshold_agrees_with_brute_force_bisection(basic, direction, mode, ray
     assert r.solves > 0 and r.newton_steps + r.bisection_steps > 0
     # the class really changes across it
     s = float(r.threshold_deg)
-    m = final_motion(basic, np.array([ray[0] * (s - 0.05), ray[0] * (s + 0.05)]),
-                     np.array([ray[1] * (s - 0.05), ray[1] * (s + 0.05)]))
+    m = final_motion(
+        basic,
+        np.array([ray[0] * (s - 0.05), ray[0] * (s + 0.05)]),
+        np.array([ray[1] * (s - 0.05), ray[1] * (s + 0.05)]),
+    )
     assert m[0] != target and m[1] == target
 
 
@@ -82,7 +95,9 @@ def test_threshold_batched_over_systems_matches_single(basic):
     assert r.threshold_deg.shape == (2,)
     single = find_threshold(pj.presets.white_wolf(C_Na=0.45), "-pitch", "pitch")
     assert abs(float(r.threshold_deg[1]) - float(single.threshold_deg)) < 0.02
-    ref, _ = brute_threshold(pj.presets.white_wolf(C_Na=0.45), np.array([[-1.0, 0.0]]), pj.Motion.pitching_oscillation)
+    ref, _ = brute_threshold(
+        pj.presets.white_wolf(C_Na=0.45), np.array([[-1.0, 0.0]]), pj.Motion.pitching_oscillation
+    )
     assert abs(float(r.threshold_deg[1]) - ref[0]) < 0.1
 
 
@@ -91,7 +106,9 @@ def test_minimal_seed_is_on_the_boundary_and_below_single_axis(basic):
     lateral_axis = find_threshold(basic, "lateral", "coning")
     assert res.norm_deg <= float(lateral_axis.threshold_deg) + 1e-9
     assert res.final_motion == "coning"
-    np.testing.assert_allclose(math.hypot(res.seed["pitch"], res.seed["lateral"]), res.norm_deg, rtol=1e-12)
+    np.testing.assert_allclose(
+        math.hypot(res.seed["pitch"], res.seed["lateral"]), res.norm_deg, rtol=1e-12
+    )
     # on the boundary: a small step past transitions, a small step short does not
     p, q = res.seed["pitch"], res.seed["lateral"]
     m = final_motion(basic, np.array([0.99 * p, 1.01 * p]), np.array([0.99 * q, 1.01 * q]))
