@@ -18,7 +18,8 @@ def register(sub) -> None:
         "--direction",
         default=None,
         help="pitch, -pitch, lateral, -lateral, p, q, or 4 comma-separated numbers over "
-        "(pitch, lateral, p, q) (default: -pitch for --mode pitch, lateral for --mode coning)",
+        "(pitch, lateral, p, q); write a leading minus as --direction=-pitch "
+        "(default: -pitch for --mode pitch, lateral for --mode coning)",
     )
     p.add_argument(
         "--minimal-seed", action="store_true", help="smallest-norm seed over --components"

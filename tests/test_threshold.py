@@ -133,3 +133,49 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="components"):
         minimal_seed(s, "coning", ("pitch",))
     np.testing.assert_allclose(parse_direction({"pitch": 3.0, "lateral": 4.0}), [0.6, 0.8, 0, 0])
+
+
+def test_cli_threshold_and_minimal_seed_json(capsys):
+    import json
+
+    from parajax._cli import main
+
+    code = main(
+        [
+            "threshold",
+            "--preset",
+            "white-wolf",
+            "--set",
+            "C_Na=0.552",
+            "--mode",
+            "pitch",
+            "--direction=-pitch",
+            "--json",
+        ]
+    )
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("threshold_deg", "mode", "direction", "solves"):
+        assert key in out
+    assert out["mode"] == "pitch" and out["direction"]["pitch"] == -1.0
+    assert 18.0 < out["threshold_deg"] < 21.0
+    code = main(
+        [
+            "threshold",
+            "--mode",
+            "coning",
+            "--minimal-seed",
+            "--components",
+            "pitch,lateral",
+            "--steps",
+            "1",
+            "--json",
+        ]
+    )
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("norm_deg", "pitch_deg", "lateral_deg", "final_motion", "solves"):
+        assert key in out
+    assert out["final_motion"] == "coning"
+    assert abs(math.hypot(out["pitch_deg"], out["lateral_deg"]) - out["norm_deg"]) < 1e-9
+    assert main(["threshold", "--mode", "pitch", "--direction", "yaw"]) == 2
