@@ -31,6 +31,9 @@ def register(sub) -> None:
     p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
     p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
     p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
+    p.add_argument(
+        "--directions", type=int, default=16, help="start directions of --minimal-seed (default 16)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -56,6 +59,8 @@ def run(args) -> int:
         v = getattr(args, name)
         if not math.isfinite(v) or v <= 0:
             raise CLIError(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    if args.steps < 0 or args.directions < 2:
+        raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
@@ -67,6 +72,7 @@ def run(args) -> int:
             max_deg=args.max_deg,
             xtol_deg=args.xtol_deg,
             steps=args.steps,
+            n_directions=args.directions,
         )
         out = res.to_dict()
     else:

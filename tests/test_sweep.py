@@ -215,6 +215,20 @@ def test_sweep_matches_direct_simulate_and_classify(tmp_path):
     assert json.loads(ds.attrs["spec"]) == load_spec(spec).data
 
 
+def test_history_is_stored_only_on_request(tmp_path):
+    spec = grid_spec(n_pitch=2, n_lat=1)
+    spec["run"] = {"t1": 600.0, "n_late": 61, "history": True, "n_history": 121}
+    ds = sweep(spec, tmp_path / "h", workers=1, progress=False).load()
+    assert ds.history.shape == (2, 121, 12)
+    np.testing.assert_allclose(ds.time.values, np.linspace(0, 600, 121))
+    system = pj.presets.white_wolf()
+    y0 = pj.disturb(system, math.radians(-40.0), 0.0)
+    traj = pj.simulate(system, y0, 600.0, ts=np.linspace(0, 600, 121))
+    np.testing.assert_allclose(ds.history.values[0], np.asarray(traj.state), rtol=1e-7, atol=1e-9)
+    plain = sweep(grid_spec(n_pitch=2, n_lat=1), tmp_path / "p", workers=1, progress=False)
+    assert "history" not in plain
+
+
 def test_same_seed_bit_identical_and_finished_sweep_does_nothing(tmp_path):
     spec = grid_spec(
         n_pitch=1,

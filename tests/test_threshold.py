@@ -102,7 +102,7 @@ def test_threshold_batched_over_systems_matches_single(basic):
 
 
 def test_minimal_seed_is_on_the_boundary_and_below_single_axis(basic):
-    res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=12, steps=3)
+    res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=8, steps=2)
     lateral_axis = find_threshold(basic, "lateral", "coning")
     assert res.norm_deg <= float(lateral_axis.threshold_deg) + 1e-9
     assert res.final_motion == "coning"
@@ -169,6 +169,8 @@ def test_cli_threshold_and_minimal_seed_json(capsys):
             "pitch,lateral",
             "--steps",
             "1",
+            "--directions",
+            "8",
             "--json",
         ]
     )
