@@ -184,7 +184,15 @@ def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=N
         img[np.searchsorted(uy, yv), np.searchsorted(ux, xv)] = cv
         ax.pcolormesh(_edges(ux), _edges(uy), img, cmap=cmap, norm=norm, shading="flat")
     else:
-        ax.scatter(xv, yv, c=cv, cmap=cmap, norm=norm, s=max(2.0, 3000.0 / max(cv.size, 1)), lw=0)
+        ax.scatter(
+            xv,
+            yv,
+            c=cv,
+            cmap=cmap,
+            norm=norm,
+            s=float(np.clip(20000.0 / max(cv.size, 1), 4.0, 30.0)),
+            lw=0,
+        )
     handles = [
         Patch(color=MOTION_COLORS[m], label=f"{m.name.replace('_', ' ')} ({int((cv == m).sum())})")
         for m in Motion
