@@ -105,8 +105,10 @@ def make_numpy_rhs(k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta):
         dq1 = 0.5 * (q0 * p - q3 * q)
         dq2 = 0.5 * (q0 * q + q3 * p)
         dq3 = 0.5 * (q1 * q - q2 * p)
-        dx = (1 - 2 * (q2 * q2 + q3 * q3)) * u + 2 * (q1 * q2 - q0 * q3) * v + 2 * (q1 * q3 + q0 * q2) * w
-        dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1 * q1 + q3 * q3)) * v + 2 * (q2 * q3 - q0 * q1) * w
+        dx = ((1 - 2 * (q2 * q2 + q3 * q3)) * u + 2 * (q1 * q2 - q0 * q3) * v
+              + 2 * (q1 * q3 + q0 * q2) * w)
+        dy = (2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1 * q1 + q3 * q3)) * v
+              + 2 * (q2 * q3 - q0 * q1) * w)
         dz = gx * u + gy * v + gz * w
         return [du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz]
 
@@ -212,12 +214,32 @@ def run_scipy(system, y0, n_sub):
     return dt, np.array(finals), np.array(nfev)
 
 
+def memory_worker(args):
+    """Peak RSS of a --n case ensemble in a fresh process.
+
+    Memory does not depend on t1 when only the final state is saved, so the
+    ensemble is integrated to t* = 2 only (a fraction of the time)."""
+    system, y0 = workload(1024)
+    fast_path(system, y0, t1=2.0)  # compile, allocate the runtime
+    base = peak_rss_mib()
+    system, y0 = workload(args.n)
+    t = time.perf_counter()
+    tr = fast_path(system, y0, t1=2.0)
+    ok = bool(np.all(np.asarray(tr.result) == 0))
+    print(json.dumps({"n": args.n, "t1": 2.0, "baseline_rss_mib": base,
+                      "peak_rss_mib": peak_rss_mib(), "wall_s": time.perf_counter() - t,
+                      "all_success": ok}))
+    return 0
+
+
 def worker(args):
     """One measurement in a fresh process (for the 1-core vs 2-core runs)."""
     import jax
 
     import parajax as pj  # noqa: F401
 
+    if args.worker_memory:
+        return memory_worker(args)
     system, y0 = workload(args.n)
     fast_path(system, y0, chunk_size=args.chunk)  # compile
     dt, tr = timed(lambda: fast_path(system, y0, chunk_size=args.chunk).state, reps=args.reps)
@@ -286,7 +308,6 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     import jax
     import jax.numpy as jnp
 
-    import parajax as pj
     from parajax import _ensemble as E
 
     n = y0.shape[0]
@@ -296,7 +317,7 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
                      ("vf_ns_generic", E._generic_vf(system, None))):
         g = jax.jit(lambda x, vf=vf: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
         jax.block_until_ready(g(yT))
-        d, _ = timed(lambda: g(yT), reps=3)
+        d, _ = timed(lambda g=g: g(yT), reps=3)
         out[name] = d / 200 / n * 1e9
     ndev = len(jax.devices())
     chunk = args.chunk or effective_chunk()
@@ -336,6 +357,9 @@ def main(argv=None):
                     help="where the time goes: vector field, solver overhead, lockstep")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-naive", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker-memory", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--memory", type=int, default=0, metavar="N",
+                    help="peak RSS of an N-case ensemble (fresh process, t* = 2)")
     args = ap.parse_args(argv)
     if args.n < 1 or (args.chunk is not None and args.chunk < 1):
         ap.error("--n and --chunk must be positive")
@@ -459,7 +483,9 @@ def main(argv=None):
         for n in (256, 1024, 4096, 16384, 65536):
             s_sys, s_y0 = workload(n)
             fast_path(s_sys, s_y0[: min(n, 4096)], chunk_size=args.chunk)
-            d, _ = timed(lambda: fast_path(s_sys, s_y0, chunk_size=args.chunk).state)
+            d, _ = timed(
+                lambda s_sys=s_sys, s_y0=s_y0: fast_path(s_sys, s_y0, chunk_size=args.chunk).state
+            )
             sc.append({"n": n, "traj_per_s": n / d, "peak_rss_mib": peak_rss_mib()})
         res["scaling"] = sc
 
@@ -474,6 +500,12 @@ def main(argv=None):
 
     if args.cli_cache:
         res["cli_cache"] = cli_cache_check()
+
+    if args.memory:
+        cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--worker-memory",
+               "--n", str(args.memory)]
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        res["memory"] = json.loads(out.stdout.strip().splitlines()[-1])
 
     if args.profile:
         res["profile"] = profile(system, y0, steps, args, dt_fast,

@@ -46,7 +46,7 @@ from ._aero import PolynomialAero
 from ._batch import core_ndims, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
 from ._simulate import _DIVERGED, Result, Trajectory
-from ._state import N_STATE, QUAT, canopy_kinematics
+from ._state import N_STATE, QUAT
 from ._system import System
 
 __all__ = ["simulate_ensemble", "bucket_size"]
@@ -123,12 +123,11 @@ def _poly_vf(system):
         pos = c2 > 0
         c = jnp.sqrt(jnp.where(pos, c2, 1.0))
         V2 = w * w + c2
-        Vc = jnp.sqrt(V2)
         alpha = jnp.arctan2(jnp.where(pos, c, 0.0), w)
         x = alpha * inv_a0
-        # (C_N/sin alpha) Vc = C_Na (x - 1) alpha Vc^2 / c, -> C_Na (x-1) Vc^2/w... at c=0
-        # alpha/c -> 1/w (w > 0 there; alpha = 0). Using alpha/c with c floored
-        # keeps it finite; at c = 0 the cross-flow (u_c, v_c) is zero anyway.
+        # (C_N/sin alpha) Vc = C_Na (x - 1) (alpha/c) Vc^2. As c -> 0 (w > 0),
+        # alpha/c -> 1/w; the value there is irrelevant anyway, since the
+        # cross-flow (u_c, v_c) that multiplies it is zero.
         a_over_c = jnp.where(pos, alpha / c, 1.0 / jnp.where(w != 0, w, 1.0))
         gV = C_Na * (x - 1.0) * a_over_c * V2
         F_x = gV * u_c
@@ -143,8 +142,16 @@ def _poly_vf(system):
         dq1 = 0.5 * (q0 * p - q3 * q)
         dq2 = 0.5 * (q0 * q + q3 * p)
         dq3 = 0.5 * (q1 * q - q2 * p)
-        dx = (1 - 2 * (q2 * q2 + q3 * q3)) * u + 2 * (q1 * q2 - q0 * q3) * v + 2 * (q1 * q3 + q0 * q2) * w
-        dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1 * q1 + q3 * q3)) * v + 2 * (q2 * q3 - q0 * q1) * w
+        dx = (
+            (1 - 2 * (q2 * q2 + q3 * q3)) * u
+            + 2 * (q1 * q2 - q0 * q3) * v
+            + 2 * (q1 * q3 + q0 * q2) * w
+        )
+        dy = (
+            2 * (q1 * q2 + q0 * q3) * u
+            + (1 - 2 * (q1 * q1 + q3 * q3)) * v
+            + 2 * (q2 * q3 - q0 * q1) * w
+        )
         dz = gx * u + gy * v + gz * w
         return jnp.stack([du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz])
 
@@ -191,7 +198,8 @@ def _wsum(c, K):
 def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, final_only):
     """Integrate W lanes; y0 (12, W); ts (S,) strictly increasing, in [t0, t1].
 
-    Returns (out (S, 12, W), code (W,), nsteps (W,))."""
+    Returns (out (S, 12, W), code (W,), nsteps (W,), t_stop (W,)), t_stop
+    being the time each lane reached (its last accepted step)."""
     dtype = y0.dtype
     W = y0.shape[1]
     S = ts.shape[0]
@@ -306,11 +314,11 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
 
     c = (t, dt, y0, f0, j, code, nsteps, out)
     c = jax.lax.while_loop(cond, body, c)
-    out, code, nsteps = c[7], c[5], c[6]
+    out, code, nsteps, t_stop = c[7], c[5], c[6], c[0]
     if final_only:
         # the one save time is t1: the final state of every lane that got there
         out = jnp.where((code == Result.success)[None, None], c[2][None], jnp.inf)
-    return out, code, nsteps
+    return out, code, nsteps, t_stop
 
 
 @functools.lru_cache(maxsize=None)
@@ -321,8 +329,18 @@ def _compiled(ndev, axes_def, fast, final_only, static):
     def run(dyn, y0, ts, t0, t1, rtol, atol, dt0, max_steps):
         system = eqx.combine(dyn, static)
         return _kernel(
-            system, y0, ts, t0, t1, rtol, atol, dt0, max_steps,
-            axes=axes, fast=fast, final_only=final_only,
+            system,
+            y0,
+            ts,
+            t0,
+            t1,
+            rtol,
+            atol,
+            dt0,
+            max_steps,
+            axes=axes,
+            fast=fast,
+            final_only=final_only,
         )
 
     if ndev == 1:
@@ -340,7 +358,7 @@ def _compiled(ndev, axes_def, fast, final_only, static):
             lambda d, y, s, a, b, r, at, ms: run(d, y, s, a, b, r, at, dt0, ms),
             mesh=mesh,
             in_specs=(dyn_specs, PartitionSpec(None, "b"), Pn, Pn, Pn, Pn, Pn, Pn),
-            out_specs=(PartitionSpec(None, None, "b"), Pb, Pb),
+            out_specs=(PartitionSpec(None, None, "b"), Pb, Pb, Pb),
             check_vma=False,
         )
         return body(dyn, y0, ts, t0, t1, rtol, atol, max_steps)
@@ -468,6 +486,7 @@ def simulate_ensemble(
     out_state = np.empty((n, S, N_STATE), dtype=np.float64)
     out_code = np.empty((n,), np.int32)
     out_steps = np.empty((n,), np.int32)
+    out_tstop = np.empty((n,), np.float64)
     final_only = S == 1 and ts_u[0] == t1
     fn = _compiled(
         ndev, (treedef, tuple(axes_leaves)), bool(fast_vector_field), bool(final_only), static
@@ -486,10 +505,11 @@ def simulate_ensemble(
 
     def collect():
         idx, m, res = pending.pop(0)
-        o, c, s = (np.asarray(r) for r in res)
+        o, c, s, ts_ = (np.asarray(r) for r in res)
         out_state[idx] = np.transpose(o[:, :, :m], (2, 0, 1))
         out_code[idx] = c[:m]
         out_steps[idx] = s[:m]
+        out_tstop[idx] = ts_[:m]
 
     for start in range(0, n, chunk_size):
         idx = order[start : start + chunk_size]
@@ -498,8 +518,7 @@ def simulate_ensemble(
         pad = np.concatenate([idx, np.full(W - m, idx[-1])])  # pad with a copy
         yc = jnp.asarray(y_flat[pad].T, dtype)
         dc = [
-            jnp.asarray(x[pad] if ax == 0 else x, dtype)
-            for x, ax in zip(flat_leaves, axes_leaves)
+            jnp.asarray(x[pad] if ax == 0 else x, dtype) for x, ax in zip(flat_leaves, axes_leaves)
         ]
         dc = jax.tree_util.tree_unflatten(treedef, dc)
         pending.append((idx, m, fn(dc, yc, *args)))
@@ -510,9 +529,8 @@ def simulate_ensemble(
 
     ts_out = jnp.asarray(ts)
     state = out_state[:, ts_inv]
-    reached = np.all(np.isfinite(state), axis=-1)
-    last = np.max(np.where(reached, ts[None, :], -np.inf), axis=-1) if n else np.zeros(0)
-    t_end = np.where(out_code == Result.success, t1, last)
+    # as `simulate`: t1 on success, else the time the member stopped
+    t_end = np.where(out_code == Result.success, t1, out_tstop)
     sys_b = unflatten_batch(
         eqx.combine(
             jax.tree_util.tree_unflatten(

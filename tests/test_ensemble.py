@@ -123,8 +123,8 @@ def test_stopping_events_match_simulate():
     assert int(pj.Result.left_alpha_range) in np.asarray(out.result).tolist()
     assert int(pj.Result.success) in np.asarray(out.result).tolist()
     # a member outside the range at t0 takes no step and saves nothing
-    assert int(out.num_steps[1]) == 0 and not np.isfinite(out.t_end[1])
-    np.testing.assert_array_equal(out.t_end, ref.t_end)
+    assert int(out.num_steps[1]) == 0 and float(out.t_end[1]) == 0.0
+    np.testing.assert_allclose(out.t_end, ref.t_end)
     np.testing.assert_array_equal(np.isinf(out.state), np.isinf(ref.state))
     # step budget
     out = pj.simulate_ensemble(s, y0, 40.0, ts=ts, max_steps=30)
@@ -138,9 +138,7 @@ def test_float32_error_bounded(basic):
     # time to amplify roundoff into a heading difference.
     y0 = _cases(basic, 64, seed=6)
     r64 = pj.simulate_ensemble(basic, y0, 30.0, ts=[30.0], rtol=1e-6, atol=1e-8)
-    r32 = pj.simulate_ensemble(
-        basic, y0, 30.0, ts=[30.0], rtol=1e-6, atol=1e-8, dtype=jnp.float32
-    )
+    r32 = pj.simulate_ensemble(basic, y0, 30.0, ts=[30.0], rtol=1e-6, atol=1e-8, dtype=jnp.float32)
     assert np.all(np.asarray(r32.result) == 0)
     assert r32.state.dtype == jnp.float64  # returned in the library's precision
     err = np.abs(np.asarray(r32.state - r64.state))[:, 0]
