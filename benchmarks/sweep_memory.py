@@ -79,8 +79,16 @@ def main():
     ap.add_argument("--full", action="store_true", help="run all 10^6 cases (hours on 2 cores)")
     args = ap.parse_args()
 
+    import jax
+
     import parajax as pj
     from parajax._sweep import load_spec
+
+    # As the CLI does: a persistent XLA cache, so worker processes load the
+    # chunk solve compiled by the first chunk instead of compiling it again.
+    cache = tempfile.mkdtemp(prefix="parajax-bench-cache-")
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
     spec = load_spec(SPEC)
     out = {
@@ -122,7 +130,7 @@ def main():
                     "case_rate_per_s": round(rate, 1),
                     "peak_rss_MiB": round(mem.peak / 2**20, 1),
                     "full_run_estimate_h": round(spec.n_cases / rate / 3600, 2),
-                    "note": "timed part includes the worker processes' start-up and compilation"
+                    "note": "timed part includes the worker processes' start-up (import, cached compile)"
                     if w > 1
                     else "in-process, compiled in the first chunk",
                 }
@@ -130,6 +138,7 @@ def main():
             shutil.rmtree(store, ignore_errors=True)
     finally:
         shutil.rmtree(base, ignore_errors=True)
+        shutil.rmtree(cache, ignore_errors=True)
     out["load_avg_end"] = os.getloadavg()
     out["full_memory_statement"] = (
         "peak RSS of the full 10^6-case run = peak of the measured fraction: per-chunk memory "
