@@ -130,7 +130,7 @@ def main():
                     "case_rate_per_s": round(rate, 1),
                     "peak_rss_MiB": round(mem.peak / 2**20, 1),
                     "full_run_estimate_h": round(spec.n_cases / rate / 3600, 2),
-                    "note": "timed part includes the worker processes' start-up (import, cached compile)"
+                    "note": "timed part includes worker start-up (import, cached compile)"
                     if w > 1
                     else "in-process, compiled in the first chunk",
                 }
