@@ -1,6 +1,18 @@
 """parajax: JAX-differentiable, batched parachute dynamic stability (White & Wolf 1968)."""
 
-import jax as _jax
+import os as _os
+import sys as _sys
+
+# In the `parajax` command only: equinox's runtime checks compile to host
+# callbacks, and JAX never writes a computation with host callbacks to its
+# persistent compilation cache, so every CLI call would recompile the solve.
+# With EQX_ON_ERROR=nan the checks become NaN-fills instead; the solves run
+# with throw=False and report failures as per-member result codes, so nothing
+# is lost. Library users keep equinox's default (raise).
+if _os.path.basename(_sys.argv[0] if _sys.argv else "") == "parajax":
+    _os.environ.setdefault("EQX_ON_ERROR", "nan")
+
+import jax as _jax  # noqa: E402
 
 # Float64 physics by default: a user in a fresh session gets the accurate
 # answer without touching JAX's configuration.
