@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -63,6 +64,8 @@ __all__ = [
     "ThresholdResult",
     "MinimalSeedResult",
     "parse_direction",
+    "threshold_value_and_grad",
+    "ThresholdGradient",
 ]
 
 COMPONENTS = ("pitch", "lateral", "p", "q")
@@ -374,86 +377,17 @@ def _refine(system_flat, d, mode_code, lo, hi, s0, T, xtol, max_iter, opts, acti
     return s, separated
 
 
-def find_threshold(
-    system,
-    direction="pitch",
-    mode: str = "pitch",
-    *,
-    t1: float = 600.0,
-    max_deg: float = 60.0,
-    n_scan: int = 20,
-    horizon: float = 200.0,
-    xtol_deg: float = 0.01,
-    max_iter: int = 30,
-    n_late: int = 61,
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
-    max_steps: int = 200_000,
-) -> ThresholdResult:
-    """Smallest disturbance magnitude along `direction` whose final motion is
-    a pitching oscillation (``mode="pitch"``) or coning (``mode="coning"``).
-
-    Arguments:
-        system: a System (batch axes allowed: one threshold per member).
-        direction: a component name ("pitch", "-pitch", "lateral", "q", ...),
-            a dict of components or 4 numbers over (pitch, lateral, p, q); or
-            a (k, 4) numpy array of k directions for an unbatched system (the
-            directions then form the batch).
-        mode: "pitch" or "coning".
-        t1: horizon of the final-motion classification (t*).
-        max_deg: largest magnitude scanned (degrees-equivalent).
-        n_scan: magnitudes in the brute-force bracket scan.
-        horizon: first horizon T of the smooth functional F_T (doubled on a
-            failed verification, at most t1).
-        xtol_deg: tolerance on the threshold.
-
-    Returns:
-        a `ThresholdResult` (see the module docs for the method).
-    """
+def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter, opts, counts):
+    """Steps 3-4 of `find_threshold` (refine, verify, fall back) for members
+    with a class bracket [a, b] (radians; non-target at a, target at b),
+    starting Newton from s at horizon T. Returns (s, verified, method, horizons)."""
     import jax.numpy as jnp
 
-    mode_code = _check_mode(mode)
-    multi = isinstance(direction, np.ndarray) and direction.ndim == 2
-    if multi:
-        if system.batch_shape:
-            raise ValueError("a batch of directions needs a single (unbatched) system")
-        dirs = np.stack([parse_direction(v) for v in direction])
-        system = _broadcast_system(system, dirs.shape[0])
-    else:
-        d0 = parse_direction(direction)
-    for name, val in (
-        ("t1", t1),
-        ("max_deg", max_deg),
-        ("horizon", horizon),
-        ("xtol_deg", xtol_deg),
-    ):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be a positive number, got {val!r}")
-    if max_deg > 180:
-        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
-    if int(n_scan) < 2:
-        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
-    opts = {
-        "t1": float(t1),
-        "n_late": int(n_late),
-        "rtol": rtol,
-        "atol": atol,
-        "max_steps": int(max_steps),
-    }
-    shape = tuple(system.batch_shape)
-    n = int(np.prod(shape)) if shape else 1
-    sys_flat = _flat_system(system, n)
-    d = dirs if multi else np.tile(d0, (n, 1))
-    xtol = math.radians(xtol_deg)
-    counts = {"solves": np.zeros(n, int), "newton": np.zeros(n, int), "bisection": np.zeros(n, int)}
-
-    lo, hi, found = _scan(sys_flat, n, d, mode_code, float(max_deg), int(n_scan), opts)
-    counts["solves"] += int(n_scan)
-    s = 0.5 * (lo + hi)
-    a, b = lo.copy(), hi.copy()
+    n = len(found)
+    rtol, atol = opts["rtol"], opts["atol"]
     verified = np.zeros(n, bool)
     method = np.array(["newton"] * n, dtype=object)
-    T = float(min(horizon, t1))
+    t1 = opts["t1"]
     horizons = np.full(n, T)
     classify_flat, _ = _solvers()
     todo = found.copy()
@@ -517,6 +451,97 @@ def find_threshold(
             b = np.where(act, nb, b)
         s = np.where(left, 0.5 * (a + b), s)
         verified |= left
+    return s, verified, method, horizons
+
+
+def find_threshold(
+    system,
+    direction="pitch",
+    mode: str = "pitch",
+    *,
+    t1: float = 600.0,
+    max_deg: float = 60.0,
+    n_scan: int = 20,
+    horizon: float = 200.0,
+    xtol_deg: float = 0.01,
+    max_iter: int = 30,
+    n_late: int = 61,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int = 200_000,
+) -> ThresholdResult:
+    """Smallest disturbance magnitude along `direction` whose final motion is
+    a pitching oscillation (``mode="pitch"``) or coning (``mode="coning"``).
+
+    Arguments:
+        system: a System (batch axes allowed: one threshold per member).
+        direction: a component name ("pitch", "-pitch", "lateral", "q", ...),
+            a dict of components or 4 numbers over (pitch, lateral, p, q); or
+            a (k, 4) numpy array of k directions for an unbatched system (the
+            directions then form the batch).
+        mode: "pitch" or "coning".
+        t1: horizon of the final-motion classification (t*).
+        max_deg: largest magnitude scanned (degrees-equivalent).
+        n_scan: magnitudes in the brute-force bracket scan.
+        horizon: first horizon T of the smooth functional F_T (doubled on a
+            failed verification, at most t1).
+        xtol_deg: tolerance on the threshold.
+
+    Returns:
+        a `ThresholdResult` (see the module docs for the method).
+    """
+
+    mode_code = _check_mode(mode)
+    multi = isinstance(direction, np.ndarray) and direction.ndim == 2
+    if multi:
+        if system.batch_shape:
+            raise ValueError("a batch of directions needs a single (unbatched) system")
+        dirs = np.stack([parse_direction(v) for v in direction])
+        system = _broadcast_system(system, dirs.shape[0])
+    else:
+        d0 = parse_direction(direction)
+    for name, val in (
+        ("t1", t1),
+        ("max_deg", max_deg),
+        ("horizon", horizon),
+        ("xtol_deg", xtol_deg),
+    ):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive number, got {val!r}")
+    if max_deg > 180:
+        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
+    if int(n_scan) < 2:
+        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
+    opts = {
+        "t1": float(t1),
+        "n_late": int(n_late),
+        "rtol": rtol,
+        "atol": atol,
+        "max_steps": int(max_steps),
+    }
+    shape = tuple(system.batch_shape)
+    n = int(np.prod(shape)) if shape else 1
+    sys_flat = _flat_system(system, n)
+    d = dirs if multi else np.tile(d0, (n, 1))
+    xtol = math.radians(xtol_deg)
+    counts = {"solves": np.zeros(n, int), "newton": np.zeros(n, int), "bisection": np.zeros(n, int)}
+
+    lo, hi, found = _scan(sys_flat, n, d, mode_code, float(max_deg), int(n_scan), opts)
+    counts["solves"] += int(n_scan)
+    s, verified, method, horizons = _solve_in_bracket(
+        sys_flat,
+        d,
+        mode_code,
+        lo.copy(),
+        hi.copy(),
+        found,
+        0.5 * (lo + hi),
+        float(min(horizon, t1)),
+        xtol,
+        max_iter,
+        opts,
+        counts,
+    )
     thr = np.where(found, np.degrees(s), np.nan)
     r = lambda x: np.asarray(x).reshape(shape) if shape else np.asarray(x).reshape(())  # noqa: E731
     return ThresholdResult(
@@ -534,6 +559,295 @@ def find_threshold(
         verified=r(verified & found),
         method=r(np.where(found, method, "not-found")),
         horizon=r(horizons),
+    )
+
+
+# ---------------------------------------------------------------------------
+# Gradient of the threshold with respect to the system (implicit function)
+# ---------------------------------------------------------------------------
+
+
+class ThresholdGradient(NamedTuple):
+    """Result of `threshold_value_and_grad` (arrays over the system's batch
+    shape).
+
+    threshold_deg: the threshold s* (degrees-equivalent, as `find_threshold`);
+        NaN where no transition was found up to max_deg.
+    grad: a pytree with the structure of the System whose array leaves hold
+        d threshold_deg / d leaf (degrees per unit of the leaf: k, i, r_c,
+        r_ch, C_T0, aero.C_Na, ...); NaN where no threshold was found.
+    solves: trajectory integrations used (per member; the gradient solve
+        included).
+    dF_ds: the slope dF_T/ds at s* (per radian) used in the denominator: a
+        steep slope means the level sits inside the transition layer.
+    horizon: the horizon T of F_T at which s* verified (and the gradient was
+        taken).
+    verified, method: as `ThresholdResult` ("newton" or
+        "bisection-fallback"; "not-found").
+    warm: whether the warm bracket around s0_deg was used (else a full scan).
+    """
+
+    threshold_deg: np.ndarray
+    grad: Any
+    solves: np.ndarray
+    dF_ds: np.ndarray
+    horizon: np.ndarray
+    verified: np.ndarray
+    method: np.ndarray
+    warm: np.ndarray
+
+
+def _make_grad_solver():
+    import equinox as eqx
+    import jax
+
+    @eqx.filter_jit
+    def functional_grad(system, s, d, T, mode_code, n_late, rtol, atol, max_steps):
+        """(F, dF/ds, dF/dtheta) per member: one forward-mode solve carrying
+        1 + (number of scalar parameters) tangents."""
+
+        def one(sys, s1, d1, T1):
+            arrays, static = eqx.partition(sys, eqx.is_inexact_array)
+
+            def f(s_, arr):
+                v = _functional_one(
+                    eqx.combine(arr, static), s_, d1, T1, mode_code, n_late, rtol, atol, max_steps
+                )
+                return v, v
+
+            (ds, dth), val = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(s1, arrays)
+            return val, ds, dth
+
+        return jax.vmap(one)(system, s, d, T)
+
+    return _padded(functional_grad)
+
+
+_GRAD_SOLVER = None
+
+
+def _grad_solver():
+    global _GRAD_SOLVER
+    if _GRAD_SOLVER is None:
+        _GRAD_SOLVER = _make_grad_solver()
+    return _GRAD_SOLVER
+
+
+def _take(sys_flat, idx):
+    """Members `idx` of a flat (n,) system batch."""
+    import equinox as eqx
+    import jax
+
+    arrays, static = eqx.partition(sys_flat, eqx.is_array)
+    return eqx.combine(jax.tree_util.tree_map(lambda x: x[idx], arrays), static)
+
+
+def _warm_brackets(sys_flat, d, mode_code, s0, window, max_s, opts, counts, tries=3):
+    """Class brackets around previous thresholds s0 (radians, per member).
+
+    [s0 - w, s0 + w] is classified at t1 (one batched solve of 2n); an end
+    on the wrong side moves the bracket that way by 4w (w then grows 4x), up
+    to `tries` times. Returns (lo, hi, ok); members not bracketed have
+    ok = False (they fall back to the full scan)."""
+    import jax.numpy as jnp
+
+    classify_flat, _ = _solvers()
+    n = s0.shape[0]
+    sys2 = _repeat_system(sys_flat, 2)
+    dd2 = np.repeat(d, 2, axis=0)
+    w = window.copy()
+    lo = np.clip(s0 - w, 0.0, max_s)
+    hi = np.clip(s0 + w, 0.0, max_s)
+    pending = np.isfinite(s0)
+    ok = np.zeros(n, bool)
+    for _ in range(tries):
+        if not pending.any():
+            break
+        probe = np.stack([lo, hi], 1).reshape(-1)
+        mot = np.asarray(
+            classify_flat(
+                sys2,
+                jnp.asarray(probe),
+                dd2,
+                opts["t1"],
+                opts["n_late"],
+                opts["rtol"],
+                opts["atol"],
+                opts["max_steps"],
+            )
+        ).reshape(n, 2)
+        counts["solves"] += 2 * pending
+        lo_ok = mot[:, 0] != mode_code
+        hi_ok = mot[:, 1] == mode_code
+        good = pending & lo_ok & hi_ok & (hi > lo)
+        ok |= good
+        # lo already in the target class: the boundary lies below lo
+        down = pending & ~lo_ok & hi_ok
+        # hi still outside it: the boundary lies above hi
+        up = pending & lo_ok & ~hi_ok
+        pending &= ~good & (down | up)  # both ends wrong: give up (non-monotone)
+        new_lo = np.where(down, np.maximum(lo - 4 * w, 0.0), np.where(up, hi, lo))
+        new_hi = np.where(down, lo, np.where(up, np.minimum(hi + 4 * w, max_s), hi))
+        pending &= new_hi > new_lo
+        lo, hi = np.where(pending, new_lo, lo), np.where(pending, new_hi, hi)
+        w = np.where(pending, 4 * w, w)
+    return lo, hi, ok
+
+
+def threshold_value_and_grad(
+    system,
+    direction="-pitch",
+    mode: str = "pitch",
+    *,
+    s0_deg=None,
+    window_deg: float = 0.5,
+    t1: float = 600.0,
+    max_deg: float = 60.0,
+    n_scan: int = 20,
+    horizon: float = 200.0,
+    xtol_deg: float = 0.01,
+    max_iter: int = 30,
+    n_late: int = 61,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int = 200_000,
+) -> ThresholdGradient:
+    """The threshold s* of `find_threshold` and its gradient with respect to
+    every parameter of the System, by the implicit function theorem.
+
+    At the threshold the smooth functional of `find_threshold` crosses its
+    level, F_T(s*, theta) = m, so
+
+        d s*/d theta = -(dF_T/d theta) / (dF_T/d s)    at (s*, theta),
+
+    with both derivatives from one forward-mode solve of the trajectory
+    functional at s* (diffrax ``ForwardMode``; 1 + P tangents for P scalar
+    parameters), at the horizon T where s* verified. This neglects the
+    dependence of the level m on theta: m lies inside the transition layer
+    of F_T, whose width shrinks like exp(-lambda T) around the basin
+    boundary, so every level inside it moves with the boundary (see
+    docs/design.md, "Pitch-oscillation threshold", for the limits).
+
+    Warm start: with ``s0_deg`` (a previous threshold, per member; NaN =
+    none) the class is checked at s0 -+ max(window_deg, 2% of s0) (one
+    batched solve); if that does not bracket the transition the bracket
+    moves and grows 4x (up to 3 tries), and only then falls back to the
+    full scan of `find_threshold`. Newton then starts at s0 inside the small
+    bracket and the result is verified at -+ xtol_deg as usual. A warm start
+    follows the transition nearest to s0: if a new, lower transition opens
+    up between two calls, it is not seen (the full scan would see it).
+
+    Arguments as `find_threshold` (``system`` may carry batch axes);
+    ``horizon`` is the first horizon of F_T (pass the previous result's
+    ``horizon`` to skip horizons that did not verify before).
+
+    Returns:
+        `ThresholdGradient` (threshold_deg, grad, solves, ...).
+    """
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    mode_code = _check_mode(mode)
+    d0 = parse_direction(direction)
+    for name, val in (
+        ("t1", t1),
+        ("max_deg", max_deg),
+        ("horizon", horizon),
+        ("xtol_deg", xtol_deg),
+        ("window_deg", window_deg),
+    ):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive number, got {val!r}")
+    if max_deg > 180:
+        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
+    if int(n_scan) < 2:
+        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
+    opts = {
+        "t1": float(t1),
+        "n_late": int(n_late),
+        "rtol": rtol,
+        "atol": atol,
+        "max_steps": int(max_steps),
+    }
+    shape = tuple(system.batch_shape)
+    n = int(np.prod(shape)) if shape else 1
+    sys_flat = _flat_system(system, n)
+    d = np.tile(d0, (n, 1))
+    xtol = math.radians(xtol_deg)
+    max_s = math.radians(max_deg)
+    counts = {"solves": np.zeros(n, int), "newton": np.zeros(n, int), "bisection": np.zeros(n, int)}
+    if s0_deg is None:
+        s0 = np.full(n, np.nan)
+    else:
+        s0 = np.broadcast_to(np.asarray(s0_deg, dtype=float), shape).reshape(n)
+        s0 = np.where((s0 > 0) & (s0 <= max_deg), np.radians(s0), np.nan)
+    lo, hi, warm = np.zeros(n), np.zeros(n), np.zeros(n, bool)
+    if np.isfinite(s0).any():
+        win = np.maximum(math.radians(window_deg), 0.02 * np.nan_to_num(s0))
+        lo, hi, warm = _warm_brackets(sys_flat, d, mode_code, s0, win, max_s, opts, counts)
+    found = warm.copy()
+    start = np.where(warm, np.clip(np.nan_to_num(s0), lo, hi), 0.5 * (lo + hi))
+    cold = np.flatnonzero(~warm)
+    if cold.size:
+        sub = _take(sys_flat, jnp.asarray(cold))
+        clo, chi, cfound = _scan(
+            sub, cold.size, d[cold], mode_code, float(max_deg), int(n_scan), opts
+        )
+        counts["solves"][cold] += int(n_scan)
+        lo[cold], hi[cold], found[cold] = clo, chi, cfound
+        start[cold] = 0.5 * (clo + chi)
+    s, verified, method, horizons = _solve_in_bracket(
+        sys_flat,
+        d,
+        mode_code,
+        lo,
+        hi,
+        found,
+        start,
+        float(min(horizon, t1)),
+        xtol,
+        max_iter,
+        opts,
+        counts,
+    )
+    # the gradient at the verified threshold and its horizon (a dummy point
+    # for members without a threshold; their outputs are set to NaN)
+    grad_fn = _grad_solver()
+    s_eval = np.where(found, s, max_s)
+    val, dfs, dth = grad_fn(
+        sys_flat,
+        jnp.asarray(s_eval),
+        d,
+        jnp.asarray(horizons, dtype=float),
+        mode_code,
+        opts["n_late"],
+        rtol,
+        atol,
+        opts["max_steps"],
+    )
+    counts["solves"] += 1
+    dfs = np.asarray(dfs)
+    scale = np.where(found & (dfs != 0), -180.0 / math.pi / np.where(dfs != 0, dfs, 1.0), np.nan)
+
+    def to_grad(x):
+        x = np.asarray(x)
+        g = x * scale.reshape((n,) + (1,) * (x.ndim - 1))
+        return jnp.asarray(g.reshape(shape + x.shape[1:]))
+
+    _, static = eqx.partition(sys_flat, eqx.is_inexact_array)
+    grad = eqx.combine(jax.tree_util.tree_map(to_grad, dth), static)
+    thr = np.where(found, np.degrees(s), np.nan)
+    r = lambda x: np.asarray(x).reshape(shape) if shape else np.asarray(x).reshape(())  # noqa: E731
+    return ThresholdGradient(
+        threshold_deg=r(thr),
+        grad=grad,
+        solves=r(counts["solves"]),
+        dF_ds=r(np.where(found, dfs, np.nan)),
+        horizon=r(horizons),
+        verified=r(verified & found),
+        method=r(np.where(found, method, "not-found")),
+        warm=r(warm),
     )
 
 
