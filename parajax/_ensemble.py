@@ -45,7 +45,7 @@ from jax.sharding import Mesh, PartitionSpec
 from ._aero import PolynomialAero
 from ._batch import core_ndims, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
-from ._simulate import _DIVERGED, Result, Trajectory
+from ._simulate import _DIVERGED, Result, Trajectory, check_solve_args
 from ._state import N_STATE, QUAT
 from ._system import System
 
@@ -421,14 +421,9 @@ def simulate_ensemble(
         in the input order. `ts` is what was asked for (default: every 0.5
         time units, as `simulate`); `state` is +inf after a member stopped.
     """
-    t0 = float(t0)
-    t1 = float(t1)
-    if not np.isfinite(t1) or t1 <= t0:
-        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
-    if max_steps is None or int(max_steps) < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
-    if not (0 < rtol < 1 and 0 < atol < 1):
-        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
+    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps)
+    y0 = np.asarray(y0)
+    ts = np.asarray(ts)
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
     if dt0 is not None and not (np.isfinite(dt0) and dt0 > 0):
@@ -436,18 +431,6 @@ def simulate_ensemble(
     dtype = jnp.dtype(jnp.float64 if dtype is None else dtype)
     if dtype not in (jnp.dtype(jnp.float64), jnp.dtype(jnp.float32)):
         raise ValueError(f"dtype must be float32 or float64, got {dtype}")
-    y0 = np.asarray(y0, dtype=float)
-    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
-        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
-    if ts is None:
-        ns = int(min(2 * (t1 - t0), 2000)) + 1
-        ts = np.linspace(t0, t1, max(ns, 2))
-    else:
-        ts = np.asarray(ts, dtype=float)
-        if ts.ndim != 1 or ts.shape[0] < 1:
-            raise ValueError("ts must be a non-empty 1-D array of save times")
-        if ts.min() < t0 or ts.max() > t1 or np.any(np.diff(ts) < 0):
-            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
     ts_u, ts_inv = np.unique(ts, return_inverse=True)
 
     ndev_all = len(jax.devices())

@@ -192,6 +192,37 @@ def _t_end(sol, t1):
     return jnp.where(sol.result == diffrax.RESULTS.successful, t1, t_stop)
 
 
+def check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps):
+    """Validate the arguments shared by `simulate` and `simulate_ensemble`.
+
+    Returns (t0, t1, y0, ts) with t0/t1 as floats, y0 as a float array of
+    trailing size 12 and ts as a 1-D float array (the default: every 0.5
+    time units, at most 2001 points). Raises ValueError naming the argument.
+    """
+    t0 = float(t0)
+    t1 = float(t1)
+    if not np.isfinite(t1) or t1 <= t0:
+        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
+    if max_steps is None or int(max_steps) < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
+    y0 = jnp.asarray(y0, dtype=float)
+    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
+        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
+    if ts is None:
+        n = int(min(2 * (t1 - t0), 2000)) + 1
+        ts = jnp.linspace(t0, t1, max(n, 2))
+    else:
+        ts = jnp.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.shape[0] < 1:
+            raise ValueError("ts must be a non-empty 1-D array of save times")
+        tsn = np.asarray(ts) if not isinstance(ts, jax.core.Tracer) else None
+        if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
+            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
+    return t0, t1, y0, ts
+
+
 def simulate(
     system: System,
     y0: Float[ArrayLike, "... 12"],
@@ -226,27 +257,9 @@ def simulate(
     Returns:
         a `Trajectory` with batch shape broadcast(system.batch_shape, y0.shape[:-1]).
     """
-    t0 = float(t0)
-    t1 = float(t1)
-    if not np.isfinite(t1) or t1 <= t0:
-        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
-    if max_steps is None or int(max_steps) < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
-    if not (0 < rtol < 1 and 0 < atol < 1):
-        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
-    y0 = jnp.asarray(y0, dtype=float)
-    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
-        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
-    if ts is None:
-        n = int(min(2 * (t1 - t0), 2000)) + 1
-        ts = jnp.linspace(t0, t1, max(n, 2))
-    else:
-        ts = jnp.asarray(ts, dtype=float)
-        if ts.ndim != 1 or ts.shape[0] < 1:
-            raise ValueError("ts must be a non-empty 1-D array of save times")
-        tsn = np.asarray(ts) if not isinstance(ts, jax.core.Tracer) else None
-        if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
-            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
+    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps)
+    y0 = jnp.asarray(y0)
+    ts = jnp.asarray(ts)
     shape = tuple(np.broadcast_shapes(tree_batch_shape(system), y0.shape[:-1]))
     sys_flat = flatten_batch(system, shape)
     n = int(np.prod(shape)) if shape else 1
