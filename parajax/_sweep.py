@@ -601,10 +601,12 @@ def _solve_classify(system, y0, run):
     import jax.numpy as jnp
 
     from ._classify import classify
-    from ._simulate import simulate
+    from ._ensemble import simulate_ensemble
 
     ts, lf = _save_times(run)
-    traj = simulate(
+    # The fast ensemble path (benchmarks/README.md): a sweep needs no
+    # gradients, and it is 2-3x faster per chunk than the diffrax path.
+    traj = simulate_ensemble(
         system,
         y0,
         run["t1"],

@@ -190,21 +190,25 @@ def test_sweep_matches_direct_simulate_and_classify(tmp_path):
     ts = np.linspace(450.0, 600.0, RUN["n_late"])
     for j in (0, 4, 7, 11):
         y0 = pj.disturb(system, math.radians(pitch[j]), math.radians(lat[j]))
+        # The sweep integrates with the fast ensemble path; the diffrax path
+        # of `simulate` takes other steps, so the late measures agree to the
+        # accumulated solver error after t* = 600 (rtol 1e-8 per step), and
+        # the classes exactly.
         traj = pj.simulate(system, y0, 600.0, ts=ts)
         s = pj.classify(traj, late_fraction=1.0)
         assert int(ds.motion[j]) == int(s.motion)
         assert int(ds.result[j]) == int(s.result)
         np.testing.assert_allclose(
-            float(ds.beta_deg[j]), math.degrees(float(s.coning_angle)), rtol=1e-6, atol=1e-9
+            float(ds.beta_deg[j]), math.degrees(float(s.coning_angle)), rtol=1e-4, atol=1e-6
         )
         np.testing.assert_allclose(
-            float(ds.gamma_dot[j]), float(s.coning_rate), rtol=1e-6, atol=1e-9
+            float(ds.gamma_dot[j]), float(s.coning_rate), rtol=1e-4, atol=1e-6
         )
         np.testing.assert_allclose(
             float(ds.pitch_amplitude_deg[j]),
             math.degrees(float(s.pitch_amplitude)),
-            rtol=1e-6,
-            atol=1e-9,
+            rtol=1e-4,
+            atol=1e-6,
         )
     # the physics of the paper's basic system: 40 deg lateral cones at ~38.7 deg
     cone = lat == 40.0
@@ -223,8 +227,13 @@ def test_history_is_stored_only_on_request(tmp_path):
     np.testing.assert_allclose(ds.time.values, np.linspace(0, 600, 121))
     system = pj.presets.white_wolf()
     y0 = pj.disturb(system, math.radians(-40.0), 0.0)
-    traj = pj.simulate(system, y0, 600.0, ts=np.linspace(0, 600, 121))
-    np.testing.assert_allclose(ds.history.values[0], np.asarray(traj.state), rtol=1e-7, atol=1e-9)
+    ts = np.linspace(0, 600, 121)
+    # the sweep's own integrator (the ensemble path) reproduces it exactly ...
+    fast = pj.simulate_ensemble(system, y0, 600.0, ts=ts)
+    np.testing.assert_allclose(ds.history.values[0], np.asarray(fast.state), rtol=1e-12, atol=1e-12)
+    # ... and the diffrax path to the solver error accumulated over t* = 600
+    traj = pj.simulate(system, y0, 600.0, ts=ts)
+    np.testing.assert_allclose(ds.history.values[0], np.asarray(traj.state), atol=2e-4)
     plain = sweep(grid_spec(n_pitch=2, n_lat=1), tmp_path / "p", workers=1, progress=False)
     assert "history" not in plain
 
