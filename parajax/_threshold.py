@@ -380,7 +380,9 @@ def _refine(system_flat, d, mode_code, lo, hi, s0, T, xtol, max_iter, opts, acti
 def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter, opts, counts):
     """Steps 3-4 of `find_threshold` (refine, verify, fall back) for members
     with a class bracket [a, b] (radians; non-target at a, target at b),
-    starting Newton from s at horizon T. Returns (s, verified, method, horizons)."""
+    starting Newton from s at horizon T. Returns (s, verified, method,
+    horizons, ends): ends (n, 2) are the bracket ends of the last refinement,
+    whose mean F_T is the level m."""
     import jax.numpy as jnp
 
     n = len(found)
@@ -389,6 +391,7 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
     method = np.array(["newton"] * n, dtype=object)
     t1 = opts["t1"]
     horizons = np.full(n, T)
+    ends = np.stack([a, b], 1)  # bracket ends whose mean F_T is the level m
     classify_flat, _ = _solvers()
     todo = found.copy()
     dd2 = np.repeat(d, 2, axis=0)
@@ -398,6 +401,7 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
             sys_flat, d, mode_code, a, b, s, T, xtol, max_iter, opts, todo, counts
         )
         horizons = np.where(todo, T, horizons)
+        ends = np.where(todo[:, None], np.stack([a, b], 1), ends)
         probe = np.stack([np.maximum(s - xtol, a), np.minimum(s + xtol, b)], 1).reshape(-1)
         mot = np.asarray(
             classify_flat(
@@ -451,7 +455,7 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
             b = np.where(act, nb, b)
         s = np.where(left, 0.5 * (a + b), s)
         verified |= left
-    return s, verified, method, horizons
+    return s, verified, method, horizons, ends
 
 
 def find_threshold(
@@ -528,7 +532,7 @@ def find_threshold(
 
     lo, hi, found = _scan(sys_flat, n, d, mode_code, float(max_deg), int(n_scan), opts)
     counts["solves"] += int(n_scan)
-    s, verified, method, horizons = _solve_in_bracket(
+    s, verified, method, horizons, _ = _solve_in_bracket(
         sys_flat,
         d,
         mode_code,
@@ -725,8 +729,12 @@ def threshold_value_and_grad(
     parameters), at the horizon T where s* verified. This neglects the
     dependence of the level m on theta: m lies inside the transition layer
     of F_T, whose width shrinks like exp(-lambda T) around the basin
-    boundary, so every level inside it moves with the boundary (see
-    docs/design.md, "Pitch-oscillation threshold", for the limits).
+    boundary, so every level inside it moves with the boundary. (Holding
+    instead the bracket ends fixed and differentiating m = (F(a)+F(b))/2
+    too was tried: it is the derivative of an artefact, since the ends are
+    themselves earlier probes, and it disagreed with finite differences of
+    the threshold, even in sign for C_Na.) See docs/design.md,
+    "Pitch-oscillation threshold", for the accuracy and the limits.
 
     Warm start: with ``s0_deg`` (a previous threshold, per member; NaN =
     none) the class is checked at s0 -+ max(window_deg, 2% of s0) (one
@@ -797,7 +805,7 @@ def threshold_value_and_grad(
         counts["solves"][cold] += int(n_scan)
         lo[cold], hi[cold], found[cold] = clo, chi, cfound
         start[cold] = 0.5 * (clo + chi)
-    s, verified, method, horizons = _solve_in_bracket(
+    s, verified, method, horizons, _ = _solve_in_bracket(
         sys_flat,
         d,
         mode_code,
@@ -811,13 +819,15 @@ def threshold_value_and_grad(
         opts,
         counts,
     )
-    # the gradient at the verified threshold and its horizon (a dummy point
-    # for members without a threshold; their outputs are set to NaN)
+    # Forward-mode derivatives of F_T at the threshold and its horizon (one
+    # solve with 1 + P tangents; a dummy point for members without a
+    # threshold, whose outputs are set to NaN). The level m is held fixed:
+    # it is a convention inside the transition layer (module docs of
+    # `threshold_value_and_grad`).
     grad_fn = _grad_solver()
-    s_eval = np.where(found, s, max_s)
-    val, dfs, dth = grad_fn(
+    _, dfs, dth = grad_fn(
         sys_flat,
-        jnp.asarray(s_eval),
+        jnp.asarray(np.where(found, s, max_s)),
         d,
         jnp.asarray(horizons, dtype=float),
         mode_code,

@@ -82,6 +82,7 @@ __all__ = [
     "ConservativeMargin",
     "ConingAngle",
     "DescentSpeed",
+    "PitchThreshold",
     "Weighted",
     "OBJECTIVES",
     "objective_from_spec",
@@ -650,30 +651,102 @@ class Weighted(AbstractObjective):
         )
 
 
-#: spec name -> objective class. `pitch_threshold` is not here: see
-#: `pitch_threshold_available`.
+class PitchThreshold(AbstractObjective):
+    """The pitch-oscillation threshold, in degrees, larger is better.
+
+    The smallest planar disturbance along `direction` (default "-pitch":
+    the canopy pitched nose-down, alpha above alpha0) after which the
+    motion ends in a pitching oscillation instead of the glide
+    (`parajax.find_threshold`, mode "pitch"). Where no such disturbance
+    exists up to `max_deg` the value is `max_deg` (saturated, zero
+    gradient): "no oscillation up to max_deg" counts as max_deg.
+
+    This objective is a host-level computation (a bracket scan and a Newton
+    iteration on trajectory solves), not a jax expression: `optimize`
+    switches to its host-level loop for objectives that contain it, with
+    the gradient from the implicit function theorem
+    (`parajax._threshold.threshold_value_and_grad`). Calling `value` on a
+    concrete `Evaluation` runs `find_threshold`; under `jax.jit`/`vmap` it
+    raises. See docs/design.md, "Pitch-oscillation threshold".
+
+    Arguments:
+        direction: "-pitch" (default) or "pitch", or any direction accepted
+            by `find_threshold`.
+        max_deg: largest disturbance considered (degrees, default 60).
+        xtol_deg: tolerance of the threshold (default 0.01 deg).
+        t1: horizon of the final-motion classification (default 600).
+    """
+
+    direction: str = eqx.field(static=True, default="-pitch")
+    max_deg: float = eqx.field(static=True, default=60.0)
+    xtol_deg: float = eqx.field(static=True, default=0.01)
+    t1: float = eqx.field(static=True, default=600.0)
+    name: ClassVar[str] = "pitch_threshold"
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = "deg"
+
+    def __check_init__(self):
+        from ._threshold import parse_direction
+
+        parse_direction(self.direction)
+        for key in ("max_deg", "xtol_deg", "t1"):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PitchThreshold: {key} must be a positive number, got {v!r}")
+        if self.max_deg > 180:
+            raise ValueError(f"PitchThreshold: max_deg must be <= 180, got {self.max_deg}")
+
+    def threshold_options(self) -> dict[str, Any]:
+        return {
+            "max_deg": float(self.max_deg),
+            "xtol_deg": float(self.xtol_deg),
+            "t1": float(self.t1),
+        }
+
+    def value(self, ev):
+        if not is_concrete(ev.system.k):
+            raise ValueError(
+                "PitchThreshold cannot be evaluated under jax.jit/vmap/grad (it is a host-level "
+                "threshold search); use design.optimize, which runs a host-level loop for it, or "
+                "parajax._threshold.threshold_value_and_grad for its gradient"
+            )
+        from ._threshold import find_threshold
+
+        r = find_threshold(ev.system, self.direction, "pitch", **self.threshold_options())
+        thr = np.asarray(r.threshold_deg, dtype=float)
+        return jnp.asarray(np.where(np.isfinite(thr), thr, float(self.max_deg)))
+
+
+def _has_threshold(objective) -> bool:
+    w = objective if isinstance(objective, Weighted) else objective._as_weighted()
+    return any(isinstance(t, PitchThreshold) for t in w.terms)
+
+
+#: spec name -> objective class.
 OBJECTIVES: dict[str, type[AbstractObjective]] = {
     "margin": Margin,
     "conservative_margin": ConservativeMargin,
     "coning_angle": ConingAngle,
     "descent_speed": DescentSpeed,
+    "pitch_threshold": PitchThreshold,
 }
 
 
 def pitch_threshold_available() -> bool:
-    """Whether a pitch-oscillation-threshold objective can be offered.
-
-    It needs `parajax.find_threshold` (the basins issue) to be differentiable
-    with respect to the system; that is not available yet, so this objective
-    is not offered (no stand-in is provided).
-    """
-    return False
+    """Whether the pitch-oscillation-threshold objective (`PitchThreshold`)
+    is offered: True. Its gradient comes from the implicit function theorem
+    on the smooth functional of `parajax.find_threshold`
+    (`parajax._threshold.threshold_value_and_grad`); `optimize` runs a
+    host-level loop for objectives that contain it."""
+    return True
 
 
 def objective_from_spec(spec: Any) -> AbstractObjective:
     """A `Weighted` objective from a name ("margin"), a mapping
     {name: weight}, or an `AbstractObjective` (a single one is wrapped with
-    weight 1, so equal problems share one compilation whichever form is used)."""
+    weight 1, so equal problems share one compilation whichever form is used).
+    For "pitch_threshold" the weight may be a mapping {"weight", "direction",
+    "max_deg", "xtol_deg", "t1"} (the `PitchThreshold` options)."""
     if isinstance(spec, AbstractObjective):
         return spec._as_weighted()
     if isinstance(spec, str):
@@ -685,11 +758,36 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
         )
     terms, weights = [], []
     for name, w in spec.items():
-        if name == "pitch_threshold" and not pitch_threshold_available():
-            raise ValueError(
-                "objective 'pitch_threshold' is not available yet: it needs a differentiable "
-                "parajax.find_threshold; choose from " + ", ".join(OBJECTIVES)
-            )
+        if name == "pitch_threshold" and isinstance(w, Mapping):
+            # {"weight": 1.0, "direction": "-pitch", "max_deg": 60, "xtol_deg": 0.01}
+            allowed = {"weight", "direction", "max_deg", "xtol_deg", "t1"}
+            bad = sorted(set(w) - allowed)
+            if bad:
+                raise ValueError(
+                    f"objective 'pitch_threshold': unknown option {bad[0]!r}; allowed: "
+                    + ", ".join(sorted(allowed))
+                )
+            opts = {k: v for k, v in w.items() if k != "weight"}
+            for k in ("max_deg", "xtol_deg", "t1"):
+                if k in opts:
+                    try:
+                        opts[k] = float(opts[k])
+                    except (TypeError, ValueError):
+                        raise ValueError(
+                            f"objective 'pitch_threshold': {k} must be a number, got {opts[k]!r}"
+                        ) from None
+            terms.append(PitchThreshold(**opts))
+            w = w.get("weight", 1.0)
+            try:
+                w = float(w)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"objective weight for {name!r} must be a number, got {w!r}"
+                ) from None
+            if not math.isfinite(w):
+                raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
+            weights.append(w)
+            continue
         if name not in OBJECTIVES:
             raise ValueError(f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}")
         try:
@@ -773,12 +871,14 @@ class DesignResult:
 
 
 @functools.lru_cache(maxsize=32)
-def _default_optimizer(steps: int, learning_rate: float) -> optax.GradientTransformation:
+def _default_optimizer(
+    steps: int, learning_rate: float, decay: float = 1e-4
+) -> optax.GradientTransformation:
     # Adam in unit coordinates (the box is [0, 1]^2, so one learning rate
     # suits both variables whatever their units); the step size decays
     # geometrically to 1e-4 of its start so the last iterates settle to
     # well below any plotting or grid resolution.
-    sched = optax.exponential_decay(learning_rate, transition_steps=steps, decay_rate=1e-4)
+    sched = optax.exponential_decay(learning_rate, transition_steps=steps, decay_rate=decay)
     return optax.adam(sched)
 
 
@@ -900,13 +1000,188 @@ def _solve_starts(problem, objective, u0, optimizer, steps, outer, rho):
 _solve_batch = eqx.filter_jit(_solve_starts)
 
 
+# ---------------------------------------------------------------------------
+# Host-level optimiser for objectives with a pitch-oscillation threshold
+# ---------------------------------------------------------------------------
+
+
+def _split_objective(objective):
+    """(smooth Weighted, [(term index, PitchThreshold, weight)]). The smooth
+    part is a zero-weight DescentSpeed when every term is a threshold."""
+    w = objective if isinstance(objective, Weighted) else objective._as_weighted()
+    weights = np.asarray(w.weights, dtype=float)
+    thr = [
+        (k, t, float(weights[k])) for k, t in enumerate(w.terms) if isinstance(t, PitchThreshold)
+    ]
+    idx = [k for k, t in enumerate(w.terms) if not isinstance(t, PitchThreshold)]
+    if idx:
+        smooth = Weighted(tuple(w.terms[k] for k in idx), weights[idx])
+    else:
+        smooth = Weighted((DescentSpeed(),), (0.0,))
+    return smooth, thr
+
+
+def _unit_system(problem, ui):
+    x, lam = problem.from_unit(ui)
+    return problem.system(x, lam)
+
+
+@eqx.filter_jit
+def _systems_of(problem, u):
+    """Systems of a batch of unit points u (n, 2), batch axis (n,)."""
+    return jax.vmap(lambda ui: _unit_system(problem, ui))(u)
+
+
+@eqx.filter_jit
+def _systems_vjp(problem, u, cotangent):
+    """Chain rule u -> System: sum over leaves of cotangent * d leaf / d u,
+    per member (reverse mode through Problem.evaluate, no trajectories)."""
+
+    def f(u):
+        arrays, _ = eqx.partition(_systems_of.__wrapped__(problem, u), eqx.is_inexact_array)
+        return arrays
+
+    _, vjp = jax.vjp(f, u)
+    return vjp(cotangent)[0]
+
+
+@eqx.filter_jit
+def _smooth_parts(problem, smooth, u, mu, scales, rho):
+    """Per start: Jacobian rows d(smooth score, penalty)/du and the aux
+    (smooth score, g, scaled g, violation)."""
+
+    def one(ui, mui):
+        def both(ui):
+            x, lam = problem.from_unit(ui)
+            ev = problem.evaluate(x, lam)
+            score = smooth.score(ev)
+            g = problem.constraints(ev)
+            gs = g / scales[1:]
+            pen = jnp.sum(jnp.maximum(0.0, mui + rho * gs) ** 2 - mui**2) / (2.0 * rho)
+            viol = jnp.max(jnp.maximum(g, 0.0), initial=0.0)
+            return jnp.stack([score, pen]), (score, g, gs, viol)
+
+        return jax.jacrev(both, has_aux=True)(ui)
+
+    return jax.vmap(one)(u, mu)
+
+
+_scales_jit = eqx.filter_jit(lambda problem, objective, u0: _scales(problem, objective, u0))
+
+
+@eqx.filter_jit
+def _opt_init(optimizer, u):
+    return jax.vmap(optimizer.init)(u)
+
+
+@eqx.filter_jit
+def _opt_step(optimizer, grad, state, u):
+    updates, state = jax.vmap(optimizer.update)(grad, state, u)
+    return jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0), state
+
+
+def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progress):
+    """Projected augmented-Lagrangian steps in a Python loop (see `optimize`).
+
+    All starts advance in lockstep: each step runs one batched, warm-started
+    `threshold_value_and_grad` per threshold term over the systems of all
+    starts, chains its System gradient to u with `jax.vjp`, and adds the
+    jitted smooth part (other terms, V0 penalty). Same projection, multiplier
+    update and optax optimiser (vmapped over starts) as `_solve_one`.
+    Returns the arrays of `_solve_batch` plus {term index: thresholds}.
+    """
+    from tqdm.auto import tqdm
+
+    from ._threshold import threshold_value_and_grad
+
+    smooth, thr_terms = _split_objective(objective)
+    u = jnp.asarray(u0)
+    n = u.shape[0]
+    n_con = len(problem.constraint_names)
+    scales = np.asarray(_scales_jit(problem, smooth, u))
+    mu = jnp.zeros((n, n_con))
+    state = _opt_init(optimizer, u)
+    inner = max(steps // outer, 1)
+    prev = {k: (None, 200.0) for k, _, _ in thr_terms}
+    path, scores, viols, gs_hist, pgs = [], [], [], [], []
+    thr_vals = {}
+    scale0 = 1.0
+    bar = tqdm(range(steps + 1), desc="optimize (pitch threshold)", disable=not progress)
+    for step in bar:
+        systems = _systems_of(problem, u)
+        thr_total = np.zeros(n)
+        g_thr = np.zeros((n, 2))
+        for k, t, wk in thr_terms:
+            s0, hor = prev[k]
+            r = threshold_value_and_grad(
+                systems, t.direction, "pitch", s0_deg=s0, horizon=hor, **t.threshold_options()
+            )
+            thr = np.asarray(r.threshold_deg, dtype=float).reshape(n)
+            found = np.isfinite(thr)
+            val = np.where(found, thr, float(t.max_deg))  # saturated: max_deg, zero gradient
+            cot = eqx.partition(r.grad, eqx.is_inexact_array)[0]
+            mask = jnp.asarray(found)
+            cot = jax.tree_util.tree_map(
+                lambda x, m=mask: jnp.where(
+                    m.reshape((n,) + (1,) * (x.ndim - 1)), jnp.nan_to_num(x), 0.0
+                ),
+                cot,
+            )
+            du = np.nan_to_num(np.asarray(_systems_vjp(problem, u, cot)))
+            thr_total += wk * val
+            g_thr += wk * du
+            thr_vals[k] = val
+            hz = np.asarray(r.horizon, dtype=float).reshape(n)
+            prev[k] = (
+                np.where(found, thr, np.nan),
+                float(np.min(hz[found])) if found.any() else 200.0,
+            )
+        J, (score_s, g, gs, viol) = _smooth_parts(problem, smooth, u, mu, jnp.asarray(scales), rho)
+        J = np.asarray(J)
+        score = np.asarray(score_s) + thr_total
+        grad_score = J[:, 0, :] + g_thr
+        if step == 0:
+            mag = np.max(np.abs(grad_score), axis=-1)
+            mag = mag[np.isfinite(mag) & (mag > 0)]
+            scale0 = float(np.median(mag)) if mag.size else 1.0
+        grad = -grad_score / scale0 + J[:, 1, :]
+        un = np.asarray(u)
+        pg = np.max(np.abs(un - np.clip(un - grad, 0.0, 1.0)), axis=-1)
+        path.append(un)
+        scores.append(score)
+        viols.append(np.asarray(viol))
+        gs_hist.append(np.asarray(g))
+        pgs.append(pg)
+        if thr_terms:
+            bar.set_postfix(threshold=f"{float(np.mean(thr_vals[thr_terms[0][0]])):.3f}")
+        if step == steps:
+            break
+        u, state = _opt_step(optimizer, jnp.asarray(np.nan_to_num(grad)), state, u)
+        if (step + 1) % inner == 0:
+            mu = jnp.maximum(0.0, mu + rho * gs)
+    path = np.stack(path, axis=1)  # (n, steps + 1, 2)
+    scores = np.stack(scores, axis=1)
+    viols = np.stack(viols, axis=1)
+    return (
+        path[:, -1],
+        scores[:, -1],
+        gs_hist[-1],
+        viols[:, -1],
+        pgs[-1],
+        path,
+        scores,
+        viols,
+        thr_vals,
+    )
+
+
 def optimize(
     problem: Problem,
     objective: Any = "margin",
     *,
-    starts: int | ArrayLike = 8,
+    starts: int | ArrayLike | None = None,
     seed: int = 0,
-    steps: int = 1000,
+    steps: int | None = None,
     learning_rate: float = 0.05,
     optimizer: optax.GradientTransformation | None = None,
     penalty: float = 100.0,
@@ -914,6 +1189,7 @@ def optimize(
     gtol: float = 1e-4,
     ctol: float = 1e-6,
     on_infeasible: str = "raise",
+    progress: bool = True,
 ) -> DesignResult:
     """Maximise an objective over (L or D0/L, porosity) within the constraints.
 
@@ -926,8 +1202,10 @@ def optimize(
         starts: number of starting points (a Latin-hypercube sample of the
             box drawn from `seed`; 1 = the box centre), or an (n, 2) array of
             (x, porosity) points. All starts run in one vmapped call; the best
-            feasible end point is returned.
-        steps: optimiser steps per start.
+            feasible end point is returned. Default 8 (4 with a
+            `PitchThreshold` term).
+        steps: optimiser steps per start. Default 1000 (30 with a
+            `PitchThreshold` term).
         learning_rate: initial step of the default optimiser (unit
             coordinates), ignored when `optimizer` is given.
         optimizer: any optax `GradientTransformation` (it minimises the
@@ -943,26 +1221,52 @@ def optimize(
             naming the violated constraint; "return" returns a result with
             ``feasible=False`` and ``violated`` set (L, porosity are then the
             least-violating point found, not an optimum).
+        progress: show a tqdm progress bar (host-level loop only).
 
     Returns:
         `DesignResult`.
 
     Constraints: the box by projection, V0 bounds by augmented Lagrangian
     (see the module docstring).
+
+    Objectives with a `PitchThreshold` term cannot run inside the jitted,
+    vmapped scan: `optimize` then runs a host-level loop (`_optimize_host`)
+    with the same projection, augmented Lagrangian and optax optimiser.
+    Each step computes the thresholds of all starts in one batched,
+    warm-started threshold search (typically 15-20 trajectory solves of
+    t1 = 600 per start, a full 40-60 solve scan on the first step or when
+    the warm bracket fails) plus one forward-mode solve for the implicit-
+    function gradient, and chains it to (L, porosity) by `jax.vjp` through
+    `Problem.evaluate`. On a 2-core CPU that is about 2-3 s per step for
+    one start (the default 30 steps x 4 starts: a few minutes), against
+    milliseconds for the smooth objectives. The default optimiser there
+    decays the step to 1e-2 (not 1e-4) of `learning_rate` over the fewer
+    steps.
     """
+    if not (penalty > 0 and math.isfinite(penalty)):
+        raise ValueError(f"penalty must be a positive number, got {penalty}")
+    objective = objective_from_spec(objective)
+    host = _has_threshold(objective)
+    if steps is None:
+        steps = 30 if host else 1000
+    if starts is None:
+        starts = 4 if host else 8
     if on_infeasible not in ("raise", "return"):
         raise ValueError(f"on_infeasible must be 'raise' or 'return', got {on_infeasible!r}")
     if int(steps) < 1 or int(outer) < 1:
         raise ValueError(f"steps and outer must be >= 1, got steps={steps}, outer={outer}")
-    if not (penalty > 0 and math.isfinite(penalty)):
-        raise ValueError(f"penalty must be a positive number, got {penalty}")
-    objective = objective_from_spec(objective)
     if optimizer is None:
-        optimizer = _default_optimizer(int(steps), float(learning_rate))
+        optimizer = _default_optimizer(int(steps), float(learning_rate), 1e-2 if host else 1e-4)
     u0 = _starts_unit(problem, starts, seed)
-    u, score, g, viol, pgn, path, scores, viols = _solve_batch(
-        problem, objective, u0, optimizer, int(steps), int(outer), float(penalty)
-    )
+    known: dict[str, np.ndarray] = {}
+    if host:
+        u, score, g, viol, pgn, path, scores, viols, known = _optimize_host(
+            problem, objective, u0, optimizer, int(steps), int(outer), float(penalty), progress
+        )
+    else:
+        u, score, g, viol, pgn, path, scores, viols = _solve_batch(
+            problem, objective, u0, optimizer, int(steps), int(outer), float(penalty)
+        )
     u, score, g, viol, pgn = (np.asarray(a) for a in (u, score, g, viol, pgn))
     path, scores, viols = np.asarray(path), np.asarray(scores), np.asarray(viols)
     finite = np.isfinite(score) & np.all(np.isfinite(u), axis=-1)
@@ -1004,7 +1308,7 @@ def optimize(
         "violation": viols[best],
     }
     constraints = _constraint_report(problem, ev, ctol)
-    values = _term_values(objective, ev)
+    values = _term_values(objective, ev, {k: float(v[best]) for k, v in known.items()})
     if violated:
         parts = [_violation_text(problem, n, ev) for n in violated]
         message = (
@@ -1079,10 +1383,14 @@ def _xval(problem, ev):
     return float(ev.L) if problem.variable == "line_length" else float(ev.slenderness)
 
 
-def _term_values(objective, ev) -> dict[str, float]:
+def _term_values(objective, ev, known=None) -> dict[str, float]:
+    """Per-term values at `ev`; `known` maps term keys to values already
+    computed (the thresholds of the host loop, so they are not searched again)."""
     w = objective if isinstance(objective, Weighted) else objective._as_weighted()
-    vals = np.asarray(w.term_values(ev))
-    out = {t.name: float(v) for t, v in zip(w.terms, vals)}
+    known = known or {}
+    out = {}
+    for k, t in enumerate(w.terms):
+        out[t.name] = known[k] if k in known else float(t.value(ev))
     out.setdefault("descent_speed", float(ev.V0))
     return out
 
@@ -1146,6 +1454,11 @@ def grid_search(
     """Evaluate the objective on an n x n grid over the box (vmapped, in
     fixed-size chunks of 8192 points: one compilation for any n).
 
+    A `PitchThreshold` term is evaluated by one batched `find_threshold`
+    over all n^2 grid points (saturated at its max_deg where no threshold
+    exists): some 40-60 trajectory solves of t1 = 600 per point, so keep n
+    small (5-11) for such objectives.
+
     Arguments:
         problem: the `Problem`.
         objective: as for `optimize`.
@@ -1167,16 +1480,28 @@ def grid_search(
     pad = (-n_pts) % _GRID_CHUNK
     flat_x = np.concatenate([flat_x, np.full(pad, flat_x[0])])
     flat_l = np.concatenate([flat_l, np.full(pad, flat_l[0])])
+    host = _has_threshold(objective)
+    smooth = _split_objective(objective)[0] if host else objective
     parts = [
         _grid_eval(
             problem,
-            objective,
+            smooth,
             jnp.asarray(flat_x[i : i + _GRID_CHUNK]),
             jnp.asarray(flat_l[i : i + _GRID_CHUNK]),
         )
         for i in range(0, flat_x.size, _GRID_CHUNK)
     ]
     score, V0, g = (np.concatenate([np.asarray(pt[k]) for pt in parts])[:n_pts] for k in range(3))
+    if host:
+        # threshold terms: one batched find_threshold over all grid points
+        # (about 40-60 trajectory solves per point: keep n small)
+        from ._threshold import find_threshold
+
+        systems = jax.vmap(problem.system)(jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel()))
+        for _, t, wk in _split_objective(objective)[1]:
+            r = find_threshold(systems, t.direction, "pitch", **t.threshold_options())
+            thr = np.asarray(r.threshold_deg, dtype=float).reshape(-1)
+            score = score + wk * np.where(np.isfinite(thr), thr, float(t.max_deg))
     score = np.asarray(score).reshape(nx, nl)
     V0 = np.asarray(V0).reshape(nx, nl)
     g = np.moveaxis(np.asarray(g).reshape(nx, nl, -1), -1, 0)
@@ -1276,6 +1601,11 @@ def pareto_front(
     if objectives is None:
         objectives = (Margin(), DescentSpeed())
     objectives = tuple(objectives)
+    if any(isinstance(t, PitchThreshold) for t in objectives):
+        raise ValueError(
+            "pareto_front does not support PitchThreshold (it runs one jitted vmapped "
+            "optimisation over the weights); call optimize once per weight instead"
+        )
     if len(objectives) != 2:
         raise ValueError(f"pareto_front needs exactly two objectives, got {len(objectives)}")
     if scales is None:

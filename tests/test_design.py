@@ -264,8 +264,8 @@ def test_infeasible_lower_bound_and_validation_errors():
         fixed_problem(payload_mass=-1.0)
     with pytest.raises(ValueError, match="unknown objective 'speed'"):
         d.objective_from_spec({"speed": 1.0})
-    with pytest.raises(ValueError, match="pitch_threshold' is not available"):
-        d.objective_from_spec("pitch_threshold")
+    # the threshold objective is offered now (tested in tests/test_design_threshold.py)
+    assert isinstance(d.objective_from_spec("pitch_threshold").terms[0], d.PitchThreshold)
 
 
 # ---------------------------------------------------------------------------

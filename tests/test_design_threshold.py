@@ -1,0 +1,165 @@
+"""The pitch-oscillation-threshold objective: the implicit-function gradient
+of the threshold against central differences of `find_threshold` itself, a
+short host-level optimisation, and the error paths.
+
+Tolerances. The threshold s*(theta) is the root of the smooth late-window
+functional F_T(s, theta) = m at a finite horizon T (docs/sweeps.md); the
+gradient ds*/dtheta = -(dF_T/dtheta)/(dF_T/ds) holds the level m fixed and
+is taken at that T. Central differences of `find_threshold` with a relative
+step of 1e-3 and thresholds refined to xtol = 1e-5 deg carry an error of
+about 2 xtol / (2 h |ds/dtheta|): 1e-5 / 0.03 deg = 0.03 % for C_Na and
+1e-5 / 0.003 deg = 0.3 % for L. The remaining difference is that of the
+finite-horizon level set against the threshold itself: measured 0.04 % for
+C_Na on the basic system, 0.1 % for porosity and 1.9 % for L on the design
+problem below (where the escape from the boundary is slow; several of its
+neighbouring points need the class-bisection fallback). Hence 1 % for C_Na
+and 4 % for the design variables.
+"""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import parajax as pj
+from parajax import design as d
+from parajax._threshold import find_threshold, threshold_value_and_grad
+
+XTOL = 1e-5  # deg, for the finite-difference checks
+
+
+def threshold_problem(**kw):
+    """A problem near the glide-stability limit (C_Na = 0.09 fixed, C_Na(min)
+    about 0.04-0.05 here), where a -pitch disturbance of about 25 deg ends in
+    a pitching oscillation; line mass makes V0 grow with L."""
+    aero = d.FixedCoefficients(0.7, pj.PolynomialAero(math.radians(25.0), 0.09, -0.1))
+    args = dict(
+        payload_mass=50.0,
+        canopy_mass=2.5,
+        diameter=5.0,
+        line_length=(3.0, 5.0),
+        porosity=(0.2, 0.3),
+        aero=aero,
+        line_mass_per_length=0.16,
+    )
+    args.update(kw)
+    return d.Problem(**args)
+
+
+def test_gradient_wrt_C_Na_matches_finite_difference_and_warm_start():
+    basic = pj.presets.white_wolf()
+    r = threshold_value_and_grad(basic, "-pitch", "pitch", xtol_deg=XTOL)
+    assert r.verified and r.method == "newton"
+    g = float(r.grad.aero.C_Na)
+    c = 0.552
+    h = 1e-3 * c
+    batch = basic.replace(C_Na=jnp.array([c + h, c - h]))
+    f = find_threshold(batch, "-pitch", "pitch", xtol_deg=XTOL)
+    assert f.verified.all()
+    fd = float(f.threshold_deg[0] - f.threshold_deg[1]) / (2 * h)
+    assert fd > 10.0  # clearly non-zero: a stiffer canopy has a larger threshold
+    assert abs(g - fd) < 0.01 * abs(fd), (g, fd)
+    # the gradient pytree has the System's structure, one entry per parameter
+    assert np.isfinite(float(r.grad.k)) and np.isfinite(float(r.grad.C_T0))
+    # warm start from a nearby threshold: same answer (to xtol), fewer solves
+    w = threshold_value_and_grad(
+        basic,
+        "-pitch",
+        "pitch",
+        xtol_deg=XTOL,
+        s0_deg=float(r.threshold_deg) + 0.05,
+        horizon=float(r.horizon),
+    )
+    assert w.warm and w.verified
+    assert abs(float(w.threshold_deg) - float(r.threshold_deg)) < 2 * XTOL
+    assert int(w.solves) < int(r.solves)
+    assert abs(float(w.grad.aero.C_Na) - g) < 1e-3 * abs(g)
+
+
+def test_design_gradient_through_problem_evaluate_matches_finite_difference():
+    p = threshold_problem()
+    x0, l0 = 3.5, 0.25
+    u = p.to_unit(jnp.array([x0]), jnp.array([l0]))
+    systems = d._systems_of(p, u)
+    r = threshold_value_and_grad(systems, "-pitch", "pitch", xtol_deg=XTOL)
+    assert r.verified[0] and 20.0 < float(r.threshold_deg[0]) < 30.0
+    cot = eqx.partition(r.grad, eqx.is_inexact_array)[0]
+    du = np.asarray(d._systems_vjp(p, u, cot))[0]
+    grad = du / np.array([5.0 - 3.0, 0.3 - 0.2])  # unit coordinates -> (L, porosity)
+    h = np.array([1e-3 * x0, 1e-3 * l0])
+    pts = np.array([[x0 + h[0], l0], [x0 - h[0], l0], [x0, l0 + h[1]], [x0, l0 - h[1]]])
+    f = find_threshold(
+        jax.vmap(p.system)(jnp.asarray(pts[:, 0]), jnp.asarray(pts[:, 1])),
+        "-pitch",
+        "pitch",
+        xtol_deg=XTOL,
+    )
+    thr = np.asarray(f.threshold_deg)
+    fd = np.array([(thr[0] - thr[1]) / (2 * h[0]), (thr[2] - thr[3]) / (2 * h[1])])
+    assert np.all(np.abs(fd) > 0.1), fd
+    np.testing.assert_allclose(grad, fd, rtol=0.04)
+
+
+def test_host_optimisation_raises_threshold_within_box_and_V0():
+    # V0 grows with L (line mass); V0_max = 7.866 m/s binds near L = 3.8 m
+    p = threshold_problem(V0_max=7.866)
+    res = d.optimize(
+        p,
+        d.PitchThreshold(),
+        starts=np.array([[3.5, 0.25]]),
+        steps=6,
+        learning_rate=0.1,
+        on_infeasible="return",
+        progress=False,
+    )
+    h = res.history
+    assert len(h["objective"]) == 7
+    start, end = float(h["objective"][0]), float(h["objective"][-1])
+    assert end > start + 0.2, (start, end)
+    assert res.values["pitch_threshold"] == pytest.approx(end)
+    assert np.all((h["L"] >= 3.0) & (h["L"] <= 5.0))
+    assert np.all((h["porosity"] >= 0.2) & (h["porosity"] <= 0.3))
+    # the augmented Lagrangian holds V0 at its bound to a small tolerance
+    assert res.V0 <= 7.866 * (1 + 2e-4), res.V0
+    assert res.L > 3.5 and res.porosity < 0.25  # moved along the threshold gradient
+    # the reported threshold is the threshold of the returned design
+    check = find_threshold(res.evaluation.system, "-pitch", "pitch")
+    assert abs(float(check.threshold_deg) - end) < 0.05
+
+
+def test_threshold_objective_spec_and_error_paths():
+    assert d.pitch_threshold_available()
+    obj = d.objective_from_spec({"pitch_threshold": 1.0, "margin": 2.0})
+    assert isinstance(obj.terms[0], d.PitchThreshold)
+    combined = d.PitchThreshold() + 0.5 * d.Margin()
+    assert d._has_threshold(combined) and not d._has_threshold(d.Margin())
+    smooth, thr = d._split_objective(combined)
+    assert [t.name for t in smooth.terms] == ["margin"] and thr[0][2] == 1.0
+    with pytest.raises(ValueError, match="max_deg must be a positive number"):
+        d.PitchThreshold(max_deg=-1.0)
+    with pytest.raises(ValueError, match="unknown component"):
+        d.PitchThreshold(direction="yaw")
+    p = threshold_problem()
+    # not traceable: a clear error under jit, and pareto_front refuses it
+    with pytest.raises(ValueError, match="cannot be evaluated under jax.jit"):
+        jax.jit(lambda x: d.PitchThreshold().value(p.evaluate(x, 0.25)))(3.5)
+    with pytest.raises(ValueError, match="pareto_front does not support PitchThreshold"):
+        d.pareto_front(p, (d.PitchThreshold(), d.DescentSpeed()))
+    basic = pj.presets.white_wolf()
+    with pytest.raises(ValueError, match="window_deg must be a positive number"):
+        threshold_value_and_grad(basic, window_deg=0.0)
+    with pytest.raises(ValueError, match="mode must be 'pitch' or 'coning'"):
+        threshold_value_and_grad(basic, mode="roll")
+    with pytest.raises(ValueError, match="steps and outer must be >= 1"):
+        d.optimize(p, "pitch_threshold", steps=0)
+
+
+def test_example_spec_requests_the_threshold():
+    from parajax._cli_design import load_spec
+
+    problem, objective, options = load_spec("examples/design_threshold.toml")
+    assert d._has_threshold(objective)
+    assert options["steps"] <= 50
