@@ -1080,7 +1080,7 @@ def _opt_step(optimizer, grad, state, u):
     return jnp.clip(optax.apply_updates(u, updates), 0.0, 1.0), state
 
 
-def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progress):
+def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, ctol, progress):
     """Projected augmented-Lagrangian steps in a Python loop (see `optimize`).
 
     All starts advance in lockstep: each step runs one batched, warm-started
@@ -1088,7 +1088,8 @@ def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progres
     starts, chains its System gradient to u with `jax.vjp`, and adds the
     jitted smooth part (other terms, V0 penalty). Same projection, multiplier
     update and optax optimiser (vmapped over starts) as `_solve_one`.
-    Returns the arrays of `_solve_batch` plus {term index: thresholds}.
+    Returns the arrays of `_solve_batch` (end point = the best feasible
+    iterate of each start, else its last) plus {term index: thresholds}.
     """
     from tqdm.auto import tqdm
 
@@ -1104,7 +1105,7 @@ def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progres
     inner = max(steps // outer, 1)
     prev = {k: (None, 200.0) for k, _, _ in thr_terms}
     path, scores, viols, gs_hist, pgs = [], [], [], [], []
-    thr_vals = {}
+    thr_vals, thr_hist = {}, {}
     scale0 = 1.0
     bar = tqdm(range(steps + 1), desc="optimize (pitch threshold)", disable=not progress)
     for step in bar:
@@ -1131,6 +1132,7 @@ def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progres
             thr_total += wk * val
             g_thr += wk * du
             thr_vals[k] = val
+            thr_hist.setdefault(k, []).append(val)
             hz = np.asarray(r.horizon, dtype=float).reshape(n)
             prev[k] = (
                 np.where(found, thr, np.nan),
@@ -1162,16 +1164,26 @@ def _optimize_host(problem, objective, u0, optimizer, steps, outer, rho, progres
     path = np.stack(path, axis=1)  # (n, steps + 1, 2)
     scores = np.stack(scores, axis=1)
     viols = np.stack(viols, axis=1)
+    gs_all = np.stack(gs_hist, axis=1)  # (n, steps + 1, n_con)
+    pgs = np.stack(pgs, axis=1)
+    # Per start, the best feasible iterate visited (the last one if none is
+    # feasible): with tens of steps the multipliers have not settled, and
+    # the last iterate may sit a hair outside a V0 bound it has been
+    # tracking, or just past a jump of the threshold.
+    ok = np.isfinite(scores) & (viols <= ctol)
+    pick = np.where(ok.any(axis=1), np.argmax(np.where(ok, scores, -np.inf), axis=1), steps)
+    rows = np.arange(n)
+    known = {k: np.stack(v, axis=1)[rows, pick] for k, v in thr_hist.items()}
     return (
-        path[:, -1],
-        scores[:, -1],
-        gs_hist[-1],
-        viols[:, -1],
-        pgs[-1],
+        path[rows, pick],
+        scores[rows, pick],
+        gs_all[rows, pick],
+        viols[rows, pick],
+        pgs[rows, pick],
         path,
         scores,
         viols,
-        thr_vals,
+        known,
     )
 
 
@@ -1237,7 +1249,10 @@ def optimize(
     t1 = 600 per start, a full 40-60 solve scan on the first step or when
     the warm bracket fails) plus one forward-mode solve for the implicit-
     function gradient, and chains it to (L, porosity) by `jax.vjp` through
-    `Problem.evaluate`. On a 2-core CPU that is about 2-3 s per step for
+    `Problem.evaluate`. Each start returns its best feasible iterate (not
+    necessarily the last: the threshold is only piecewise smooth and the
+    multipliers have few steps to settle). On a 2-core CPU that is about 2 s
+    per step for
     one start (the default 30 steps x 4 starts: a few minutes), against
     milliseconds for the smooth objectives. The default optimiser there
     decays the step to 1e-2 (not 1e-4) of `learning_rate` over the fewer
@@ -1261,7 +1276,15 @@ def optimize(
     known: dict[str, np.ndarray] = {}
     if host:
         u, score, g, viol, pgn, path, scores, viols, known = _optimize_host(
-            problem, objective, u0, optimizer, int(steps), int(outer), float(penalty), progress
+            problem,
+            objective,
+            u0,
+            optimizer,
+            int(steps),
+            int(outer),
+            float(penalty),
+            float(ctol),
+            progress,
         )
     else:
         u, score, g, viol, pgn, path, scores, viols = _solve_batch(
@@ -1317,6 +1340,11 @@ def optimize(
             + f" (closest point found: L = {float(ev.L):.4g} m, porosity = "
             f"{float(ev.porosity):.4g}, V0 = {float(ev.V0):.4g} m/s)"
         )
+        if host:
+            message += (
+                f" [host-level loop, {int(steps)} steps: the V0 multipliers may not have "
+                "settled; try more steps or a feasible start]"
+            )
         if on_infeasible == "raise":
             raise InfeasibleDesignError(message)
         objective_value = float("nan")

@@ -117,13 +117,16 @@ def test_host_optimisation_raises_threshold_within_box_and_V0():
     )
     h = res.history
     assert len(h["objective"]) == 7
-    start, end = float(h["objective"][0]), float(h["objective"][-1])
+    start, end = float(h["objective"][0]), res.objective
     assert end > start + 0.2, (start, end)
+    assert end == pytest.approx(np.max(h["objective"][h["violation"] <= 1e-6]))
     assert res.values["pitch_threshold"] == pytest.approx(end)
+    # the box by projection: every iterate inside it
     assert np.all((h["L"] >= 3.0) & (h["L"] <= 5.0))
     assert np.all((h["porosity"] >= 0.2) & (h["porosity"] <= 0.3))
-    # the augmented Lagrangian holds V0 at its bound to a small tolerance
-    assert res.V0 <= 7.866 * (1 + 2e-4), res.V0
+    # V0 by the augmented Lagrangian: the returned iterate is feasible
+    assert res.feasible and res.constraints["V0_max"]["satisfied"]
+    assert res.V0 <= 7.866 * (1 + 1e-6), res.V0
     assert res.L > 3.5 and res.porosity < 0.25  # moved along the threshold gradient
     # the reported threshold is the threshold of the returned design
     check = find_threshold(res.evaluation.system, "-pitch", "pitch")
