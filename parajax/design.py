@@ -13,7 +13,10 @@ chain
                 -> System.from_practical (Eq. 27)
 
 and scored by a weighted sum of objectives (glide-stability margin of
-Eq. 24, conservative margin of Eq. 29, coning angle, descent speed).
+Eq. 24, conservative margin of Eq. 29, coning angle, descent speed, and the
+pitch-oscillation threshold of `parajax.find_threshold`; the last one is a
+host-level search with an implicit-function gradient, optimised by a
+host-level loop: see `PitchThreshold` and `optimize`).
 
 Constraints
 -----------

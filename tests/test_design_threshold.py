@@ -166,3 +166,19 @@ def test_example_spec_requests_the_threshold():
     problem, objective, options = load_spec("examples/design_threshold.toml")
     assert d._has_threshold(objective)
     assert options["steps"] <= 50
+
+
+def test_grid_search_evaluates_threshold_terms_by_batched_search():
+    p = threshold_problem()
+    obj = d.PitchThreshold() + 10.0 * d.Margin()
+    gr = d.grid_search(p, obj, n=2)
+    X, LAM = np.meshgrid(gr.x, gr.porosity, indexing="ij")
+    ref = find_threshold(
+        jax.vmap(p.system)(jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel())), "-pitch", "pitch"
+    )
+    thr = np.where(np.isfinite(ref.threshold_deg), ref.threshold_deg, 60.0)  # saturated
+    margin = np.array(
+        [float(d.Margin().value(p.evaluate(x, lam))) for x, lam in zip(X.ravel(), LAM.ravel())]
+    )
+    np.testing.assert_allclose(gr.objective.ravel(), thr + 10.0 * margin, rtol=1e-9)
+    assert gr.feasible and gr.best_objective == pytest.approx(np.max(thr + 10.0 * margin))
