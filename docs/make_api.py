@@ -31,7 +31,8 @@ GROUPS = [
                                              "cna_min_sensitivities", "lateral_period"]),
     ("Coning", ["coning", "ConingSolution", "coning_state", "coning_stability"]),
     ("Sweeps, basins and thresholds", ["sweep", "open_sweep", "plot_basin", "class_fractions",
-                                       "find_threshold", "minimal_seed"]),
+                                       "find_threshold", "threshold_value_and_grad",
+                                       "minimal_seed"]),
     ("Design", ["design"]),
     ("Visualisation", ["animate", "render_frame"]),
 ]

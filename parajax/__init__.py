@@ -63,4 +63,5 @@ from ._system import System as System  # noqa: E402
 from ._system import apparent_mass as apparent_mass  # noqa: E402
 from ._threshold import find_threshold as find_threshold  # noqa: E402
 from ._threshold import minimal_seed as minimal_seed  # noqa: E402
+from ._threshold import threshold_value_and_grad as threshold_value_and_grad  # noqa: E402
 from ._version import __version__ as __version__  # noqa: E402
