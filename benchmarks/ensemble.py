@@ -343,7 +343,7 @@ def main(argv=None):
                     help="simulate_ensemble chunk_size (default: the library's)")
     ap.add_argument("--scipy-n", type=int, default=32, help="cases run through scipy")
     ap.add_argument("--ref-n", type=int, default=32, help="cases with a tight reference")
-    ap.add_argument("--reps", type=int, default=2, help="timed repetitions (best kept)")
+    ap.add_argument("--reps", type=int, default=4, help="timed repetitions (best kept)")
     ap.add_argument("--json", action="store_true", help="print one JSON line")
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
     ap.add_argument("--scaling", action="store_true", help="throughput for N = 256 ... 65536")

@@ -9,7 +9,9 @@ import sys as _sys
 # With EQX_ON_ERROR=nan the checks become NaN-fills instead; the solves run
 # with throw=False and report failures as per-member result codes, so nothing
 # is lost. Library users keep equinox's default (raise).
-if _os.path.basename(_sys.argv[0] if _sys.argv else "") == "parajax":
+# "-m": argv[0] while `python -m parajax._cli` imports this package
+_CLI = _os.path.basename(_sys.argv[0] if _sys.argv else "") in ("parajax", "_cli.py", "-m")
+if _CLI:
     _os.environ.setdefault("EQX_ON_ERROR", "nan")
 
 import jax as _jax  # noqa: E402
@@ -17,6 +19,13 @@ import jax as _jax  # noqa: E402
 # Float64 physics by default: a user in a fresh session gets the accurate
 # answer without touching JAX's configuration.
 _jax.config.update("jax_enable_x64", True)
+
+if _CLI:
+    # The persistent compilation cache must be configured before JAX compiles
+    # anything at all, so it is set here rather than in the command's main().
+    from ._cli_cache import enable_compilation_cache as _enable_cache  # noqa: E402
+
+    _enable_cache()
 
 from . import design as design  # noqa: E402
 from . import presets as presets  # noqa: E402

@@ -19,6 +19,7 @@ time each member reached. All reductions are masked `jnp` operations, so
 from __future__ import annotations
 
 import enum
+import math
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -96,8 +97,8 @@ def classify(
     traj: Trajectory,
     *,
     late_fraction: float = 0.25,
-    glide_tol: float = jnp.deg2rad(2.0),
-    steady_tol: float = jnp.deg2rad(0.5),
+    glide_tol: float = math.radians(2.0),
+    steady_tol: float = math.radians(0.5),
 ) -> MotionSummary:
     """Classify the final motion of every member of `traj`.
 

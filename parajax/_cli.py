@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
+from ._cli_cache import enable_compilation_cache
 from ._cli_common import CLIError
 
 # command name -> module implementing it (one line per command).
@@ -30,22 +30,6 @@ COMMANDS = {
 }
 
 
-def _enable_compilation_cache() -> None:
-    """Persist XLA compilations across CLI runs (see README, "Compilation cache")."""
-    import jax
-
-    path = os.environ.get("PARAJAX_CACHE_DIR") or os.path.join(
-        os.path.expanduser("~"), ".cache", "parajax", "jax"
-    )
-    try:
-        os.makedirs(path, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    except Exception:  # a read-only home must never stop the CLI
-        pass
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="parajax",
@@ -61,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _enable_compilation_cache()
+    enable_compilation_cache()  # no-op when parajax/__init__ already did it
     try:
         code = args.func(args)
     except CLIError as exc:
