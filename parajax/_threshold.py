@@ -458,6 +458,26 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
     return s, verified, method, horizons, ends
 
 
+def _search_opts(t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, **more):
+    """Validate the search arguments shared by the threshold functions and
+    return the solve options (ValueError names the bad argument)."""
+    checks = [("t1", t1), ("max_deg", max_deg), ("horizon", horizon), ("xtol_deg", xtol_deg)]
+    for name, val in checks + list(more.items()):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive number, got {val!r}")
+    if max_deg > 180:
+        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
+    if int(n_scan) < 2:
+        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
+    return {
+        "t1": float(t1),
+        "n_late": int(n_late),
+        "rtol": rtol,
+        "atol": atol,
+        "max_steps": int(max_steps),
+    }
+
+
 def find_threshold(
     system,
     direction="pitch",
@@ -504,25 +524,7 @@ def find_threshold(
         system = _broadcast_system(system, dirs.shape[0])
     else:
         d0 = parse_direction(direction)
-    for name, val in (
-        ("t1", t1),
-        ("max_deg", max_deg),
-        ("horizon", horizon),
-        ("xtol_deg", xtol_deg),
-    ):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be a positive number, got {val!r}")
-    if max_deg > 180:
-        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
-    if int(n_scan) < 2:
-        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
-    opts = {
-        "t1": float(t1),
-        "n_late": int(n_late),
-        "rtol": rtol,
-        "atol": atol,
-        "max_steps": int(max_steps),
-    }
+    opts = _search_opts(t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps)
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = _flat_system(system, n)
@@ -758,26 +760,9 @@ def threshold_value_and_grad(
 
     mode_code = _check_mode(mode)
     d0 = parse_direction(direction)
-    for name, val in (
-        ("t1", t1),
-        ("max_deg", max_deg),
-        ("horizon", horizon),
-        ("xtol_deg", xtol_deg),
-        ("window_deg", window_deg),
-    ):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise ValueError(f"{name} must be a positive number, got {val!r}")
-    if max_deg > 180:
-        raise ValueError(f"max_deg must be <= 180, got {max_deg}")
-    if int(n_scan) < 2:
-        raise ValueError(f"n_scan must be >= 2, got {n_scan}")
-    opts = {
-        "t1": float(t1),
-        "n_late": int(n_late),
-        "rtol": rtol,
-        "atol": atol,
-        "max_steps": int(max_steps),
-    }
+    opts = _search_opts(
+        t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, window_deg=window_deg
+    )
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = _flat_system(system, n)
