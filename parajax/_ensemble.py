@@ -54,6 +54,8 @@ __all__ = ["simulate_ensemble", "bucket_size"]
 _RUNNING = -1
 _UNROLL = False  # unrolled stages: measured slower and 2x the compile time
 _MIN_BUCKET = 64
+_STAGE_SUM = "switch"  # "dot": one (7,) x (7, 12, W) tensordot per stage
+_POW_EXPLOG = True
 _CPU_CHUNK = 256  # lanes per device
 _ACCEL_CHUNK = 65536
 
@@ -79,6 +81,56 @@ def bucket_size(m: int, n_devices: int = 1, chunk_size: int = 4096) -> int:
     per = max(_MIN_BUCKET, int(2 ** math.ceil(math.log2(max(1, -(-m // n_devices))))))
     cap = max(_MIN_BUCKET, int(2 ** math.ceil(math.log2(max(1, -(-chunk_size // n_devices))))))
     return min(per, cap) * n_devices
+
+
+# ---------------------------------------------------------------------------
+# A vectorisable arctan2 for the fast vector field
+# ---------------------------------------------------------------------------
+# XLA on CPU lowers arctan2 to a scalar libm call: 22 ns per element, against
+# about 1 ns for a multiply or a square root (measured, benchmarks/README.md),
+# so the one arctan2 of the vector field was a quarter of a lane-iteration.
+# Here arctan on |x| <= tan(pi/8) is a degree-10 polynomial in x^2 (times x),
+# fitted at import time on Chebyshev nodes (relative error <= 3e-16 against
+# numpy's arctan, checked in tests/test_ensemble.py), and the octant
+# reduction is exact arithmetic plus selects.
+
+
+def _fit_atan_poly(deg: int = 10, nodes: int = 2000) -> tuple[float, ...]:
+    zmax = math.tan(math.pi / 8) ** 2
+    s = np.cos(np.pi * (np.arange(nodes) + 0.5) / nodes)
+    z = 0.5 * (s + 1.0) * zmax
+    x = np.sqrt(z)
+    g = np.arctan(x) / x  # z > 0 at every Chebyshev node
+    cheb = np.polynomial.Chebyshev.fit(s, g, deg, domain=[-1.0, 1.0])
+    # as a power series in z (s = 2 z / zmax - 1); highest power first
+    in_z = cheb.convert(kind=np.polynomial.Polynomial)(
+        np.polynomial.Polynomial([-1.0, 2.0 / zmax])
+    )
+    return tuple(float(c) for c in in_z.coef[::-1])
+
+
+_ATAN_POLY = _fit_atan_poly()
+_TAN_PI_8 = math.tan(math.pi / 8)
+
+
+def _atan2_nonneg(c, w):
+    """arctan2(c, w) for c >= 0, in [0, pi], with vector arithmetic only."""
+    aw = jnp.abs(w)
+    a = jnp.minimum(c, aw)
+    b = jnp.maximum(c, aw)
+    # atan(a/b), a/b in [0, 1]: directly below tan(pi/8), else
+    # pi/4 + atan((a - b)/(a + b)), whose argument is in [-tan(pi/8), 0].
+    hi = a > _TAN_PI_8 * b
+    num = jnp.where(hi, a - b, a)
+    den = jnp.where(hi, a + b, b)
+    x = num / jnp.where(den > 0, den, 1.0)
+    z = x * x
+    acc = _ATAN_POLY[0]
+    for coef in _ATAN_POLY[1:]:
+        acc = acc * z + coef
+    th = x * acc + jnp.where(hi, math.pi / 4, 0.0)
+    th = jnp.where(c > aw, math.pi / 2 - th, th)
+    return jnp.where(w < 0, math.pi - th, th)
 
 
 # ---------------------------------------------------------------------------
@@ -123,7 +175,7 @@ def _poly_vf(system):
         pos = c2 > 0
         c = jnp.sqrt(jnp.where(pos, c2, 1.0))
         V2 = w * w + c2
-        alpha = jnp.arctan2(jnp.where(pos, c, 0.0), w)
+        alpha = _atan2_nonneg(jnp.where(pos, c, 0.0), w)
         x = alpha * inv_a0
         # (C_N/sin alpha) Vc = C_Na (x - 1) (alpha/c) Vc^2. As c -> 0 (w > 0),
         # alpha/c -> 1/w; the value there is irrelevant anyway, since the
@@ -261,9 +313,23 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
             # the compiled program (and its compile time) small.
             K = jnp.zeros((7,) + y.shape, dtype).at[0].set(f)
 
-            def stage(m, K):
-                yi = y + h * _wsum(A_pad[m], K)
-                return K.at[m].set(vf(yi))
+            if _STAGE_SUM == "switch":
+                # Stage m's sum written out with its m nonzero coefficients,
+                # chosen by lax.switch: reads only the stages it needs (the
+                # dense tensordot reads all 7). Measured 6% less time per
+                # lane-iteration (benchmarks/README.md).
+                def _row(mm, K):
+                    return sum(A[mm - 1][jj] * K[jj] for jj in range(mm) if A[mm - 1][jj] != 0)
+
+                branches = [functools.partial(_row, mm) for mm in range(1, 7)]
+
+                def stage(m, K):
+                    yi = y + h * jax.lax.switch(m - 1, branches, K)
+                    return K.at[m].set(vf(yi))
+            else:
+                def stage(m, K):
+                    yi = y + h * _wsum(A_pad[m], K)
+                    return K.at[m].set(vf(yi))
 
             K = jax.lax.fori_loop(1, 7, stage, K)
             y1 = y + h * _wsum(B_arr, K)
@@ -275,9 +341,15 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
         err = jnp.sqrt(jnp.mean((yerr / sc) ** 2, axis=0))
         err = jnp.where(finite, err, jnp.inf)
         keep = (err < 1.0) & run
-        inv = jnp.where(err > 0, 1.0 / err, jnp.inf)
+        if _POW_EXPLOG:
+            # err^(-1/5) as exp(-log(err)/5): XLA's exp is vectorised, pow is a
+            # scalar libm call (measured 15 ns per element against 8 ns here).
+            inv_root = jnp.where(err > 0, jnp.exp(jnp.log(err) * (-1.0 / _ERR_ORDER)), jnp.inf)
+        else:
+            inv = jnp.where(err > 0, 1.0 / err, jnp.inf)
+            inv_root = inv ** (1.0 / _ERR_ORDER)
         factor = jnp.clip(
-            _SAFETY * inv ** (1.0 / _ERR_ORDER),
+            _SAFETY * inv_root,
             jnp.where(keep, 1.0, _FMIN),
             jnp.where(keep, _FMAX, _SAFETY),
         )

@@ -41,6 +41,24 @@ def test_poly_vector_field_equals_vector_field(basic):
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-13)
 
 
+def test_vectorised_arctan2_matches_numpy():
+    """The fast vector field's arctan2 (a fitted polynomial plus an octant
+    reduction) equals numpy's to roundoff over 22 decades and at the edges."""
+    rng = np.random.default_rng(3)
+    c = np.abs(rng.normal(size=200_000)) * 10.0 ** rng.uniform(-11, 11, 200_000)
+    w = rng.normal(size=200_000) * 10.0 ** rng.uniform(-11, 11, 200_000)
+    edge_c = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 2.0, math.tan(math.pi / 8), 1e-300])
+    edge_w = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 2.0, 1.0, -1.0])
+    c, w = np.concatenate([c, edge_c]), np.concatenate([w, edge_w])
+    got = np.asarray(jax.jit(E._atan2_nonneg)(c, w))
+    want = np.arctan2(c, w)
+    assert np.all(np.isfinite(got))
+    assert np.max(np.abs(got - want)) <= 4.5e-16
+    assert np.max(np.abs(got - want) / np.maximum(want, 1e-300)) <= 5e-16
+    # the fitted coefficients start as arctan's series: x - x^3/3 + x^5/5
+    np.testing.assert_allclose(E._ATAN_POLY[-3:], [0.2, -1 / 3, 1.0], rtol=1e-9)
+
+
 def test_final_state_matches_simulate(basic):
     y0 = _cases(basic, 24)
     kw = dict(ts=jnp.array([60.0]), rtol=1e-7, atol=1e-9)
