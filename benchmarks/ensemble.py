@@ -13,9 +13,14 @@ Methods:
   naive_vmap   `jax.jit(jax.vmap(diffrax.diffeqsolve))`, Tsit5 + PIDController,
                on `parajax.vector_field`, on one device.
   scipy        `scipy.integrate.solve_ivp(method="RK45")` in a Python loop over
-               the first --scipy-n cases, with the plain-NumPy/`math` scalar
-               vector field below (quaternion attitude, same equations), and
-               its rate scaled to per-trajectory throughput.
+               --scipy-n cases spread evenly over the N, with the
+               plain-NumPy/`math` scalar vector field below (quaternion
+               attitude, same equations), and its rate scaled to
+               per-trajectory throughput. It runs first, in a fresh process
+               that never imports JAX, best of --scipy-reps passes: timed in
+               the JAX process after the JAX runs, the same loop ran up to
+               1.9x slower (16 against 30 traj/s, measured), which would
+               inflate ratio_vs_scipy.
 
 Agreement: every final state of parajax is compared with naive_vmap (all N
 cases) and scipy with naive_vmap (its subset). A rtol = 1e-6 solve over
@@ -23,7 +28,7 @@ cases) and scipy with naive_vmap (its subset). A rtol = 1e-6 solve over
 number of steps, so the check is, per case and component,
     |a - b| <= num_steps * (atol + rtol * |b|),
 and the worst ratio is printed (`agree_*_max_ratio`, pass if <= 1). A tight
-reference (rtol = 1e-11) on the first --ref-n cases gives each method's actual
+reference (rtol = 1e-11) on the scipy cases gives each method's actual
 global error.
 
 Timings exclude warm-up (the first call, which compiles, is timed separately
@@ -196,22 +201,53 @@ def agreement(a, b, steps, rtol=RTOL, atol=ATOL):
     return float(np.max(np.abs(a - b) / bound))
 
 
-def run_scipy(system, y0, n_sub):
+def scipy_loop(params, y0):
+    """One timed pass of the scipy user's loop over the cases y0 (n, 12)."""
     from scipy.integrate import solve_ivp
 
-    a = system.aero
-    rhs = make_numpy_rhs(
-        *(float(x) for x in (system.k, system.i, system.r_c, system.r_ch, system.C_T0,
-                             a.alpha0, a.C_Na, a.C_Ta))
-    )
+    rhs = make_numpy_rhs(*params)
     finals, nfev = [], []
     t = time.perf_counter()
-    for y in y0[:n_sub]:
+    for y in y0:
         sol = solve_ivp(rhs, (0.0, T1), list(y), method="RK45", rtol=RTOL, atol=ATOL)
         finals.append(sol.y[:, -1])
         nfev.append(sol.nfev)
     dt = time.perf_counter() - t
     return dt, np.array(finals), np.array(nfev)
+
+
+def scipy_worker(folder):
+    """Entry of the fresh scipy process: numpy and scipy only, no JAX."""
+    with open(os.path.join(folder, "params.json")) as fh:
+        spec = json.load(fh)
+    y0 = np.load(os.path.join(folder, "y0.npy"))
+    times = []
+    for _ in range(spec["reps"]):
+        dt, finals, nfev = scipy_loop(spec["params"], y0)
+        times.append(dt)
+    np.save(os.path.join(folder, "finals.npy"), finals)
+    np.save(os.path.join(folder, "nfev.npy"), nfev)
+    print(json.dumps({"times_s": times, "jax_imported": "jax" in sys.modules}))
+    return 0
+
+
+def run_scipy(system, y0, reps):
+    """Time the scipy loop over y0 in a fresh process (best of `reps`)."""
+    a = system.aero
+    params = [float(x) for x in (system.k, system.i, system.r_c, system.r_ch, system.C_T0,
+                                 a.alpha0, a.C_Na, a.C_Ta)]
+    with tempfile.TemporaryDirectory() as d:
+        np.save(os.path.join(d, "y0.npy"), np.asarray(y0))
+        with open(os.path.join(d, "params.json"), "w") as fh:
+            json.dump({"params": params, "reps": reps}, fh)
+        cmd = [sys.executable, os.path.abspath(__file__), "--worker-scipy", d]
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        info = json.loads(out.stdout.strip().splitlines()[-1])
+        finals = np.load(os.path.join(d, "finals.npy"))
+        nfev = np.load(os.path.join(d, "nfev.npy"))
+    if info["jax_imported"]:
+        raise RuntimeError("the scipy baseline process imported JAX")
+    return info["times_s"], finals, nfev
 
 
 def memory_worker(args):
@@ -341,8 +377,10 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=4096, help="ensemble size (default 4096)")
     ap.add_argument("--chunk", type=int, default=None,
                     help="simulate_ensemble chunk_size (default: the library's)")
-    ap.add_argument("--scipy-n", type=int, default=32, help="cases run through scipy")
-    ap.add_argument("--ref-n", type=int, default=32, help="cases with a tight reference")
+    ap.add_argument("--scipy-n", type=int, default=64,
+                    help="cases run through scipy, spread evenly over the N (default 64)")
+    ap.add_argument("--scipy-reps", type=int, default=2,
+                    help="timed passes of the scipy loop, best kept (default 2)")
     ap.add_argument("--reps", type=int, default=4, help="timed repetitions (best kept)")
     ap.add_argument("--json", action="store_true", help="print one JSON line")
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
@@ -356,11 +394,14 @@ def main(argv=None):
     ap.add_argument("--profile", action="store_true",
                     help="where the time goes: vector field, solver overhead, lockstep")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--worker-scipy", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--worker-naive", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-memory", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--memory", type=int, default=0, metavar="N",
                     help="peak RSS of an N-case ensemble (fresh process, t* = 2)")
     args = ap.parse_args(argv)
+    if args.worker_scipy:
+        return scipy_worker(args.worker_scipy)
     if args.n < 1 or (args.chunk is not None and args.chunk < 1):
         ap.error("--n and --chunk must be positive")
     if args.worker:
@@ -377,6 +418,13 @@ def main(argv=None):
            "chunk_size": args.chunk or effective_chunk()}
     system, y0 = workload(args.n)
     n_sub = min(args.scipy_n, args.n)
+    sub = np.unique(np.linspace(0, args.n - 1, n_sub).round().astype(int))
+    n_sub = sub.size
+
+    if not args.no_baselines:
+        # 3 (run first, while no JAX work has run): the scipy loop over the
+        # subset, in a fresh process, scaled to trajectories per second.
+        sp_times, sfinal, nfev = run_scipy(system, y0[sub], args.scipy_reps)
 
     # 1. parajax fast path. First call = compile + run; then steady state.
     t, c = time.perf_counter(), time.process_time()
@@ -411,24 +459,23 @@ def main(argv=None):
         res["naive_steps_mean"] = float(nsteps.mean())
         res["naive_steps_max"] = int(nsteps.max())
 
-        # 3. scipy loop over a subset, scaled
-        dt_sp, sfinal, nfev = run_scipy(system, y0, n_sub)
-        tps["scipy"] = n_sub / dt_sp
+        # 3. scipy (timed above)
+        tps["scipy"] = n_sub / min(sp_times)
         res["scipy_n"] = n_sub
+        res["scipy_traj_per_s_each_pass"] = [n_sub / d for d in sp_times]
         res["scipy_nfev_mean"] = float(nfev.mean())
 
         res["agree_parajax_vs_naive_max_ratio"] = agreement(fast_final, nfinal, nsteps)
-        res["agree_scipy_vs_naive_max_ratio"] = agreement(sfinal, nfinal[:n_sub], nsteps[:n_sub])
+        res["agree_scipy_vs_naive_max_ratio"] = agreement(sfinal, nfinal[sub], nsteps[sub])
         res["max_abs_diff_parajax_vs_naive"] = float(np.max(np.abs(fast_final - nfinal)))
         # tight reference: each method's actual global error
-        n_ref = min(args.ref_n, args.n)
+        # (on the scipy cases)
         g = naive_solver(system, rtol=1e-11, atol=1e-13)
-        ref, _ = (np.asarray(a) for a in g(jnp.asarray(y0[:n_ref])))
-        res["ref_n"] = n_ref
-        res["global_err_parajax"] = float(np.max(np.abs(fast_final[:n_ref] - ref)))
-        res["global_err_naive_vmap"] = float(np.max(np.abs(nfinal[:n_ref] - ref)))
-        m = min(n_ref, n_sub)
-        res["global_err_scipy"] = float(np.max(np.abs(sfinal[:m] - ref[:m])))
+        ref, _ = (np.asarray(a) for a in g(jnp.asarray(y0[sub])))
+        res["ref_n"] = n_sub
+        res["global_err_parajax"] = float(np.max(np.abs(fast_final[sub] - ref)))
+        res["global_err_naive_vmap"] = float(np.max(np.abs(nfinal[sub] - ref)))
+        res["global_err_scipy"] = float(np.max(np.abs(sfinal - ref)))
         # scipy's RK45 (Dormand-Prince) takes other steps than Tsit5, so in the
         # neutrally stable lateral mode (Eq. 30) the two differ by their global
         # errors, not by the local tolerance. Its check: it is as accurate as
