@@ -164,7 +164,8 @@ def _poly_vf(system):
 
     def f(y):
         u, v, w, p, q, e0, e1, e2, e3 = (y[j] for j in range(9))
-        nrm = jax.lax.rsqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+        # 1/sqrt: rsqrt measured 3.3 ns per element on this CPU, sqrt + divide 2.3
+        nrm = 1.0 / jnp.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
         q0, q1, q2, q3 = e0 * nrm, e1 * nrm, e2 * nrm, e3 * nrm
         gx = 2.0 * (q1 * q3 - q0 * q2)
         gy = 2.0 * (q2 * q3 + q0 * q1)
@@ -180,7 +181,8 @@ def _poly_vf(system):
         # (C_N/sin alpha) Vc = C_Na (x - 1) (alpha/c) Vc^2. As c -> 0 (w > 0),
         # alpha/c -> 1/w; the value there is irrelevant anyway, since the
         # cross-flow (u_c, v_c) that multiplies it is zero.
-        a_over_c = jnp.where(pos, alpha / c, 1.0 / jnp.where(w != 0, w, 1.0))
+        # (one division for both cases)
+        a_over_c = jnp.where(pos, alpha, 1.0) / jnp.where(pos, c, jnp.where(w != 0, w, 1.0))
         gV = C_Na * (x - 1.0) * a_over_c * V2
         F_x = gV * u_c
         F_y = gV * v_c
