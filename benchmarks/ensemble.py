@@ -17,10 +17,11 @@ Methods:
                plain-NumPy/`math` scalar vector field below (quaternion
                attitude, same equations), and its rate scaled to
                per-trajectory throughput. It runs first, in a fresh process
-               that never imports JAX, best of --scipy-reps passes: timed in
-               the JAX process after the JAX runs, the same loop ran up to
-               1.9x slower (16 against 30 traj/s, measured), which would
-               inflate ratio_vs_scipy.
+               that never imports JAX; --scipy-reps passes in all, the later
+               ones alternating with more timings of parajax, best of each
+               kept. Timed in the JAX process after the JAX runs, the same
+               loop ran up to 1.9x slower (16 against 30 traj/s, measured),
+               which would inflate ratio_vs_scipy.
 
 Agreement: every final state of parajax is compared with naive_vmap (all N
 cases) and scipy with naive_vmap (its subset). A rtol = 1e-6 solve over
@@ -380,12 +381,15 @@ def main(argv=None):
     ap.add_argument("--scipy-n", type=int, default=64,
                     help="cases run through scipy, spread evenly over the N (default 64)")
     ap.add_argument("--scipy-reps", type=int, default=2,
-                    help="timed passes of the scipy loop, best kept (default 2)")
+                    help="passes of the scipy loop, each followed by --reps more "
+                         "timings of parajax; best of each kept (default 2)")
     ap.add_argument("--reps", type=int, default=4, help="timed repetitions (best kept)")
     ap.add_argument("--json", action="store_true", help="print one JSON line")
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
     ap.add_argument("--scaling", action="store_true", help="throughput for N = 256 ... 65536")
     ap.add_argument("--no-cores", action="store_true", help="skip the 1 vs 2 core runs")
+    ap.add_argument("--core-rounds", type=int, default=2,
+                    help="alternated 1-core / 2-core process pairs, best kept (default 2)")
     ap.add_argument("--no-baselines", action="store_true", help="parajax only (large N)")
     ap.add_argument("--float32", action="store_true", help="also time float32 mode")
     ap.add_argument("--techniques", action="store_true",
@@ -422,9 +426,9 @@ def main(argv=None):
     n_sub = sub.size
 
     if not args.no_baselines:
-        # 3 (run first, while no JAX work has run): the scipy loop over the
+        # 3 (its first pass runs before any JAX work): the scipy loop over the
         # subset, in a fresh process, scaled to trajectories per second.
-        sp_times, sfinal, nfev = run_scipy(system, y0[sub], args.scipy_reps)
+        sp_times, sfinal, nfev = run_scipy(system, y0[sub], 1)
 
     # 1. parajax fast path. First call = compile + run; then steady state.
     t, c = time.perf_counter(), time.process_time()
@@ -459,7 +463,15 @@ def main(argv=None):
         res["naive_steps_mean"] = float(nsteps.mean())
         res["naive_steps_max"] = int(nsteps.max())
 
-        # 3. scipy (timed above)
+        # 3. scipy: its further passes alternate with further timings of the
+        # fast path, so that both are sampled in the same time windows (this
+        # machine's speed drifts by up to 25% over minutes, measured).
+        for _ in range(args.scipy_reps - 1):
+            more, sfinal, nfev = run_scipy(system, y0[sub], 1)
+            sp_times += more
+            d2, _ = timed(lambda: fast_path(system, y0, chunk_size=args.chunk), reps=args.reps)
+            dt_fast = min(dt_fast, d2)
+        tps["parajax"] = args.n / dt_fast
         tps["scipy"] = n_sub / min(sp_times)
         res["scipy_n"] = n_sub
         res["scipy_traj_per_s_each_pass"] = [n_sub / d for d in sp_times]
@@ -537,12 +549,19 @@ def main(argv=None):
         res["scaling"] = sc
 
     if not args.no_cores:
-        one = run_worker(args.n, args.chunk, devices=1, pin_one_core=True, reps=args.reps)
-        two = run_worker(args.n, args.chunk, devices=2, pin_one_core=False, reps=args.reps)
+        # fresh processes, alternated over rounds so that a passing load
+        # spike hits both; best of each kept
+        one, two = [], []
+        for _ in range(args.core_rounds):
+            one.append(run_worker(args.n, args.chunk, devices=1, pin_one_core=True,
+                                  reps=args.reps)["traj_per_s"])
+            two.append(run_worker(args.n, args.chunk, devices=2, pin_one_core=False,
+                                  reps=args.reps)["traj_per_s"])
         res["cores"] = {
-            "one_core_traj_per_s": one["traj_per_s"],
-            "two_core_traj_per_s": two["traj_per_s"],
-            "speedup": two["traj_per_s"] / one["traj_per_s"],
+            "one_core_traj_per_s": max(one),
+            "two_core_traj_per_s": max(two),
+            "speedup": max(two) / max(one),
+            "rounds": {"one_core": one, "two_cores": two},
         }
 
     if args.cli_cache:
