@@ -111,10 +111,16 @@ def make_numpy_rhs(k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta):
         dq1 = 0.5 * (q0 * p - q3 * q)
         dq2 = 0.5 * (q0 * q + q3 * p)
         dq3 = 0.5 * (q1 * q - q2 * p)
-        dx = ((1 - 2 * (q2 * q2 + q3 * q3)) * u + 2 * (q1 * q2 - q0 * q3) * v
-              + 2 * (q1 * q3 + q0 * q2) * w)
-        dy = (2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1 * q1 + q3 * q3)) * v
-              + 2 * (q2 * q3 - q0 * q1) * w)
+        dx = (
+            (1 - 2 * (q2 * q2 + q3 * q3)) * u
+            + 2 * (q1 * q2 - q0 * q3) * v
+            + 2 * (q1 * q3 + q0 * q2) * w
+        )
+        dy = (
+            2 * (q1 * q2 + q0 * q3) * u
+            + (1 - 2 * (q1 * q1 + q3 * q3)) * v
+            + 2 * (q2 * q3 - q0 * q1) * w
+        )
         dz = gx * u + gy * v + gz * w
         return [du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz]
 
@@ -172,8 +178,9 @@ def timed(fn, reps=1):
 def fast_path(system, y0, *, t1=T1, **kw):
     import parajax as pj
 
-    tr = pj.simulate_ensemble(system, y0, t1, ts=[t1], rtol=kw.pop("rtol", RTOL),
-                              atol=kw.pop("atol", ATOL), **kw)
+    tr = pj.simulate_ensemble(
+        system, y0, t1, ts=[t1], rtol=kw.pop("rtol", RTOL), atol=kw.pop("atol", ATOL), **kw
+    )
     return tr
 
 
@@ -187,7 +194,13 @@ def naive_solver(system, t1=T1, rtol=RTOL, atol=ATOL):
 
     def one(y):
         sol = diffrax.diffeqsolve(
-            term, diffrax.Tsit5(), 0.0, t1, 0.01, y, args=system,
+            term,
+            diffrax.Tsit5(),
+            0.0,
+            t1,
+            0.01,
+            y,
+            args=system,
             stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
             max_steps=1_000_000,
         )
@@ -235,8 +248,19 @@ def scipy_worker(folder):
 def run_scipy(system, y0, reps):
     """Time the scipy loop over y0 in a fresh process (best of `reps`)."""
     a = system.aero
-    params = [float(x) for x in (system.k, system.i, system.r_c, system.r_ch, system.C_T0,
-                                 a.alpha0, a.C_Na, a.C_Ta)]
+    params = [
+        float(x)
+        for x in (
+            system.k,
+            system.i,
+            system.r_c,
+            system.r_ch,
+            system.C_T0,
+            a.alpha0,
+            a.C_Na,
+            a.C_Ta,
+        )
+    ]
     with tempfile.TemporaryDirectory() as d:
         np.save(os.path.join(d, "y0.npy"), np.asarray(y0))
         with open(os.path.join(d, "params.json"), "w") as fh:
@@ -263,9 +287,18 @@ def memory_worker(args):
     t = time.perf_counter()
     tr = fast_path(system, y0, t1=2.0)
     ok = bool(np.all(np.asarray(tr.result) == 0))
-    print(json.dumps({"n": args.n, "t1": 2.0, "baseline_rss_mib": base,
-                      "peak_rss_mib": peak_rss_mib(), "wall_s": time.perf_counter() - t,
-                      "all_success": ok}))
+    print(
+        json.dumps(
+            {
+                "n": args.n,
+                "t1": 2.0,
+                "baseline_rss_mib": base,
+                "peak_rss_mib": peak_rss_mib(),
+                "wall_s": time.perf_counter() - t,
+                "all_success": ok,
+            }
+        )
+    )
     return 0
 
 
@@ -294,8 +327,15 @@ def worker(args):
 def run_worker(n, chunk, devices, pin_one_core, naive=False, reps=2):
     env = dict(os.environ)
     env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
-    cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--n", str(n),
-           "--reps", str(reps)]
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--worker",
+        "--n",
+        str(n),
+        "--reps",
+        str(reps),
+    ]
     if chunk is not None:
         cmd += ["--chunk", str(chunk)]
     if naive:
@@ -350,8 +390,10 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     n = y0.shape[0]
     yT = jnp.asarray(y0.T)
     out = {}
-    for name, vf in (("vf_ns_fast", E._poly_vf(system)),
-                     ("vf_ns_generic", E._generic_vf(system, None))):
+    for name, vf in (
+        ("vf_ns_fast", E._poly_vf(system)),
+        ("vf_ns_generic", E._generic_vf(system, None)),
+    ):
         g = jax.jit(lambda x, vf=vf: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
         jax.block_until_ready(g(yT))
         d, _ = timed(lambda g=g: g(yT), reps=3)
@@ -361,7 +403,7 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     order = np.argsort(E._disturbance_size(y0), kind="stable")
     lane_iters = 0
     for start in range(0, n, chunk):
-        idx = order[start:start + chunk]
+        idx = order[start : start + chunk]
         lane_iters += E.bucket_size(idx.size, ndev, chunk) * int(steps[idx].max())
     out["lockstep_waste"] = lane_iters / float(steps.sum())
     out["lockstep_waste_unsorted"] = n * float(steps.max()) / float(steps.sum())
@@ -376,33 +418,60 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=4096, help="ensemble size (default 4096)")
-    ap.add_argument("--chunk", type=int, default=None,
-                    help="simulate_ensemble chunk_size (default: the library's)")
-    ap.add_argument("--scipy-n", type=int, default=64,
-                    help="cases run through scipy, spread evenly over the N (default 64)")
-    ap.add_argument("--scipy-reps", type=int, default=2,
-                    help="passes of the scipy loop, each followed by --reps more "
-                         "timings of parajax; best of each kept (default 2)")
+    ap.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="simulate_ensemble chunk_size (default: the library's)",
+    )
+    ap.add_argument(
+        "--scipy-n",
+        type=int,
+        default=64,
+        help="cases run through scipy, spread evenly over the N (default 64)",
+    )
+    ap.add_argument(
+        "--scipy-reps",
+        type=int,
+        default=2,
+        help="passes of the scipy loop, each followed by --reps more "
+        "timings of parajax; best of each kept (default 2)",
+    )
     ap.add_argument("--reps", type=int, default=4, help="timed repetitions (best kept)")
     ap.add_argument("--json", action="store_true", help="print one JSON line")
     ap.add_argument("--out", default=None, help="also write the JSON to this file")
     ap.add_argument("--scaling", action="store_true", help="throughput for N = 256 ... 65536")
     ap.add_argument("--no-cores", action="store_true", help="skip the 1 vs 2 core runs")
-    ap.add_argument("--core-rounds", type=int, default=2,
-                    help="alternated 1-core / 2-core process pairs, best kept (default 2)")
+    ap.add_argument(
+        "--core-rounds",
+        type=int,
+        default=2,
+        help="alternated 1-core / 2-core process pairs, best kept (default 2)",
+    )
     ap.add_argument("--no-baselines", action="store_true", help="parajax only (large N)")
     ap.add_argument("--float32", action="store_true", help="also time float32 mode")
-    ap.add_argument("--techniques", action="store_true",
-                    help="also time the fast path with each technique switched off")
+    ap.add_argument(
+        "--techniques",
+        action="store_true",
+        help="also time the fast path with each technique switched off",
+    )
     ap.add_argument("--cli-cache", action="store_true", help="time two CLI runs (cache)")
-    ap.add_argument("--profile", action="store_true",
-                    help="where the time goes: vector field, solver overhead, lockstep")
+    ap.add_argument(
+        "--profile",
+        action="store_true",
+        help="where the time goes: vector field, solver overhead, lockstep",
+    )
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-scipy", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--worker-naive", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--worker-memory", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--memory", type=int, default=0, metavar="N",
-                    help="peak RSS of an N-case ensemble (fresh process, t* = 2)")
+    ap.add_argument(
+        "--memory",
+        type=int,
+        default=0,
+        metavar="N",
+        help="peak RSS of an N-case ensemble (fresh process, t* = 2)",
+    )
     args = ap.parse_args(argv)
     if args.worker_scipy:
         return scipy_worker(args.worker_scipy)
@@ -418,8 +487,13 @@ def main(argv=None):
     import parajax as pj
 
     load0 = os.getloadavg()[0]
-    res = {"n": args.n, "t1": T1, "rtol": RTOL, "atol": ATOL,
-           "chunk_size": args.chunk or effective_chunk()}
+    res = {
+        "n": args.n,
+        "t1": T1,
+        "rtol": RTOL,
+        "atol": ATOL,
+        "chunk_size": args.chunk or effective_chunk(),
+    }
     system, y0 = workload(args.n)
     n_sub = min(args.scipy_n, args.n)
     sub = np.unique(np.linspace(0, args.n - 1, n_sub).round().astype(int))
@@ -553,10 +627,16 @@ def main(argv=None):
         # spike hits both; best of each kept
         one, two = [], []
         for _ in range(args.core_rounds):
-            one.append(run_worker(args.n, args.chunk, devices=1, pin_one_core=True,
-                                  reps=args.reps)["traj_per_s"])
-            two.append(run_worker(args.n, args.chunk, devices=2, pin_one_core=False,
-                                  reps=args.reps)["traj_per_s"])
+            one.append(
+                run_worker(args.n, args.chunk, devices=1, pin_one_core=True, reps=args.reps)[
+                    "traj_per_s"
+                ]
+            )
+            two.append(
+                run_worker(args.n, args.chunk, devices=2, pin_one_core=False, reps=args.reps)[
+                    "traj_per_s"
+                ]
+            )
         res["cores"] = {
             "one_core_traj_per_s": max(one),
             "two_core_traj_per_s": max(two),
@@ -568,21 +648,31 @@ def main(argv=None):
         res["cli_cache"] = cli_cache_check()
 
     if args.memory:
-        cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--worker-memory",
-               "--n", str(args.memory)]
+        cmd = [
+            sys.executable,
+            os.path.abspath(__file__),
+            "--worker",
+            "--worker-memory",
+            "--n",
+            str(args.memory),
+        ]
         out = subprocess.run(cmd, capture_output=True, text=True, check=True)
         res["memory"] = json.loads(out.stdout.strip().splitlines()[-1])
 
     if args.profile:
-        res["profile"] = profile(system, y0, steps, args, dt_fast,
-                                 tps.get("naive_vmap"), res.get("naive_steps_max"))
+        res["profile"] = profile(
+            system, y0, steps, args, dt_fast, tps.get("naive_vmap"), res.get("naive_steps_max")
+        )
 
     res["peak_rss_mib"] = peak_rss_mib()
     res["devices"] = [str(d) for d in jax.devices()]
     res["load_avg"] = [load0, os.getloadavg()[0]]
     res["machine"] = machine()
-    res["versions"] = {"jax": jax.__version__, "diffrax": diffrax.__version__,
-                       "numpy": np.__version__}
+    res["versions"] = {
+        "jax": jax.__version__,
+        "diffrax": diffrax.__version__,
+        "numpy": np.__version__,
+    }
     line = json.dumps(res)
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)

@@ -11,8 +11,10 @@ norm of (pitch, lateral [rad], p, q), still reported converted by 180/pi.)
 
 The method (`find_threshold`):
 
-1. *Bracket* by brute force: one vmapped batch of ``n_scan`` magnitudes
-   along ``d`` is integrated to ``t1`` (default 600) and classified; the
+1. *Bracket* by brute force: one batch of ``n_scan`` magnitudes along ``d``
+   is integrated to ``t1`` (default 600) and classified (on the fast
+   ensemble path, `simulate_ensemble`, like every classification solve of
+   the search: they need no derivatives); the
    first magnitude whose final motion is the target, and the one before it,
    bracket the threshold.
 2. *Smooth functional.* The final class is a step function of ``s``. The
@@ -167,13 +169,51 @@ def _functional_one(system, s, d, T, mode_code, n_late, rtol, atol, max_steps):
     return jnp.log(jnp.mean(e) + 1e-300)
 
 
+# The classification solves of the search (bracket scan, verification probes,
+# bisection fallback) need no derivatives, so they run on `simulate_ensemble`
+# (same Tsit5 steps as diffrax, save times hit exactly instead of
+# interpolated); False restores the vmapped diffrax path. Measured in
+# benchmarks/README.md ("Thresholds").
+_FAST_CLASSIFY = True
+
+
 def _make_solvers():
     import equinox as eqx
     import jax
+    import jax.numpy as jnp
 
-    @eqx.filter_jit
-    def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps):
-        return _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps)
+    from ._classify import classify
+    from ._ensemble import simulate_ensemble
+
+    if not _FAST_CLASSIFY:
+
+        @eqx.filter_jit
+        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps):
+            return _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps)
+
+        classify_flat = _padded(classify_flat)
+    else:
+        y0_flat = eqx.filter_jit(jax.vmap(_y0))
+        classify_jit = jax.jit(classify, static_argnames=("late_fraction",))
+
+        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps):
+            """Final motion codes at t1: the non-differentiable solves of the
+            search (scan, probes, bisection) on the fast ensemble path."""
+            n = int(np.shape(s)[0])
+            ts = np.linspace(0.75 * t1, t1, n_late)
+            y0 = y0_flat(system, jnp.asarray(s), jnp.asarray(d))
+            # a small batch on one device: 64 lanes instead of 64 per device
+            traj = simulate_ensemble(
+                system,
+                y0,
+                t1,
+                ts=ts,
+                rtol=rtol,
+                atol=atol,
+                max_steps=max_steps,
+                devices=1 if n <= 64 else None,
+            )
+            return classify_jit(traj, late_fraction=1.0).motion
 
     @eqx.filter_jit
     def functional_jvp(system, s, d, dd, T, mode_code, n_late, rtol, atol, max_steps):
@@ -193,7 +233,7 @@ def _make_solvers():
             return jax.vmap(lambda a, b, c: one(a, b, c, None))(system, s, d)
         return jax.vmap(one)(system, s, d, dd)
 
-    return _padded(classify_flat), _padded(functional_jvp)
+    return classify_flat, _padded(functional_jvp)
 
 
 def _padded(fn):

@@ -181,3 +181,28 @@ def test_cli_threshold_and_minimal_seed_json(capsys):
     assert out["final_motion"] == "coning"
     assert abs(math.hypot(out["pitch_deg"], out["lateral_deg"]) - out["norm_deg"]) < 1e-9
     assert main(["threshold", "--mode", "pitch", "--direction", "yaw"]) == 2
+
+
+def test_fast_classification_solves_match_diffrax(basic):
+    """The search's classification solves run on `simulate_ensemble`; they
+    give the same final motions as the vmapped diffrax path, including
+    magnitudes 0.05 deg either side of the -pitch threshold (19.17 deg)."""
+    from parajax import _threshold as T
+
+    s = np.radians([5.0, 15.0, 19.12, 19.22, 25.0, 40.0, 10.0, 30.0])
+    d = np.tile([-1.0, 0.0, 0.0, 0.0], (8, 1))
+    d[6:] = [0.0, 1.0, 0.0, 0.0]  # lateral: glide / coning
+    sys8 = T._broadcast_system(basic, 8)
+    args = (400.0, 61, 1e-8, 1e-10, 200_000)
+    saved = T._FAST_CLASSIFY, T._SOLVERS
+    try:
+        codes = {}
+        for fast in (False, True):
+            T._FAST_CLASSIFY, T._SOLVERS = fast, None
+            codes[fast] = np.asarray(T._solvers()[0](sys8, s, d, *args))
+    finally:
+        T._FAST_CLASSIFY, T._SOLVERS = saved
+    np.testing.assert_array_equal(codes[True], codes[False])
+    # the set spans both sides of each boundary, so the test can fail
+    assert {int(c) for c in codes[True]} >= {int(pj.Motion.glide), int(pj.Motion.coning)}
+    assert codes[True][2] != codes[True][3]
