@@ -239,9 +239,16 @@ def load_spec(path: str):
     if name != "adam":
         import optax
 
-        steps = options.get("steps", 1000)
+        from .design import _has_threshold
+
+        # the same defaults as `optimize`: 30 steps decaying to 1e-2 with a
+        # PitchThreshold term (host loop), else 1000 steps decaying to 1e-4
+        host = _has_threshold(objective)
+        steps = options.get("steps", 30 if host else 1000)
         lr = options.get("learning_rate", 0.05)
-        sched = optax.exponential_decay(lr, transition_steps=steps, decay_rate=1e-4)
+        sched = optax.exponential_decay(
+            lr, transition_steps=steps, decay_rate=1e-2 if host else 1e-4
+        )
         options["optimizer"] = getattr(optax, name)(sched)
     return problem, objective, options
 

@@ -168,6 +168,39 @@ def test_example_spec_requests_the_threshold():
     assert options["steps"] <= 50
 
 
+def test_cli_non_adam_schedule_follows_the_step_count(tmp_path):
+    """A named optax optimiser's step decays over the steps that will run:
+    30 by default with a threshold term (to 1e-2), 1000 otherwise (to 1e-4)."""
+    from parajax._cli_design import load_spec
+
+    text = open("examples/design_threshold.toml").read()
+    text = text.replace("steps = 20\n", "").replace(
+        "learning_rate = 0.1", 'name = "sgd"\nlearning_rate = 0.1'
+    )
+    f = tmp_path / "sgd_threshold.toml"
+    f.write_text(text)
+    _, objective, options = load_spec(str(f))
+    assert d._has_threshold(objective) and "steps" not in options
+    state = options["optimizer"].init(jnp.zeros(2))
+    grads = jnp.ones(2)
+    for _ in range(30):
+        upd, state = options["optimizer"].update(grads, state)
+    # (optax computes the schedule in float32)
+    assert float(-upd[0]) == pytest.approx(0.1 * 1e-2 ** (29 / 30), rel=1e-6)
+    f2 = tmp_path / "sgd_margin.toml"
+    f2.write_text(
+        text.replace(
+            'pitch_threshold = { weight = 1.0, direction = "-pitch", max_deg = 60.0 }',
+            "margin = 1.0",
+        )
+    )
+    _, objective, options = load_spec(str(f2))
+    state = options["optimizer"].init(jnp.zeros(2))
+    for _ in range(1000):
+        upd, state = options["optimizer"].update(grads, state)
+    assert float(-upd[0]) == pytest.approx(0.1 * 1e-4 ** (999 / 1000), rel=1e-6)
+
+
 def test_grid_search_evaluates_threshold_terms_by_batched_search():
     p = threshold_problem()
     obj = d.PitchThreshold() + 10.0 * d.Margin()
