@@ -841,6 +841,12 @@ def open_sweep(store: str):
 # ---------------------------------------------------------------------------
 
 
+def _one_host_device(flags: str) -> str:
+    """XLA_FLAGS with the host device count set to 1."""
+    kept = [f for f in flags.split() if "xla_force_host_platform_device_count" not in f]
+    return " ".join(kept + ["--xla_force_host_platform_device_count=1"])
+
+
 class _ProcessPool:
     """`n` worker processes (`_worker_main` in a fresh interpreter), each
     solving one chunk at a time. Tasks and results travel as length-prefixed
@@ -859,6 +865,8 @@ class _ProcessPool:
         cache = jax.config.jax_compilation_cache_dir
         if cache:
             env["PARAJAX_CACHE_DIR"] = cache
+        # the workers are the parallelism: one JAX device (one core) each
+        env["XLA_FLAGS"] = _one_host_device(env.get("XLA_FLAGS", ""))
         self.procs = [
             subprocess.Popen(
                 [sys.executable, "-c", "from parajax._sweep import _worker_main; _worker_main()"],
@@ -982,7 +990,11 @@ def _dask_results(spec_json, todo, scheduler, dask_workers):
         client = Client(scheduler)
     else:
         cluster = LocalCluster(
-            n_workers=dask_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=dask_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env={"XLA_FLAGS": _one_host_device(os.environ.get("XLA_FLAGS", ""))},
         )
         client = Client(cluster)
     try:
