@@ -502,8 +502,9 @@ def coning_stability(system: System, solution: ConingSolution) -> ConingStabilit
         solution: its result.
 
     Returns:
-        a `ConingStability` of the batch shape. `jnp.linalg.eigvals` runs on
-        the CPU backend only (a JAX restriction), so use this on CPU.
+        a `ConingStability` of the batch shape. (On CUDA, JAX computes
+        `jnp.linalg.eigvals` with cuSOLVER's geev, which needs cusolver >=
+        11.7.1; not run here, as no GPU was lent to this project.)
     """
     if not isinstance(solution, ConingSolution):
         raise ValueError(f"solution must be a ConingSolution, got {type(solution).__name__}")
