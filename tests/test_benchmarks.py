@@ -1,0 +1,49 @@
+"""The benchmark scripts keep running: a tiny `benchmarks/ensemble.py` run
+prints the JSON line with every key issue 7 asks for, and its agreement
+checks pass. No timing is asserted (the machines are shared)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_ensemble_benchmark_runs_and_agrees():
+    cmd = [
+        sys.executable,
+        str(ROOT / "benchmarks" / "ensemble.py"),
+        "--n",
+        "48",
+        "--no-cores",
+        "--scipy-n",
+        "3",
+        "--scipy-reps",
+        "2",
+        "--reps",
+        "1",
+        "--json",
+    ]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    for key in (
+        "traj_per_s",
+        "ratio_vs_scipy",
+        "ratio_vs_naive_vmap",
+        "compile_s",
+        "steps_mean",
+        "steps_max",
+        "peak_rss_mib",
+        "devices",
+    ):
+        assert key in res, key
+    assert set(res["traj_per_s"]) == {"parajax", "naive_vmap", "scipy"}
+    assert res["scipy_n"] == 3 and len(res["scipy_traj_per_s_each_pass"]) == 2
+    assert res["all_success"] and res["agree"]
+    # the fast path takes the naive path's steps, so it agrees far inside the bound
+    assert res["agree_parajax_vs_naive_max_ratio"] < 0.05
+    assert res["steps_mean"] == res["naive_steps_mean"]
