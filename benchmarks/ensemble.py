@@ -445,8 +445,8 @@ def main(argv=None):
     ap.add_argument(
         "--core-rounds",
         type=int,
-        default=2,
-        help="alternated 1-core / 2-core process pairs, best kept (default 2)",
+        default=3,
+        help="alternated 1-core / 2-core process pairs, best kept (default 3)",
     )
     ap.add_argument("--no-baselines", action="store_true", help="parajax only (large N)")
     ap.add_argument("--float32", action="store_true", help="also time float32 mode")
