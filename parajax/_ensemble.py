@@ -25,6 +25,9 @@ stopped) but runs a purpose-built integrator instead of a vmapped
 * with several JAX devices (GPUs, or host CPU devices created with
   XLA_FLAGS=--xla_force_host_platform_device_count=2) a chunk is split over
   them with `shard_map`; every device runs its own loop;
+* for `PolynomialAero`, a constant-folded vector field whose arctan2 is a
+  vectorisable polynomial (XLA's CPU arctan2 is a scalar libm call), and
+  stage sums that touch only the stages they need;
 * an optional float32 mode (`dtype=jnp.float32`).
 
 Measured speed and accuracy: see benchmarks/README.md.
