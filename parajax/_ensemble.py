@@ -46,6 +46,7 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec
 
 from ._aero import PolynomialAero
+from ._atan import atan2_nonneg as _atan2_nonneg
 from ._batch import core_ndims, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
 from ._simulate import _DIVERGED, Result, Trajectory, check_solve_args
@@ -84,54 +85,6 @@ def bucket_size(m: int, n_devices: int = 1, chunk_size: int = 4096) -> int:
     per = max(_MIN_BUCKET, int(2 ** math.ceil(math.log2(max(1, -(-m // n_devices))))))
     cap = max(_MIN_BUCKET, int(2 ** math.ceil(math.log2(max(1, -(-chunk_size // n_devices))))))
     return min(per, cap) * n_devices
-
-
-# ---------------------------------------------------------------------------
-# A vectorisable arctan2 for the fast vector field
-# ---------------------------------------------------------------------------
-# XLA on CPU lowers arctan2 to a scalar libm call: 22 ns per element, against
-# about 1 ns for a multiply or a square root (measured, benchmarks/README.md),
-# so the one arctan2 of the vector field was a quarter of a lane-iteration.
-# Here arctan on |x| <= tan(pi/8) is a degree-10 polynomial in x^2 (times x),
-# fitted at import time on Chebyshev nodes (relative error <= 3e-16 against
-# numpy's arctan, checked in tests/test_ensemble.py), and the octant
-# reduction is exact arithmetic plus selects.
-
-
-def _fit_atan_poly(deg: int = 10, nodes: int = 2000) -> tuple[float, ...]:
-    zmax = math.tan(math.pi / 8) ** 2
-    s = np.cos(np.pi * (np.arange(nodes) + 0.5) / nodes)
-    z = 0.5 * (s + 1.0) * zmax
-    x = np.sqrt(z)
-    g = np.arctan(x) / x  # z > 0 at every Chebyshev node
-    cheb = np.polynomial.Chebyshev.fit(s, g, deg, domain=[-1.0, 1.0])
-    # as a power series in z (s = 2 z / zmax - 1); highest power first
-    in_z = cheb.convert(kind=np.polynomial.Polynomial)(np.polynomial.Polynomial([-1.0, 2.0 / zmax]))
-    return tuple(float(c) for c in in_z.coef[::-1])
-
-
-_ATAN_POLY = _fit_atan_poly()
-_TAN_PI_8 = math.tan(math.pi / 8)
-
-
-def _atan2_nonneg(c, w):
-    """arctan2(c, w) for c >= 0, in [0, pi], with vector arithmetic only."""
-    aw = jnp.abs(w)
-    a = jnp.minimum(c, aw)
-    b = jnp.maximum(c, aw)
-    # atan(a/b), a/b in [0, 1]: directly below tan(pi/8), else
-    # pi/4 + atan((a - b)/(a + b)), whose argument is in [-tan(pi/8), 0].
-    hi = a > _TAN_PI_8 * b
-    num = jnp.where(hi, a - b, a)
-    den = jnp.where(hi, a + b, b)
-    x = num / jnp.where(den > 0, den, 1.0)
-    z = x * x
-    acc = _ATAN_POLY[0]
-    for coef in _ATAN_POLY[1:]:
-        acc = acc * z + coef
-    th = x * acc + jnp.where(hi, math.pi / 4, 0.0)
-    th = jnp.where(c > aw, math.pi / 2 - th, th)
-    return jnp.where(w < 0, math.pi - th, th)
 
 
 # ---------------------------------------------------------------------------

@@ -56,7 +56,9 @@ def test_vectorised_arctan2_matches_numpy():
     assert np.max(np.abs(got - want)) <= 4.5e-16
     assert np.max(np.abs(got - want) / np.maximum(want, 1e-300)) <= 5e-16
     # the fitted coefficients start as arctan's series: x - x^3/3 + x^5/5
-    np.testing.assert_allclose(E._ATAN_POLY[-3:], [0.2, -1 / 3, 1.0], rtol=1e-9)
+    from parajax._atan import ATAN_POLY
+
+    np.testing.assert_allclose(ATAN_POLY[-3:], [0.2, -1 / 3, 1.0], rtol=1e-9)
 
 
 def test_final_state_matches_simulate(basic):
