@@ -32,9 +32,7 @@ def _fit_atan_poly(deg: int = 10, nodes: int = 2000) -> tuple[float, ...]:
     g = np.arctan(x) / x  # z > 0 at every Chebyshev node
     cheb = np.polynomial.Chebyshev.fit(s, g, deg, domain=[-1.0, 1.0])
     # as a power series in z (s = 2 z / zmax - 1); highest power first
-    in_z = cheb.convert(kind=np.polynomial.Polynomial)(
-        np.polynomial.Polynomial([-1.0, 2.0 / zmax])
-    )
+    in_z = cheb.convert(kind=np.polynomial.Polynomial)(np.polynomial.Polynomial([-1.0, 2.0 / zmax]))
     return tuple(float(c) for c in in_z.coef[::-1])
 
 

@@ -127,16 +127,17 @@ def _poly_vf(system):
         u_c = u - q * s
         v_c = v + p * s
         c2 = u_c * u_c + v_c * v_c
-        pos = c2 > 0
-        c = jnp.sqrt(jnp.where(pos, c2, 1.0))
+        # branch-free |cross-flow| (see `canopy_kinematics`: a double-where
+        # here is unsafe under XLA's recomputation inside fused kernels)
+        c = jnp.sqrt(c2 + jnp.finfo(jnp.result_type(c2)).tiny)
         V2 = w * w + c2
-        alpha = _atan2_nonneg(jnp.where(pos, c, 0.0), w)
+        alpha = _atan2_nonneg(c, w)
         x = alpha * inv_a0
         # (C_N/sin alpha) Vc = C_Na (x - 1) (alpha/c) Vc^2. As c -> 0 (w > 0),
-        # alpha/c -> 1/w; the value there is irrelevant anyway, since the
-        # cross-flow (u_c, v_c) that multiplies it is zero.
-        # (one division for both cases)
-        a_over_c = jnp.where(pos, alpha, 1.0) / jnp.where(pos, c, jnp.where(w != 0, w, 1.0))
+        # alpha/c -> 1/w, which the tiny c above reproduces; the value there
+        # matters little anyway, since the cross-flow (u_c, v_c) that
+        # multiplies it is zero.
+        a_over_c = alpha / c
         gV = C_Na * (x - 1.0) * a_over_c * V2
         F_x = gV * u_c
         F_y = gV * v_c

@@ -207,10 +207,12 @@ def k_constants(system: System) -> tuple[Array, Array, Array]:
 
 
 def _safe_sqrt(x):
-    # double-where: finite value and gradient where x <= 0 (the branch is
-    # discarded there anyway).
-    pos = x > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+    # sqrt(max(x, 0)) with a finite value and gradient where x <= 0 (the
+    # branch is discarded there anyway): one where, then the smallest normal
+    # float under the root. Not a double-where, whose two predicates XLA may
+    # evaluate from differently rounded recomputations of x (see
+    # `canopy_kinematics`).
+    return jnp.sqrt(jnp.where(x > 0, x, 0.0) + jnp.finfo(jnp.result_type(x)).tiny)
 
 
 def cna_min(system: System) -> Float[Array, "..."]:

@@ -161,9 +161,15 @@ def canopy_kinematics(y: Float[Array, "... 12"], r_c: ArrayLike):
     v_c = y[..., V] + y[..., P] * s
     w = y[..., W]
     c2 = u_c**2 + v_c**2
-    # double-where: sqrt has an infinite derivative at 0 (vertical descent).
-    pos = c2 > 0
-    cmag = jnp.where(pos, jnp.sqrt(jnp.where(pos, c2, 1.0)), 0.0)
+    # |cross-flow|, with the smallest normal float added under the root so that
+    # both the value (0 -> 1.5e-154) and the gradient stay finite at zero
+    # cross-flow (vertical descent), with no branch. A double-`where` here
+    # (sqrt(where(c2 > 0, c2, 1))) is not safe under XLA on CPU: it may
+    # recompute c2 inside several fused kernels, with and without FMA
+    # contraction, so the two wheres can disagree and let the placeholder
+    # through (seen: cmag = 1, alpha = pi/4, in a vmapped finite difference at
+    # vertical descent).
+    cmag = jnp.sqrt(c2 + jnp.finfo(jnp.result_type(c2)).tiny)
     Vc = jnp.sqrt(w**2 + c2)
     alpha = jnp.arctan2(cmag, w)
     return u_c, v_c, w, Vc, alpha

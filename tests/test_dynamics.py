@@ -158,7 +158,7 @@ def test_zero_crossflow_values_and_gradients_finite():
 
     for y in (_vertical_state(), jnp.array([0, 0, 1.0, 0, 0, 1, 0, 0, 0, 0, 0, 0])):
         alpha = pj._state.canopy_kinematics(y, system.r_c)[4]
-        assert float(alpha) == 0.0
+        assert 0.0 <= float(alpha) < 1e-150  # zero cross-flow (cmag = sqrt(tiny))
         val, J, Jr, fd, dg, fd_g = (np.asarray(x) for x in everything(y))
         assert np.all(np.isfinite(val))
         assert np.all(np.isfinite(J)) and np.all(np.isfinite(Jr))

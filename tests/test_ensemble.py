@@ -204,3 +204,44 @@ def test_two_host_devices_shard_map():
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().endswith("ok")
+
+
+def test_alpha_arctan2_and_its_derivatives_match_numpy():
+    """The fast vector field's polynomial arctan2 (parajax/_atan.py): its value
+    and both partial derivatives equal arctan2's to roundoff, in every octant
+    and at zero cross-flow (c = 0, where d alpha/dc = 1/w)."""
+    from parajax._atan import atan2_nonneg
+
+    rng = np.random.default_rng(5)
+    c = np.abs(rng.normal(size=2000)) * 10.0 ** rng.uniform(-3, 2, 2000)
+    w = rng.normal(size=2000) * 10.0 ** rng.uniform(-3, 2, 2000)
+    c[:4], w[:4] = 0.0, [1.0, 0.3, 2.0, 7.0]  # vertical descent, w > 0
+    f = jax.jit(jax.vmap(jax.value_and_grad(atan2_nonneg, argnums=(0, 1))))
+    val, (dc, dw) = f(jnp.asarray(c), jnp.asarray(w))
+    r2 = c**2 + w**2
+    np.testing.assert_allclose(val, np.arctan2(c, w), rtol=5e-16, atol=5e-16)
+    np.testing.assert_allclose(dc, w / r2, rtol=2e-14)
+    np.testing.assert_allclose(dw, -c / r2, rtol=2e-14, atol=1e-300)
+
+
+def test_fast_vector_field_at_vertical_descent_under_jit(basic):
+    """Zero cross-flow reached through u = q/(1+r_c) (so c2 is 0 or ~1e-38
+    depending on FMA contraction), perturbed as a finite difference would:
+    inside one jitted program the fast field equals `vector_field`. This is
+    where a double-where on c2 let its placeholder through in `vector_field`
+    (alpha = pi/4, see `canopy_kinematics`); both fields are branch-free now."""
+    q = 0.05
+    y = np.array([q / (1 + basic.r_c), 0.0, 1.0, 0.0, q, 1.0, 0.0, 0.0, 0.0, 0, 0, 0])
+    h = 1e-7 * np.eye(12)[:5]
+    Y = np.concatenate([y + h, y - h, y[None]])
+
+    @jax.jit
+    def both(Y):
+        fast = E._poly_vf(basic)(Y.T).T
+        ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(Y)
+        return fast, ref
+
+    fast, ref = (np.asarray(a) for a in both(jnp.asarray(Y)))
+    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-13)
+    fd = (fast[:5] - fast[5:10]).T / 2e-7  # d f / d (u, v, w, p, q)
+    assert np.all(np.abs(fd) < 10.0)
