@@ -58,8 +58,10 @@ __all__ = ["simulate_ensemble", "bucket_size"]
 _RUNNING = -1
 _UNROLL = False  # unrolled stages: measured slower and 2x the compile time
 _MIN_BUCKET = 64
+# Kernel variants kept switchable for the A/B measurements in
+# benchmarks/README.md ("Techniques, measured"); the defaults are the faster.
 _STAGE_SUM = "switch"  # "dot": one (7,) x (7, 12, W) tensordot per stage
-_POW_EXPLOG = True
+_POW_EXPLOG = True  # False: err ** (-1/5) through pow
 _CPU_CHUNK = 256  # lanes per device
 _ACCEL_CHUNK = 65536
 
