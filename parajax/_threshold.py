@@ -215,6 +215,10 @@ def _make_solvers():
             )
             return classify_jit(traj, late_fraction=1.0).motion
 
+        # padded batch sizes: the jitted initial states and `classify` then
+        # compile once per power of two, not once per batch size
+        classify_flat = _padded(classify_flat)
+
     @eqx.filter_jit
     def functional_jvp(system, s, d, dd, T, mode_code, n_late, rtol, atol, max_steps):
         """(F, dF/ds, dF/dd . dd) per member, from one forward-mode solve each."""
