@@ -28,10 +28,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._aero import PolynomialAero
+from ._figures import LABELS, coincident, place_legend, save_figure, style
 from ._linear import cna_min, cna_min_conservative
 from ._system import System, apparent_mass
 
-__all__ = ["fig3_data", "fig4_data", "fig5_data", "write_charts", "MASS_RATIO"]
+__all__ = [
+    "fig3_data",
+    "fig4_data",
+    "fig5_data",
+    "chart_figures",
+    "write_charts",
+    "MASS_RATIO",
+]
 
 #: abscissa of every chart: canopy-to-payload mass ratio m_c/m_p
 MASS_RATIO = np.linspace(0.0, 2.0, 201)
@@ -98,83 +106,146 @@ def fig5_data(C_T0s=(0.5, 0.7, 1.0), porosities=(0.0, 0.2, 0.4)):
     }
 
 
-def write_charts(outdir: str) -> list[str]:
-    """Write fig3.png, fig4.png, fig5.png (and the curves as CSV) into outdir."""
+#: curves closer than this fraction of the axis span (about a line width in
+#: print) are drawn as one and said to coincide
+COINCIDE_FRACTION = 0.005
+
+
+def _family_figure(name, curves, color_of, style_of, color_label, style_label, title):
+    """One chart of a two-parameter family (Figs. 4 and 5).
+
+    Colour encodes the first parameter and line style the second; the legend,
+    outside the axes, lists each once. Curves that coincide within
+    `COINCIDE_FRACTION` of the axis span are listed in the legend as
+    coinciding.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.legend_handler import HandlerTuple
+    from matplotlib.lines import Line2D
+
+    fig, ax = plt.subplots(figsize=(6.6, 4.0))
+    span = max(float(np.nanmax(y)) for y in curves.values())
+    groups = coincident(curves, rtol=0.0, atol=COINCIDE_FRACTION * span)
+    lines = {}
+    for key, y in curves.items():
+        (lines[key],) = ax.plot(MASS_RATIO, y, color=color_of[key[0]], ls=style_of[key[1]], lw=1.3)
+    handles = [Line2D([], [], color=c, lw=1.6) for c in color_of.values()]
+    labels = [color_label(v) for v in color_of]
+    handles += [Line2D([], [], color="0.25", ls=ls, lw=1.3) for ls in style_of.values()]
+    labels += [style_label(v) for v in style_of]
+    pair = f"({color_label(None, short=True)}, {style_label(None, short=True)})"
+    for g in groups:
+        if len(g) > 1:
+            handles.append(tuple(lines[k] for k in g))
+            labels.append(f"coincide {pair}:\n" + ", ".join(f"({k[0]:g}, {k[1]:g})" for k in g))
+    ax.set_xlabel(LABELS["mass_ratio"])
+    ax.set_ylabel(LABELS["cna_min"])
+    ax.set_title(title)
+    ax.set_xlim(0, MASS_RATIO[-1])
+    ax.set_ylim(bottom=0)
+    fig.tight_layout()
+    place_legend(
+        ax,
+        handles,
+        labels,
+        outside=True,
+        handler_map={tuple: HandlerTuple(ndivide=None, pad=0.3)},
+        handlelength=3.0,
+    )
+    return fig
+
+
+def chart_figures() -> dict:
+    """Figs. 3-5 as (Figure, CSV header, CSV columns), by file stem."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    os.makedirs(outdir, exist_ok=True)
-    files = []
-
-    def save(fig, ax, name, title, header, cols):
-        ax.set_xlabel(r"$m_c/m_p$")
-        ax.set_ylabel(r"$C_{N\alpha}(\min)$ (per rad)")
-        ax.set_title(title, fontsize=10)
-        ax.set_xlim(0, MASS_RATIO[-1])
-        ax.set_ylim(bottom=0)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        png = os.path.join(outdir, f"{name}.png")
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        csv = os.path.join(outdir, f"{name}.csv")
-        np.savetxt(
-            csv,
-            np.column_stack([MASS_RATIO, *cols]),
-            delimiter=",",
-            header=",".join(["mass_ratio", *header]),
-            comments="",
-            fmt="%.8g",
-        )
-        files.extend([png, csv])
-
+    out = {}
     mr, c3 = fig3_data()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    for a, y in c3.items():
-        ax.plot(mr, y, label=rf"$\alpha_0$ = {a:g}°" + (" (Eq. 29)" if a == 0 else ""))
-    save(
-        fig,
-        ax,
-        "fig3",
-        r"Fig. 3: glide angle, Eq. 24, $C_{T\alpha}=-0.4$, $C_{T0}=0.7$, $V_0^2/gL=D_0/L=1$, solid",
-        [f"alpha0_{a:g}deg" for a in c3],
-        list(c3.values()),
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    ramp = plt.get_cmap("viridis")
+    for n, (a, y) in enumerate(c3.items()):
+        ax.plot(
+            mr,
+            y,
+            color=ramp(0.85 * n / max(len(c3) - 1, 1)),
+            label=rf"$\alpha_0$ = {a:g}°" + (" (Eq. 29)" if a == 0 else ""),
+        )
+    ax.set_xlabel(LABELS["mass_ratio"])
+    ax.set_ylabel(LABELS["cna_min"])
+    ax.set_title(
+        "Fig. 3: effect of glide angle on stability (Eq. 24)\n"
+        r"$C_{T\alpha}$ = -0.4, $C_{T0}$ = 0.7, $V_0^2/gL$ = $D_0/L$ = 1, zero porosity"
     )
+    ax.set_xlim(0, MASS_RATIO[-1])
+    ax.set_ylim(bottom=0)
+    fig.tight_layout()
+    span = max(float(np.nanmax(y)) for y in c3.values())
+    groups = coincident(c3, rtol=0.0, atol=COINCIDE_FRACTION * span)
+    handles, labels = ax.get_legend_handles_labels()
+    for g in groups:
+        if len(g) > 1:
+            for k in g:
+                i = list(c3).index(k)
+                labels[i] += " (coincides with " + ", ".join(f"{o:g}°" for o in g if o != k) + ")"
+    place_legend(ax, handles, labels, title="stable above the curve")
+    out["fig3"] = (fig, [f"alpha0_{a:g}deg" for a in c3], list(c3.values()))
 
+    cmap = plt.get_cmap("viridis")
     mr, c4 = fig4_data()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    styles = {0.5: ":", 1.0: "-", 2.0: "--"}
-    colors = {}
-    for (f, s), y in c4.items():
-        color = colors.setdefault(f, f"C{len(colors)}")
-        ax.plot(mr, y, styles.get(s, "-"), color=color, label=rf"$V_0^2/gL$={f:g}, $D_0/L$={s:g}")
-    save(
-        fig,
-        ax,
+    fr = sorted({k[0] for k in c4})
+    sl = sorted({k[1] for k in c4})
+    fig = _family_figure(
         "fig4",
-        r"Fig. 4: Froude number and slenderness, Eq. 29, $C_{T0}=0.7$, solid",
-        [f"Fr_{f:g}_DL_{s:g}" for (f, s) in c4],
-        list(c4.values()),
+        c4,
+        {f: cmap(0.85 * i / max(len(fr) - 1, 1)) for i, f in enumerate(fr)},
+        dict(zip(sl, ("-", "--", ":", "-."))),
+        lambda f, short=False: r"$V_0^2/gL$" + ("" if short else f" = {f:g}"),
+        lambda s, short=False: r"$D_0/L$" + ("" if short else f" = {s:g}"),
+        "Fig. 4: effect of Froude number and slenderness ratio on stability\n"
+        r"(Eq. 29, $C_{T0}$ = 0.7, zero porosity)",
     )
+    out["fig4"] = (fig, [f"Fr_{f:g}_DL_{s:g}" for (f, s) in c4], list(c4.values()))
 
     mr, c5 = fig5_data()
-    fig, ax = plt.subplots(figsize=(6, 4.5))
-    styles = {0.0: "-", 0.2: "--", 0.4: ":"}
-    colors = {}
-    for (c, p), y in c5.items():
-        color = colors.setdefault(c, f"C{len(colors)}")
-        ax.plot(
-            mr, y, styles.get(p, "-"), color=color, label=rf"$C_{{T0}}$={c:g}, porosity {p:.0%}"
-        )
-    save(
-        fig,
-        ax,
+    ct = sorted({k[0] for k in c5})
+    po = sorted({k[1] for k in c5})
+    fig = _family_figure(
         "fig5",
-        r"Fig. 5: $C_{T0}$ and porosity, Eq. 29, $V_0^2/gL=D_0/L=1$ (apparent mass assumed)",
-        [f"CT0_{c:g}_porosity_{p:g}" for (c, p) in c5],
-        list(c5.values()),
+        c5,
+        {c: cmap(0.85 * i / max(len(ct) - 1, 1)) for i, c in enumerate(ct)},
+        dict(zip(po, ("-", "--", ":", "-."))),
+        lambda c, short=False: r"$C_{T0}$" + ("" if short else f" = {c:g}"),
+        lambda p, short=False: "porosity" + ("" if short else f" {p:.0%}"),
+        "Fig. 5: effect of tangent force and porosity on stability\n"
+        r"(Eq. 29, $V_0^2/gL$ = $D_0/L$ = 1, apparent mass from the porosity)",
     )
+    out["fig5"] = (fig, [f"CT0_{c:g}_porosity_{p:g}" for (c, p) in c5], list(c5.values()))
+    return out
+
+
+def write_charts(outdir: str) -> list[str]:
+    """Write fig3.png, fig4.png, fig5.png (each with an SVG twin beside it) and
+    the curves as CSV into outdir. Returns the PNG and CSV paths."""
+    import matplotlib.pyplot as plt
+
+    os.makedirs(outdir, exist_ok=True)
+    files = []
+    with style():
+        for name, (fig, header, cols) in chart_figures().items():
+            png = os.path.join(outdir, f"{name}.png")
+            save_figure(fig, png)
+            plt.close(fig)
+            csv = os.path.join(outdir, f"{name}.csv")
+            np.savetxt(
+                csv,
+                np.column_stack([MASS_RATIO, *cols]),
+                delimiter=",",
+                header=",".join(["mass_ratio", *header]),
+                comments="",
+                fmt="%.8g",
+            )
+            files.extend([png, csv])
     return files

@@ -13,6 +13,7 @@ import numpy as np
 
 from . import presets
 from ._classify import Motion, classify
+from ._figures import COLORS, LABELS, PAPER_STYLE, mark_value, place_legend, save_figure, style
 from ._simulate import simulate
 from ._state import disturb
 
@@ -28,31 +29,77 @@ def _plt():
     return plt
 
 
-def fig2(path: str) -> str:
-    """Fig. 2: the Eq. 32 coefficient curves of the basic system (both C_Na cases)."""
+def fig2_figure():
+    """Fig. 2 as a Figure: the Eq. 32 coefficient curves over negative and positive alpha.
+
+    Eq. 32 is written for alpha >= 0 (the angle of Eq. 8); the normal force
+    changes direction through the axis, so the glide-plane C_N is drawn
+    antisymmetric, C_N(-alpha) = -C_N(alpha), and C_T symmetric. Both glide
+    points +-alpha0 and the Eq. 12 slopes through them are marked.
+    """
     plt = _plt()
-    deg = np.linspace(0.0, 90.0, 361)
-    a = jnp.deg2rad(deg)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    deg = np.linspace(-70.0, 70.0, 561)
+    mag = jnp.deg2rad(np.abs(deg))
+    sgn = np.sign(deg)
+    fig, ax = plt.subplots(figsize=(6.3, 4.0))
     for cna, ls in ((0.552, "-"), (0.152, "--")):
         s = presets.white_wolf(cna)
-        ax.plot(deg, s.aero.C_N(a), "C0" + ls, label=f"$C_N$, $C_{{N\\alpha}}$={cna}")
+        ax.plot(
+            deg,
+            sgn * np.asarray(s.aero.C_N(mag)),
+            color=COLORS["C_N"],
+            ls=ls,
+            label=rf"$C_N$, $C_{{N\alpha}}$ = {cna}",
+        )
     s = presets.white_wolf()
-    ax.plot(deg, s.C_T0 + s.aero.delta_C_T(a), "C1", label="$C_T$ ($C_{T\\alpha}=-0.1$)")
+    C_Ta = float(s.aero.C_Ta)
+    ax.plot(
+        deg,
+        float(s.C_T0) + np.asarray(s.aero.delta_C_T(mag)),
+        color=COLORS["C_T"],
+        label=rf"$C_T$, $C_{{T\alpha}}$ = {C_Ta:g}",
+    )
     a0 = math.degrees(float(s.aero.alpha0))
-    # the linear slopes of Eq. 12 at the glide point
-    lin = np.array([a0 - 12, a0 + 12])
-    ax.plot(lin, 0.552 * np.radians(lin - a0), "k:", lw=1, label="Eq. 12 slope")
+    cna = float(presets.white_wolf(0.552).aero.C_Na)
+    for side in (+1, -1):
+        # the linear slope of Eq. 12 through the glide point (+-alpha0, 0)
+        lin = side * a0 + np.array([-12.0, 12.0])
+        ax.plot(
+            lin,
+            cna * np.radians(lin - side * a0),
+            color=COLORS["linear"],
+            ls=":",
+            lw=1.2,
+            label=rf"Eq. 12 slope $C_{{N\alpha}}$ = {cna:g}" if side > 0 else None,
+        )
+        mark_value(
+            ax,
+            side * a0,
+            color="0.5",
+            axis="x",
+            lw=0.6,
+            text=(r"$+\alpha_0$" if side > 0 else r"$-\alpha_0$") + f" = {side * a0:+.0f}°",
+        )
     ax.axhline(0, color="k", lw=0.5)
-    ax.axvline(a0, color="grey", lw=0.5)
-    ax.annotate(r"$\alpha_0$", (a0, 0.02))
-    ax.set_xlabel(r"$\alpha$ (deg)")
-    ax.set_ylabel("force coefficient")
-    ax.set_title("Fig. 2: Eq. 32 coefficient curves (basic system, Eq. 31)")
-    ax.legend()
-    ax.grid(alpha=0.3)
+    ax.set_xlim(deg[0], deg[-1])
+    ax.set_xlabel(LABELS["alpha_axis"])
+    ax.set_ylabel(LABELS["coefficient"])
+    ax.set_title(
+        "Fig. 2: force coefficients of the basic system (Eqs. 31, 32);\n"
+        r"stable glide points at $\pm\alpha_0$, unstable at $\alpha = 0$",
+        pad=14,
+    )
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    place_legend(ax)
+    return fig
+
+
+def fig2(path: str) -> str:
+    """Write Fig. 2 (`fig2_figure`) as a PNG with an SVG twin; returns the PNG path."""
+    plt = _plt()
+    with style():
+        fig = fig2_figure()
+        save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -100,73 +147,15 @@ def _first_peak(x):
 
 
 def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
-    """Write Figs. 6-9 and return (files, comparison rows)."""
-    import os
+    """Write Figs. 6-9 and return (files, comparison rows).
 
-    plt = _plt()
+    Each figure is a PNG with an SVG twin beside it; `files` lists the PNGs.
+    """
     names, traj, summ = run if run is not None else run_large_cases()
     ts = np.asarray(traj.ts)
     th = np.degrees(np.asarray(traj.theta))
     ph = np.degrees(np.asarray(traj.phi))
-    al = np.degrees(np.asarray(traj.alpha))
     ix = {n: j for j, n in enumerate(names)}
-    files = []
-
-    def save(fig, name):
-        p = os.path.join(outdir, name)
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p)
-
-    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for sgn, ax in ((+1, axs[0]), (-1, axs[1])):
-        for d in (1, 10, 20):
-            j = ix[f"stable_pitch_{'+' if sgn > 0 else '-'}{d}"]
-            ax.plot(ts, th[j], label=f"{sgn * d:+d}°")
-        ax.set_ylabel(r"$\theta$ (deg)")
-        ax.legend(title="pitch", loc="upper right")
-        ax.grid(alpha=0.3)
-    axs[1].set_xlabel(r"$t^*$")
-    axs[0].set_title(r"Fig. 6: stable system ($C_{N\alpha}$=0.552), pitch displacements")
-    axs[1].set_xlim(0, 150)
-    save(fig, "fig6.png")
-
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    j = ix["unstable_pitch_1"]
-    ax.plot(ts, th[j], label=r"$\theta$")
-    ax.plot(ts, al[j], lw=0.7, label=r"$\alpha$")
-    ax.set_xlabel(r"$t^*$")
-    ax.set_ylabel("deg")
-    ax.set_title(r"Fig. 7: unstable system ($C_{N\alpha}$=0.152), 1° pitch")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    save(fig, "fig7.png")
-
-    fig, axs = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for ax, n in zip(axs, ("stable_lateral_1", "stable_lateral_40")):
-        j = ix[n]
-        ax.plot(ts, ph[j], label=r"$\phi$")
-        ax.plot(ts, th[j], label=r"$\theta$")
-        ax.set_ylabel("deg")
-        ax.legend(loc="upper right", title=n.split("_")[-1] + "° lateral")
-        ax.grid(alpha=0.3)
-    axs[1].set_xlabel(r"$t^*$")
-    axs[1].set_xlim(0, 200)
-    axs[0].set_title(r"Fig. 8: stable system, 1° and 40° lateral displacements")
-    save(fig, "fig8.png")
-
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    j = ix["unstable_lateral_1"]
-    m = ts >= 80
-    ax.plot(ts[m], ph[j][m], label=r"$\phi$")
-    ax.plot(ts[m], th[j][m], label=r"$\theta$")
-    ax.set_xlabel(r"$t^*$")
-    ax.set_ylabel("deg")
-    ax.set_title("Fig. 9: unstable system, 1° lateral (from t* = 80, as in the paper)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    save(fig, "fig9.png")
 
     def g(field, n):
         return float(np.asarray(getattr(summ, field))[ix[n]])
@@ -280,4 +269,270 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         f"final motion {motion('unstable_pitch_1')}",
         tol=0.03,
     )
+    files = []
+    import os
+
+    plt = _plt()
+    with style():
+        for name, fig in large_figures(names, traj, summ, rows).items():
+            path = os.path.join(outdir, f"{name}.png")
+            save_figure(fig, path)
+            plt.close(fig)
+            files.append(path)
     return files, rows
+
+
+def _printed(rows, *words):
+    """The paper's value of the first comparison row whose name holds all `words`."""
+    for r in rows:
+        if all(w in r["name"] for w in words):
+            return float(r["paper"])
+    return None
+
+
+def _legend_below(fig, handles, ncol=3):
+    """A figure legend under the axes (it can cover no data there)."""
+    return fig.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncol=ncol,
+        frameon=False,
+    )
+
+
+def large_figures(names, traj, summ, rows) -> dict:
+    """Figs. 6-9 as Figures, by file stem (fig6 ... fig9).
+
+    Arguments:
+        names, traj, summ: `run_large_cases()`.
+        rows: the large-disturbance comparison rows; the paper's printed
+            values drawn beside parajax's are read from them (a value whose
+            row is missing is not drawn).
+    """
+    from matplotlib.lines import Line2D
+
+    from ._linear import paper_comparison as linear_rows
+
+    plt = _plt()
+    ts = np.asarray(traj.ts)
+    th = np.degrees(np.asarray(traj.theta))
+    ph = np.degrees(np.asarray(traj.phi))
+    al = np.degrees(np.asarray(traj.alpha))
+    be = np.degrees(np.asarray(traj.coning_angle))
+    ix = {n: j for j, n in enumerate(names)}
+    motion = np.asarray(summ.motion)
+    amp_th = np.degrees(np.asarray(summ.pitch_amplitude))
+    amp_ph = np.degrees(np.asarray(summ.lateral_amplitude))
+    a_max = np.degrees(np.asarray(summ.alpha_max))
+    cone = np.degrees(np.asarray(summ.coning_angle))
+    a0 = math.degrees(float(presets.white_wolf().aero.alpha0))
+    figs = {}
+
+    def q(name, **kw):
+        return Line2D([], [], color=COLORS[name], **kw)
+
+    # ---- Fig. 6: stable system, pitch displacements of both signs
+    fig, axs = plt.subplots(3, 2, figsize=(7.2, 7.6), sharex=True, sharey="row")
+    big = {
+        sgn: ix[f"stable_pitch_{'+' if sgn > 0 else '-'}20"]
+        for sgn in (+1, -1)
+        if f"stable_pitch_{'+' if sgn > 0 else '-'}20" in ix
+    }
+    # the paper's "20 deg" case jumps into a persisting pitching oscillation;
+    # the sign that does so here is the one it is compared with
+    osc = [sg for sg, j in big.items() if motion[j] == Motion.pitching_oscillation]
+    damp = next((r for r in linear_rows() if r["name"].startswith("damping rate, Eq. 18")), None)
+    p32 = _printed(rows, "Fig. 6", "pitching amplitude")
+    for col, sgn in enumerate((+1, -1)):
+        for row, d in enumerate((1, 10, 20)):
+            ax = axs[row, col]
+            j = ix[f"stable_pitch_{'+' if sgn > 0 else '-'}{d}"]
+            ax.plot(ts, th[j], color=COLORS["theta"])
+            # the 1 deg responses are drawn as alpha - alpha0, so that both
+            # 1 deg oscillations (and the damping envelope) show on one scale
+            ax.plot(ts, al[j] - (a0 if d == 1 else 0.0), color=COLORS["alpha"], lw=1.0)
+            ax.axhline(0, color="k", lw=0.4)
+            title = rf"$\theta'$ = {sgn * d:+d}°: $\alpha(0)$ = {al[j][0]:.0f}°"
+            title += f", {Motion(int(motion[j])).name.replace('_', ' ')}"
+            if d == 20 and sgn in osc and len(osc) == 1:
+                title += '\n= the paper\'s "20°" case'
+            ax.set_title(title, fontsize=8.5)
+            if d == 1 and damp is not None:
+                env_t = ts[ts <= 150]
+                for rate, st in (
+                    (damp["paper"], PAPER_STYLE),
+                    (damp["parajax"], {"color": COLORS["linear"], "ls": ":", "lw": 1.1}),
+                ):
+                    e = abs(th[j][0]) * np.exp(-rate * env_t)
+                    ax.plot(env_t, e, **st)
+                    ax.plot(env_t, -e, **st)
+            if d == 20 and sgn in osc:
+                for v, st in (
+                    (p32, PAPER_STYLE),
+                    (amp_th[j], {"color": COLORS["theta"], "ls": ":", "lw": 1.0}),
+                    (a_max[j], {"color": COLORS["alpha"], "ls": ":", "lw": 1.0}),
+                ):
+                    if v is not None:
+                        ax.axhline(v, **st)
+                if p32 is not None:
+                    ax.axhline(-p32, **PAPER_STYLE)
+                ax.axhline(-amp_th[j], color=COLORS["theta"], ls=":", lw=1.0)
+            if col == 0:
+                ax.set_ylabel(
+                    (r"$\theta$, $\alpha - \alpha_0$ (deg)" if d == 1 else LABELS["angle"])
+                    + f"\n{d}° displacement"
+                )
+    for ax in axs[-1]:
+        ax.set_xlabel(LABELS["t"])
+    axs[0, 0].set_xlim(0, 150)
+    fig.suptitle(
+        r"Fig. 6: stable system ($C_{N\alpha}$ = 0.552), 1°, 10° and 20° pitch displacements;"
+        "\n"
+        r"left $\theta' > 0$ lowers $\alpha$ ($\alpha = \alpha_0 - \theta'$), right raises it",
+        fontsize=9.5,
+        x=0.02,
+        ha="left",
+    )
+    handles = [
+        q("theta", label=r"$\theta$"),
+        q("alpha", label=r"$\alpha$ (1° row: $\alpha - \alpha_0$)"),
+    ]
+    if damp is not None:
+        handles += [
+            Line2D([], [], **PAPER_STYLE, label=rf"paper: $e^{{-{damp['paper']:g}t^*}}$ envelope"),
+            Line2D(
+                [],
+                [],
+                color=COLORS["linear"],
+                ls=":",
+                lw=1.1,
+                label=rf"parajax Eq. 18: $e^{{-{damp['parajax']:.4f}t^*}}$",
+            ),
+        ]
+    if osc and p32 is not None:
+        j = big[osc[0]]
+        handles += [
+            Line2D([], [], **PAPER_STYLE, label=f"paper: ±{p32:g}° oscillation"),
+            q("theta", ls=":", lw=1.0, label=rf"parajax: $\theta$ ±{amp_th[j]:.1f}°"),
+            q("alpha", ls=":", lw=1.0, label=rf"parajax: $\alpha$ max {a_max[j]:.1f}°"),
+        ]
+    fig.tight_layout(rect=(0, 0.0, 1, 1))
+    _legend_below(fig, handles, ncol=4)
+    figs["fig6"] = fig
+
+    # ---- Fig. 7: unstable system, 1 deg pitch
+    fig, ax = plt.subplots(figsize=(7.2, 3.4))
+    j = ix["unstable_pitch_1"]
+    ax.plot(ts, th[j], color=COLORS["theta"], label=r"$\theta$")
+    ax.plot(ts, al[j], color=COLORS["alpha"], lw=0.9, label=r"$\alpha$")
+    ax.axhline(0, color="k", lw=0.4)
+    p65 = _printed(rows, "Fig. 7", "pitching amplitude")
+    if p65 is not None:
+        for v in (p65, -p65):
+            ax.axhline(v, **PAPER_STYLE)
+    for v in (amp_th[j], -amp_th[j]):
+        ax.axhline(v, color=COLORS["theta"], ls=":", lw=1.0)
+    ax.set_xlabel(LABELS["t"])
+    ax.set_ylabel(LABELS["angle"])
+    ax.set_xlim(ts[0], ts[-1])
+    ax.set_title(
+        r"Fig. 7: unstable system ($C_{N\alpha}$ = 0.152), 1° pitch displacement: "
+        + Motion(int(motion[j])).name.replace("_", " ")
+    )
+    fig.tight_layout()
+    h = [q("theta", label=r"$\theta$"), q("alpha", label=r"$\alpha$")]
+    if p65 is not None:
+        h.append(Line2D([], [], **PAPER_STYLE, label=f"paper: ±{p65:g}°"))
+    h.append(q("theta", ls=":", lw=1.0, label=rf"parajax: $\theta$ ±{amp_th[j]:.1f}°"))
+    _legend_below(fig, h, ncol=4)
+    figs["fig7"] = fig
+
+    # ---- Fig. 8: stable system, 1 and 40 deg lateral
+    fig, axs = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True)
+    p387 = _printed(rows, "Fig. 8", "coning angle")
+    T_paper = _printed(rows, "Fig. 8", "period")
+    for ax, n in zip(axs, ("stable_lateral_1", "stable_lateral_40")):
+        j = ix[n]
+        ax.plot(ts, ph[j], color=COLORS["phi"])
+        ax.plot(ts, th[j], color=COLORS["theta"])
+        ax.axhline(0, color="k", lw=0.4)
+        d = n.split("_")[-1]
+        t = rf"$\phi'$ = {d}°: " + Motion(int(motion[j])).name.replace("_", " ")
+        if n == "stable_lateral_40":
+            ax.plot(ts, be[j], color=COLORS["beta"], lw=1.0)
+            if p387 is not None:
+                for v in (p387, -p387):
+                    ax.axhline(v, **PAPER_STYLE)
+            for v in (amp_ph[j], -amp_ph[j]):
+                ax.axhline(v, color=COLORS["phi"], ls=":", lw=1.0)
+            for v in (amp_th[j], -amp_th[j]):
+                ax.axhline(v, color=COLORS["theta"], ls=":", lw=1.0)
+            t += (
+                rf"; parajax $\beta$ = {cone[j]:.1f}°, $\phi$ ±{amp_ph[j]:.1f}°, "
+                rf"$\theta$ ±{amp_th[j]:.1f}°"
+            )
+            if p387 is not None:
+                t += f" (paper: {p387:g}°)"
+        else:
+            t += rf"; $\theta$ stays within ±{np.max(np.abs(th[j])):.2g}°"
+            if T_paper is not None:
+                t += rf"; period $T^*$ {_lateral_period(ts, ph[j]):.1f} (paper: {T_paper:g})"
+        ax.set_title(t, fontsize=8.5)
+        ax.set_ylabel(LABELS["angle"])
+    axs[1].set_xlabel(LABELS["t"])
+    axs[1].set_xlim(0, 200)
+    fig.suptitle(
+        r"Fig. 8: stable system ($C_{N\alpha}$ = 0.552), 1° and 40° lateral displacements",
+        fontsize=9.5,
+        x=0.02,
+        ha="left",
+    )
+    fig.tight_layout()
+    h = [
+        q("phi", label=r"$\phi$"),
+        q("theta", label=r"$\theta$"),
+        q("beta", label=r"coning angle $\beta$"),
+    ]
+    if p387 is not None:
+        h.append(Line2D([], [], **PAPER_STYLE, label=f"paper: ±{p387:g}°"))
+    h += [
+        q("phi", ls=":", lw=1.0, label=r"parajax: $\phi$ amplitude"),
+        q("theta", ls=":", lw=1.0, label=r"parajax: $\theta$ amplitude"),
+    ]
+    _legend_below(fig, h, ncol=3)
+    figs["fig8"] = fig
+
+    # ---- Fig. 9: unstable system, 1 deg lateral, from t* = 80 as in the paper
+    fig, ax = plt.subplots(figsize=(7.2, 3.6))
+    j = ix["unstable_lateral_1"]
+    m = ts >= min(80.0, ts[-1] / 2)
+    ax.plot(ts[m], ph[j][m], color=COLORS["phi"])
+    ax.plot(ts[m], th[j][m], color=COLORS["theta"])
+    ax.plot(ts[m], be[j][m], color=COLORS["beta"], lw=1.0)
+    ax.axhline(0, color="k", lw=0.4)
+    p586 = _printed(rows, "Fig. 9", "coning angle")
+    if p586 is not None:
+        ax.axhline(p586, **PAPER_STYLE)
+    ax.axhline(cone[j], color=COLORS["beta"], ls=":", lw=1.0)
+    ax.set_xlim(ts[m][0], ts[-1])
+    ax.set_xlabel(LABELS["t"])
+    ax.set_ylabel(LABELS["angle"])
+    ax.set_title(
+        rf"Fig. 9: unstable system ($C_{{N\alpha}}$ = 0.152), 1° lateral displacement;"
+        "\n"
+        rf"from $t^*$ = {ts[m][0]:g} as in the paper: "
+        + Motion(int(motion[j])).name.replace("_", " ")
+    )
+    fig.tight_layout()
+    h = [
+        q("phi", label=r"$\phi$"),
+        q("theta", label=r"$\theta$"),
+        q("beta", label=r"coning angle $\beta$"),
+    ]
+    if p586 is not None:
+        h.append(Line2D([], [], **PAPER_STYLE, label=rf"paper: $\beta$ = {p586:g}°"))
+    h.append(q("beta", ls=":", lw=1.0, label=rf"parajax: $\beta$ = {cone[j]:.1f}°"))
+    _legend_below(fig, h, ncol=5)
+    figs["fig9"] = fig
+    return figs
