@@ -17,6 +17,7 @@ import json
 import numpy as np
 
 from ._classify import Motion
+from ._figures import place_legend
 
 __all__ = ["plot_basin", "class_fractions", "wilson_interval", "MOTION_COLORS"]
 
@@ -168,8 +169,9 @@ def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=N
     if others:
         raise ValueError(f"the sweep has further grid axes {others}; fix them with sel={{...}}")
 
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 5.2))
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6.0, 4.4))
     else:
         fig = ax.figure
     colors = [_NOT_RUN] + [MOTION_COLORS[m] for m in Motion]
@@ -200,12 +202,64 @@ def plot_basin(ds, x: str | None = None, y: str | None = None, *, sel=None, ax=N
     ]
     if (cv < 0).any():
         handles.append(Patch(color=_NOT_RUN, label=f"not run ({int((cv < 0).sum())})"))
-    ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.9)
+    ax.grid(False)
     ax.set_xlabel(_label(x))
     ax.set_ylabel(_label(y))
-    ax.set_title(title or f"final motion, {int(fin.sum())} of {fin.size} cases")
-    fig.tight_layout()
+    ax.set_title(title or _title(ds, x, y, sel, fin, mask), fontsize=8.5)
+    if own:
+        fig.tight_layout()
+    # a basin map has data everywhere in its axes: the legend goes outside
+    place_legend(ax, handles, title="final motion (cases)", outside=True)
     return fig
+
+
+def _title(ds, x, y, sel, fin, mask):
+    """What the map shows: system, disturbance plane, fixed inputs and t*."""
+    try:
+        spec = json.loads(ds.attrs.get("spec", "{}"))
+    except (TypeError, ValueError):
+        spec = {}
+    system = dict(spec.get("system", {}))
+    constructor = system.pop("constructor", "preset")
+    what = (
+        f"preset {system.pop('preset')}"
+        if constructor == "preset" and "preset" in system
+        else f"{constructor} system"
+    )
+    fixed = [f"{_short(k)} = {v:g}" for k, v in system.items() if isinstance(v, (int, float))]
+    dist = {k: v for k, v in dict(spec.get("disturbance", {})).items() if k not in (x, y)}
+    fixed += [f"{_short(k)} = {v:g}" for k, v in dist.items()]
+    fixed += [f"{_short(k)} = {float(v):g}" for k, v in sel.items()]
+    run = dict(spec.get("run", {}))
+    lines = [f"Final motion after a ({_short(x)}, {_short(y)}) displacement"]
+    head = ", ".join(t for t in [what, *fixed] if t)
+    if head:
+        lines.append(head)
+    if "t1" in run:
+        t1 = float(run["t1"])
+        lf = float(run.get("late_fraction", 0.25))
+        lines.append(f"classified over $t^*$ = {t1 * (1 - lf):g} to {t1:g}")
+    n_shown = int((fin & mask).sum())
+    lines[-1] += f"; {n_shown} of {int(mask.sum())} cases finished"
+    return "\n".join(lines)
+
+
+def _short(name):
+    """A short symbol of an input for titles (no units)."""
+    sym = {
+        "pitch_deg": r"$\theta'$",
+        "lateral_deg": r"$\phi'$",
+        "psi_deg": r"$\psi'$",
+        "alpha0_deg": r"$\alpha_0$",
+        "C_Na": r"$C_{N\alpha}$",
+        "C_Ta": r"$C_{T\alpha}$",
+        "C_T0": r"$C_{T0}$",
+        "r_c": r"$r_c$",
+        "r_ch": r"$r_{ch}$",
+        "p": r"$p'$",
+        "q": r"$q'$",
+    }
+    return sym.get(name, name)
 
 
 def _edges(v):
@@ -217,13 +271,23 @@ def _edges(v):
 
 
 def _label(name):
+    """Axis label of a swept input, with units."""
+    from ._figures import LABELS
+
+    if name in LABELS:
+        return LABELS[name]
+    units = {
+        "C_Na": r"$C_{N\alpha}$ (per rad)",
+        "C_Ta": r"$C_{T\alpha}$ (per rad)",
+        "C_T0": r"$C_{T0}$ (-)",
+        "p": r"initial roll rate $p'$ (-)",
+        "q": r"initial pitch rate $q'$ (-)",
+        "froude": r"$V_0^2/gL$ (-)",
+        "slenderness": r"$D_0/L$ (-)",
+        "mass_ratio": r"$m_c/m_p$ (-)",
+    }
+    if name in units:
+        return units[name]
     if name.endswith("_deg"):
-        base = name[:-4]
-        sym = {
-            "pitch": r"pitch $\theta_0$",
-            "lateral": r"lateral $\phi_0$",
-            "alpha0": r"$\alpha_0$",
-            "psi": r"$\psi_0$",
-        }
-        return f"{sym.get(base, base)} (deg)"
-    return name
+        return f"{name[:-4]} (deg)"
+    return f"{name} (-)"

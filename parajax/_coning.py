@@ -719,12 +719,13 @@ def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
     return rows
 
 
-def plot_fig11(path: str, *, n: int = 400) -> str:
-    """Write Fig. 11 (graphical solution of Eq. 35) as a PNG and return its path.
+def fig11_figure(*, n: int = 400):
+    """Fig. 11 (graphical solution of Eq. 35) as a matplotlib Figure.
 
     Curves: C_T/C_N against beta for the basic system with C_Na = 0.552 (A)
     and 0.152 (B), and the right-hand side a tan(beta) + b cot(beta) (the
-    same for both, a and b as derived); the roots from `coning` are marked.
+    same for both, a and b as derived); the roots from `coning` are marked,
+    beside the paper's printed coning angles (`PAPER_ETA31`).
     """
     import matplotlib
 
@@ -732,10 +733,14 @@ def plot_fig11(path: str, *, n: int = 400) -> str:
     import matplotlib.pyplot as plt
 
     from . import presets
+    from ._figures import COLORS, LABELS, PAPER_STYLE, mark_value, place_legend
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = plt.subplots(figsize=(6.3, 4.2))
     rhs_done = False
-    for label, C_Na, color in (("A", 0.552, "C0"), ("B", 0.152, "C1")):
+    for label, C_Na, color in (
+        ("A", 0.552, COLORS["stable_system"]),
+        ("B", 0.152, COLORS["unstable_system"]),
+    ):
         system = presets.white_wolf(C_Na=C_Na)
         a0 = float(system.alpha0)
         betas = np.linspace(a0 + 1e-3, math.pi / 2 - 1e-3, n)
@@ -759,16 +764,41 @@ def plot_fig11(path: str, *, n: int = 400) -> str:
         sol = coning(system)
         bd = math.degrees(float(sol.beta))
         y = a * math.tan(float(sol.beta)) + b / math.tan(float(sol.beta))
-        ax.plot([bd], [y], "o", color=color)
-        ax.annotate(f"{bd:.2f}°", (bd, y), textcoords="offset points", xytext=(6, 6), color=color)
+        ax.plot([bd], [y], "o", color=color, ms=5, label=f"{label}: parajax root {bd:.2f}°")
+        printed = PAPER_ETA31.get(C_Na, {}).get("beta_deg")
+        if printed is not None:
+            mark_value(
+                ax,
+                printed,
+                color=PAPER_STYLE["color"],
+                axis="x",
+                ls=PAPER_STYLE["ls"],
+                lw=PAPER_STYLE["lw"],
+                text=f"{label}: paper {printed:g}°",
+            )
+    ax.plot([], [], **PAPER_STYLE, label="coning angles printed in the paper")
     ax.set_xlim(20, 90)
     ax.set_ylim(0, 12)
-    ax.set_xlabel(r"coning angle $\beta$ (deg)")
-    ax.set_ylabel(r"$C_T/C_N$")
-    ax.set_title("Fig. 11: graphical solution of Eq. 35 (basic system, Eq. 31)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.set_xlabel(LABELS["beta"])
+    ax.set_ylabel(LABELS["CT_over_CN"])
+    ax.set_title(
+        "Fig. 11: graphical solution of Eq. 35 for the coning angle\n"
+        "(basic system, Eq. 31; a root is where the curves cross)",
+        pad=14,
+    )
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    place_legend(ax)
+    return fig
+
+
+def plot_fig11(path: str, *, n: int = 400) -> str:
+    """Write Fig. 11 (`fig11_figure`) as a PNG with an SVG twin; returns the PNG path."""
+    import matplotlib.pyplot as plt
+
+    from ._figures import save_figure, style
+
+    with style():
+        fig = fig11_figure(n=n)
+        save_figure(fig, path)
     plt.close(fig)
     return path

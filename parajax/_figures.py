@@ -47,6 +47,9 @@ COLORS = {
     "psi": "#E69F00",  # orange
     "C_N": "#0072B2",
     "C_T": "#D55E00",
+    # the two systems of Eq. 31 where one figure shows both (Fig. 11)
+    "stable_system": "#882255",  # C_Na = 0.552 (A)
+    "unstable_system": "#44AA99",  # C_Na = 0.152 (B)
     "linear": "#555555",  # linearised theory
     "paper": "#000000",  # values printed in the paper
 }
