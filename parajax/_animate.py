@@ -26,6 +26,7 @@ import shutil
 
 import numpy as np
 
+from ._figures import save_figure, style
 from ._state import canopy_kinematics, quat_to_dcm, quat_to_euler
 
 __all__ = ["animate", "render_frame", "frame_geometry"]
@@ -147,6 +148,11 @@ class _Renderer:
         # renders never accumulate open figures, whatever the backend.
         self.fig = Figure(figsize=(size, size), dpi=dpi)
         FigureCanvasAgg(self.fig)
+        # the print style's fonts; the 3-D panes keep their own grid
+        with style():
+            self._build(view)
+
+    def _build(self, view):
         ax = self.ax = self.fig.add_subplot(projection="3d")
         self.fig.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.86)
         # payload path at every save point, for the trail
@@ -160,9 +166,9 @@ class _Renderer:
         ax.set_box_aspect((1, 1, 1))
         for setter in (ax.set_xticks, ax.set_yticks, ax.set_zticks):
             setter([-0.5, 0.0, 0.5])
-        ax.set_xlabel("x / L")
-        ax.set_ylabel("-y / L")
-        ax.set_zlabel("height / L")
+        ax.set_xlabel(r"$x_1/L$ (-)")
+        ax.set_ylabel(r"$-y_1/L$ (-)")
+        ax.set_zlabel(r"height $-z_1/L$ (-)")
         ax.tick_params(labelsize=7)
         if view is not None:
             ax.view_init(elev=view[0], azim=view[1])
@@ -173,7 +179,7 @@ class _Renderer:
         self.lines = [ax.plot(*nan3, color="0.25", lw=0.7)[0] for _ in range(self.n_lines)]
         (self.payload,) = ax.plot(*nan3, marker="s", ms=8, ls="", color=PAYLOAD_RGB)
         self.dome = None
-        self.title = ax.set_title("", fontsize=9)
+        self.title = ax.set_title("", fontsize=9, loc="center")
 
     def draw(self, t: float, state) -> dict:
         """Update the artists to time t and state; coordinates are relative
@@ -255,7 +261,7 @@ def render_frame(
     Arguments:
         traj: one `Trajectory` (no batch axes).
         index: index into `traj.ts` (negative counts from the last reached point).
-        path: PNG file to write (None: draw only).
+        path: PNG file to write, with an SVG twin beside it (None: draw only).
         view: camera (elevation, azimuth) in degrees.
         canopy_diameter: drawn canopy diameter, units of L.
         trail: length of the payload trail in time units t*.
@@ -273,7 +279,8 @@ def render_frame(
     g["canopy_px"] = r.pixels(g["canopy"] - g["centroid"])
     g["payload_px"] = r.pixels(g["payload"] - g["centroid"])
     if path is not None:
-        r.fig.savefig(os.fspath(path), dpi=dpi)
+        # untrimmed, at the figure's own dpi: canopy_px/payload_px are pixels of this file
+        save_figure(r.fig, path, dpi=dpi, tight=False)
     return g
 
 

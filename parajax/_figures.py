@@ -114,18 +114,13 @@ RC = {
 }
 
 
-def _mpl():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    return matplotlib
-
-
 @contextlib.contextmanager
 def style():
-    """Context in which figures are made and saved with the print rcParams."""
-    mpl = _mpl()
-    with mpl.rc_context(RC):
+    """Context in which figures are made and saved with the print rcParams
+    (the backend is left as it is)."""
+    import matplotlib
+
+    with matplotlib.rc_context(RC):
         yield
 
 
@@ -195,18 +190,20 @@ _INSIDE = (
 )
 
 
-def place_legend(ax, handles=None, labels=None, *, outside: bool = False, **kw):
+def place_legend(ax, handles=None, labels=None, *, outside: bool | str = False, **kw):
     """Add a legend to `ax` where it covers no data.
 
     The legend is tried at each corner and edge inside the axes; the first
     place whose box (with a few pixels' margin) contains no plotted line
     vertex or scatter point is kept. If there is none, or the axes is filled
     by an image, mesh or filled contour, or `outside` is set, the legend goes
-    outside the axes on the right. Call it after the figure's layout is fixed
-    (after `tight_layout`): the test is made in display coordinates.
+    outside the axes: on the right (`outside=True` or "right") or under the
+    x-axis label ("below", for axes with a colour bar on the right). Call it
+    after the figure's layout is fixed (after `tight_layout`): the test is
+    made in display coordinates.
 
     Returns:
-        the Legend.
+        the Legend (None when there is nothing to label).
     """
     if handles is None:
         handles, labels = ax.get_legend_handles_labels()
@@ -215,8 +212,8 @@ def place_legend(ax, handles=None, labels=None, *, outside: bool = False, **kw):
     if not handles:
         return None
     fig = ax.figure
+    renderer = fig.canvas.get_renderer()
     if not outside and not _fills_axes(ax):
-        renderer = fig.canvas.get_renderer()
         pts = _display_points(ax)
         for loc in _INSIDE:
             leg = ax.legend(handles, labels, loc=loc, **kw)
@@ -230,6 +227,19 @@ def place_legend(ax, handles=None, labels=None, *, outside: bool = False, **kw):
             if not inside.any():
                 return leg
             leg.remove()
+    if outside == "below":
+        # under the tick labels and the x label, whatever their size
+        tight = ax.get_tightbbox(renderer)
+        drop = (ax.bbox.y0 - tight.y0) / max(ax.bbox.height, 1.0) + 0.03
+        kw.setdefault("ncol", 3)
+        return ax.legend(
+            handles,
+            labels,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -drop),
+            borderaxespad=0.0,
+            **kw,
+        )
     return ax.legend(
         handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw
     )

@@ -1714,16 +1714,23 @@ def plot_contour(
         grid: a precomputed `GridResult` (otherwise `grid_search(..., n)`).
         ax: matplotlib axes (default: a new figure).
 
+    The legend sits under the axes (the filled contours leave no free place
+    inside, and the colour bar takes the right); save the figure with
+    `parajax._figures.save_figure` (or ``bbox_inches="tight"``) to keep it.
+
     Returns:
         the matplotlib Axes.
     """
     import matplotlib.pyplot as plt
 
+    from ._figures import LABELS, place_legend
+
     objective = objective_from_spec(objective)
     if grid is None:
         grid = grid_search(problem, objective, n)
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7.0, 5.0))
+    own = ax is None
+    if own:
+        _, ax = plt.subplots(figsize=(6.4, 4.6))
     xs = grid.L
     X, LAM = np.meshgrid(xs, grid.porosity, indexing="ij")
     Z = np.ma.masked_invalid(grid.objective)
@@ -1794,11 +1801,20 @@ def plot_contour(
             mew=2,
             label=f"grid best ({grid.best_objective:.4g})",
         )
-    ax.set_xlabel("line length L (m)")
-    ax.set_ylabel(r"porosity $\lambda$")
+    ax.grid(False)
+    ax.set_xlabel(LABELS["L"])
+    ax.set_ylabel(LABELS["porosity"])
     ax.set_xlim(xs.min(), xs.max())
     ax.set_ylim(grid.porosity.min(), grid.porosity.max())
-    ax.legend(loc="best", fontsize=8, framealpha=0.8)
+    title = f"Design objective over line length and porosity: {_objective_label(objective)}"
+    if not grid.feasible_mask.all():
+        title += "\nhatched: infeasible; red lines: constraint boundaries"
+    ax.set_title(title, fontsize=9)
+    if own:
+        ax.figure.tight_layout()
+    # the paths and starts are drawn white (to show on the colour map): a dark
+    # legend frame keeps their keys visible
+    place_legend(ax, outside="below", fontsize=8, facecolor="0.4", labelcolor="white")
     return ax
 
 
