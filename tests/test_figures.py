@@ -1,0 +1,463 @@
+"""Every figure parajax writes: no legend on the data, labelled axes, an SVG twin.
+
+The geometry is read from matplotlib itself, in display pixels: each
+legend's window extent against every drawn line vertex and scatter point
+(``get_xydata`` through the artist's transform, restricted to what the axes
+shows), and each axes' x and y labels. The writers are run as the CLI runs
+them; `save_figure` is wrapped so that each figure is checked just before it
+is written.
+"""
+
+import itertools
+import json
+import math
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.collections import QuadMesh  # noqa: E402
+from matplotlib.contour import ContourSet  # noqa: E402
+from PIL import Image  # noqa: E402
+
+import parajax as pj  # noqa: E402
+from parajax import _animate, _charts, _coning, _figures, _paperfigs  # noqa: E402
+from parajax._classify import Motion  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(__file__))
+
+
+# ---------------------------------------------------------------- geometry
+
+
+def _visible_points(ax):
+    """Display coordinates of every line vertex and scatter point that the
+    axes shows (clipped artists only count inside the axes box)."""
+    box = ax.bbox
+    out = []
+    for line in ax.lines:
+        if not line.get_visible():
+            continue
+        xy = np.asarray(line.get_xydata(), float)
+        if xy.size == 0:
+            continue
+        p = line.get_transform().transform(xy)
+        out.append((p, line.get_clip_on()))
+    for coll in ax.collections:
+        offs = np.asarray(coll.get_offsets(), float)
+        if coll.get_visible() and offs.size and not isinstance(coll, (QuadMesh, ContourSet)):
+            out.append((coll.get_offset_transform().transform(offs), coll.get_clip_on()))
+    pts = []
+    for p, clipped in out:
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if clipped:
+            keep = (
+                (p[:, 0] >= box.x0 - 0.5)
+                & (p[:, 0] <= box.x1 + 0.5)
+                & (p[:, 1] >= box.y0 - 0.5)
+                & (p[:, 1] <= box.y1 + 0.5)
+            )
+            p = p[keep]
+        pts.append(p)
+    return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+
+def _title(ax):
+    return " ".join(ax.get_title(loc=loc) for loc in ("left", "center", "right")).strip()
+
+
+def _filled(ax):
+    return any(
+        isinstance(c, (QuadMesh, ContourSet)) and c.get_visible() for c in ax.collections
+    ) or bool(ax.images)
+
+
+def _is_colorbar(ax):
+    return getattr(ax, "_colorbar", None) is not None
+
+
+def _has_label(ax, which):
+    """The axis has a label, or shares that axis with a labelled axes (the
+    bottom row of a column of panels, the left column of a row)."""
+    get = "get_xlabel" if which == "x" else "get_ylabel"
+    if getattr(ax, get)().strip():
+        return True
+    shared = ax.get_shared_x_axes() if which == "x" else ax.get_shared_y_axes()
+    return any(getattr(o, get)().strip() for o in shared.get_siblings(ax) if o is not ax)
+
+
+def check_figure(fig):
+    """Assert that no legend covers data and every axes has x and y labels."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    axes = [ax for ax in fig.axes if not _is_colorbar(ax)]
+    assert axes, "the figure has no axes"
+    legends = [ax.get_legend() for ax in axes if ax.get_legend() is not None]
+    legends += list(fig.legends)
+    for ax in axes:
+        assert _has_label(ax, "x"), f"axes {_title(ax)!r} has no x label"
+        assert _has_label(ax, "y"), f"axes {_title(ax)!r} has no y label"
+        if hasattr(ax, "get_zlabel"):
+            assert ax.get_zlabel().strip(), "3-D axes without a z label"
+    for leg in legends:
+        box = leg.get_window_extent(renderer)
+        for ax in axes:
+            if hasattr(ax, "get_zlabel"):
+                continue
+            if _filled(ax):
+                assert not box.overlaps(ax.bbox), "a legend covers an image/contour map"
+            p = _visible_points(ax)
+            inside = (
+                (p[:, 0] > box.x0) & (p[:, 0] < box.x1) & (p[:, 1] > box.y0) & (p[:, 1] < box.y1)
+            )
+            assert not inside.any(), (
+                f"legend {[t.get_text() for t in leg.get_texts()][:3]} covers "
+                f"{int(inside.sum())} data points of axes {_title(ax)!r}"
+            )
+
+
+@pytest.fixture
+def checked(monkeypatch):
+    """Wrap save_figure: check each figure before it is written, record the
+    paths, and check that both files exist afterwards."""
+    real = _figures.save_figure
+    saved = []
+
+    def wrapper(fig, path, **kw):
+        check_figure(fig)
+        out = real(fig, path, **kw)
+        for f in out:
+            assert os.path.getsize(f) > 1000, f
+        saved.append(out)
+        return out
+
+    for mod in (_figures, _paperfigs, _charts, _animate):
+        monkeypatch.setattr(mod, "save_figure", wrapper, raising=False)
+    return saved
+
+
+def _assert_twins(pngs):
+    for png in pngs:
+        assert png.endswith(".png")
+        with open(png, "rb") as fh:
+            assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+        svg = png[:-4] + ".svg"
+        assert os.path.exists(svg), f"{png} has no SVG twin"
+        with open(svg) as fh:
+            head = fh.read(400)
+        assert "<svg" in head
+
+
+@pytest.fixture(scope="module")
+def large():
+    return _paperfigs.run_large_cases()
+
+
+# ------------------------------------------------------------- the figures
+
+
+def test_fig2_spans_both_glide_points(tmp_path, checked):
+    path = _paperfigs.fig2(str(tmp_path / "fig2.png"))
+    assert path == str(tmp_path / "fig2.png")
+    _assert_twins([path])
+    with _figures.style():
+        fig = _paperfigs.fig2_figure()
+    ax = fig.axes[0]
+    a0 = math.degrees(float(pj.presets.white_wolf().aero.alpha0))
+    lo, hi = ax.get_xlim()
+    assert lo < -a0 - 10 and hi > a0 + 10
+    # the C_N curves are antisymmetric and cross zero at both glide points
+    cn = [ln for ln in ax.lines if ln.get_label().startswith("$C_N$")]
+    assert len(cn) == 2
+    for ln in cn:
+        x, y = ln.get_xdata(), ln.get_ydata()
+        np.testing.assert_allclose(np.interp(-x, x, y), -y, atol=1e-9)
+        for g in (a0, -a0):
+            assert abs(np.interp(g, x, y)) < 1e-3
+    plt.close(fig)
+
+
+def test_charts_legends_and_coincidences(tmp_path, checked):
+    files = _charts.write_charts(str(tmp_path))
+    pngs = [f for f in files if f.endswith(".png")]
+    assert [os.path.basename(f) for f in pngs] == ["fig3.png", "fig4.png", "fig5.png"]
+    _assert_twins(pngs)
+    with _figures.style():
+        figs = _charts.chart_figures()
+    for name, data in (("fig4", _charts.fig4_data), ("fig5", _charts.fig5_data)):
+        fig = figs[name][0]
+        ax = fig.axes[0]
+        leg = ax.get_legend()
+        # a family chart keeps its legend off the axes entirely
+        assert not leg.get_window_extent().overlaps(ax.bbox)
+        _, curves = data()
+        span = max(float(np.nanmax(y)) for y in curves.values())
+        # curves a reader cannot tell apart, found independently here
+        close = {
+            frozenset((a, b))
+            for (a, ya), (b, yb) in itertools.combinations(curves.items(), 2)
+            if np.nanmax(np.abs(ya - yb)) <= _charts.COINCIDE_FRACTION * span
+        }
+        said = [t.get_text() for t in leg.get_texts() if t.get_text().startswith("coincide")]
+        named = []
+        for text in said:
+            keys = [
+                tuple(float(v) for v in k.split(", "))
+                for k in text.split(":\n")[1][1:-1].split("), (")
+            ]
+            named.append(keys)
+            # every pair within a group said to coincide does coincide
+            for a, b in itertools.combinations(keys, 2):
+                assert frozenset((a, b)) in close
+        covered = {frozenset(p) for keys in named for p in itertools.combinations(keys, 2)}
+        # a coinciding pair left unsaid must be split between two groups
+        # (complete linkage never merges a non-coinciding pair)
+        for pair in close - covered:
+            a, b = tuple(pair)
+            assert any(a in g for g in named) and any(b in g for g in named)
+        if name == "fig4":
+            assert said, "Fig. 4 has curves within a line width of each other"
+        plt.close(fig)
+    plt.close("all")
+
+
+def test_figs_6_to_9(tmp_path, checked, large):
+    names, traj, summ = large
+    files, rows = _paperfigs.figs_6_to_9(str(tmp_path), run=large)
+    assert [os.path.basename(f) for f in files] == [f"fig{n}.png" for n in (6, 7, 8, 9)]
+    _assert_twins(files)
+    with _figures.style():
+        figs = _paperfigs.large_figures(names, traj, summ, rows)
+    ix = {n: j for j, n in enumerate(names)}
+    motion = np.asarray(summ.motion)
+
+    # Fig. 6: one panel says it is the paper's "20 deg" case, and it is the
+    # 20 deg case that ends in a pitching oscillation
+    fig6 = figs["fig6"]
+    marked = [ax for ax in fig6.axes if "paper's" in _title(ax)]
+    osc = [s for s in "+-" if motion[ix[f"stable_pitch_{s}20"]] == Motion.pitching_oscillation]
+    assert len(marked) == 1 and len(osc) == 1
+    assert f"{osc[0]}20°" in _title(marked[0])
+    # theta and alpha are drawn in every panel, in their colours
+    for ax in fig6.axes:
+        colours = {ln.get_color() for ln in ax.lines}
+        assert {_figures.COLORS["theta"], _figures.COLORS["alpha"]} <= colours
+    # the paper's 32 deg and parajax's computed amplitude are both drawn
+    j = ix[f"stable_pitch_{osc[0]}20"]
+    levels = [ln.get_ydata()[0] for ln in marked[0].lines if len(set(ln.get_ydata())) == 1]
+    amp = math.degrees(float(np.asarray(summ.pitch_amplitude)[j]))
+    assert any(abs(v - 32.0) < 1e-9 for v in levels)
+    assert any(abs(v - amp) < 1e-9 for v in levels)
+
+    # Fig. 8 and 9: theta and phi keep their colours (as in simulate --out)
+    for name in ("fig8", "fig9"):
+        for ax in figs[name].axes:
+            colours = {ln.get_color() for ln in ax.lines}
+            assert {_figures.COLORS["theta"], _figures.COLORS["phi"]} <= colours
+    beta9 = math.degrees(float(np.asarray(summ.coning_angle)[ix["unstable_lateral_1"]]))
+    levels = [
+        ln.get_ydata()[0] for ln in figs["fig9"].axes[0].lines if len(set(ln.get_ydata())) == 1
+    ]
+    assert any(abs(v - 58.6) < 1e-9 for v in levels) and any(abs(v - beta9) < 1e-9 for v in levels)
+    for fig in figs.values():
+        plt.close(fig)
+
+
+def test_fig11_marks_printed_roots(tmp_path, checked):
+    path = _coning.plot_fig11(str(tmp_path / "fig11.png"), n=120)
+    _assert_twins([path])
+    with _figures.style():
+        fig = _coning.fig11_figure(n=120)
+    ax = fig.axes[0]
+    vertical = [
+        ln.get_xdata()[0]
+        for ln in ax.lines
+        if len(set(ln.get_xdata())) == 1 and len(ln.get_xdata()) == 2
+    ]
+    assert any(abs(v - 38.7) < 1e-9 for v in vertical) and any(
+        abs(v - 58.6) < 1e-9 for v in vertical
+    )
+    roots = [ln.get_xdata()[0] for ln in ax.lines if ln.get_marker() == "o"]
+    for C_Na in (0.552, 0.152):
+        beta = math.degrees(float(_coning.coning(pj.presets.white_wolf(C_Na=C_Na)).beta))
+        assert any(abs(r - beta) < 1e-9 for r in roots)
+    plt.close(fig)
+
+
+def test_history_and_frame(tmp_path, checked, large):
+    from parajax._cli_simulate import write_history
+
+    names, traj, summ = large
+    j = names.index("stable_lateral_40")
+    member = traj[j]
+    files = write_history(member, str(tmp_path / "run"))
+    assert [os.path.basename(f) for f in files] == ["history.csv", "history.png"]
+    _assert_twins([files[1]])
+    g = _animate.render_frame(member, 200, tmp_path / "frame.png", size=3.0, dpi=60)
+    _assert_twins([str(tmp_path / "frame.png")])
+    # the frame file is untrimmed at the figure's dpi: the pixel positions hold
+    w, h = Image.open(tmp_path / "frame.png").size
+    assert (w, h) == (180, 180)
+    assert 0 <= g["canopy_px"][0] < w and 0 <= g["canopy_px"][1] < h
+    assert len(checked) == 2
+
+
+def _synthetic_basin():
+    """A small grid sweep Dataset (two finished chunks, one not) with the
+    attributes a real store carries."""
+    import xarray as xr
+
+    from parajax._sweep import SweepSpec
+
+    spec = {
+        "chunk_size": 24,
+        "system": {"preset": "white-wolf", "C_Na": 0.552},
+        "run": {"t1": 200.0},
+        "grid": {
+            "pitch_deg": {"start": -60.0, "stop": 60.0, "num": 12},
+            "lateral_deg": {"start": 0.0, "stop": 30.0, "num": 6},
+        },
+    }
+    sp = SweepSpec(spec)
+    P, L = np.meshgrid(np.linspace(-60, 60, 12), np.linspace(0, 30, 6), indexing="ij")
+    P, L = P.ravel(), L.ravel()
+    m = np.where(L > 20, int(Motion.coning), np.where(np.abs(P) > 30, 1, 0))
+    return xr.Dataset(
+        {
+            "pitch_deg": ("case", P),
+            "lateral_deg": ("case", L),
+            "motion": ("case", m),
+            "chunk_done": ("chunk", np.array([1, 1, 0])),
+        },
+        attrs={
+            "chunk_size": 24,
+            "grid_axes": json.dumps(["pitch_deg", "lateral_deg"]),
+            "grid_shape": json.dumps([12, 6]),
+            "random_vars": "[]",
+            "samples": 1,
+            "spec": sp.to_json(),
+        },
+    )
+
+
+def test_basin_map_says_what_it_shows(tmp_path, checked):
+    from parajax._basin import plot_basin
+
+    ds = _synthetic_basin()
+    with _figures.style():
+        fig = plot_basin(ds)
+        png, svg = _figures.save_figure(fig, tmp_path / "basin.png")
+    assert (png, svg) == (str(tmp_path / "basin.png"), str(tmp_path / "basin.svg"))
+    _assert_twins([png])
+    ax = fig.axes[0]
+    title = _title(ax)
+    assert "t^*$ = 150 to 200" in title and "displacement" in title
+    assert "48 of 72 cases" in title
+    assert ax.get_xlabel() == _figures.LABELS["pitch_deg"]
+    plt.close(fig)
+
+
+def test_design_contour(tmp_path, checked):
+    from test_design import table_problem  # the same problem as the design tests
+
+    import parajax.design as d
+
+    p = table_problem()
+    res = d.optimize(p, "conservative_margin", starts=3)
+    with _figures.style():
+        ax = d.plot_contour(p, "conservative_margin", res, n=31)
+        _figures.save_figure(ax.figure, tmp_path / "design.png")
+    _assert_twins([str(tmp_path / "design.png")])
+    assert _title(ax)
+    plt.close(ax.figure)
+
+
+# ------------------------------------------------------------- the helpers
+
+
+def test_coincident_groups_by_complete_linkage():
+    x = np.linspace(0, 1, 50)
+    curves = {
+        "a": x,
+        "b": x + 0.004,  # within 0.005 of a
+        "c": x + 0.008,  # within 0.005 of b, not of a
+        "d": x**2,
+        "e": x**2 * (1 + 1e-9),
+    }
+    assert _figures.coincident(curves, rtol=0.0, atol=0.005) == [["a", "b"], ["c"], ["d", "e"]]
+    assert _figures.coincident(curves, rtol=1e-6) == [["a"], ["b"], ["c"], ["d", "e"]]
+    # NaN patterns that differ never coincide
+    y = x.copy()
+    y[3] = np.nan
+    assert _figures.coincident({"x": x, "y": y}, rtol=0.1) == [["x"], ["y"]]
+
+
+def test_place_legend_moves_outside_when_the_axes_is_full():
+    with _figures.style():
+        fig, ax = plt.subplots(figsize=(4, 3))
+        rng = np.random.default_rng(0)
+        ax.scatter(rng.uniform(0, 1, 4000), rng.uniform(0, 1, 4000), s=2, label="points")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("x (-)")
+        ax.set_ylabel("y (-)")
+        fig.tight_layout()
+        leg = _figures.place_legend(ax)
+        fig.canvas.draw()
+        assert not leg.get_window_extent().overlaps(ax.bbox)
+        check_figure(fig)
+        # with room in a corner it stays inside
+        ax.cla()
+        ax.plot([0, 1], [0, 0.2], label="low line")
+        ax.set_xlabel("x (-)")
+        ax.set_ylabel("y (-)")
+        ax.set_ylim(0, 1)
+        leg = _figures.place_legend(ax)
+        fig.canvas.draw()
+        b = leg.get_window_extent()
+        assert ax.bbox.x0 <= b.x0 and b.x1 <= ax.bbox.x1 and b.y1 <= ax.bbox.y1
+        check_figure(fig)
+    plt.close(fig)
+
+
+def test_check_figure_catches_a_covering_legend():
+    """The geometry check itself fails on a legend over the data."""
+    fig, ax = plt.subplots(figsize=(4, 3))
+    x = np.linspace(0, 1, 200)
+    ax.plot(x, 0.9 + 0 * x, label="top line")
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("x (-)")
+    ax.set_ylabel("y (-)")
+    ax.legend(loc="upper center")
+    with pytest.raises(AssertionError, match="covers"):
+        check_figure(fig)
+    ax.get_legend().remove()
+    ax.set_xlabel("")
+    with pytest.raises(AssertionError, match="no x label"):
+        check_figure(fig)
+    plt.close(fig)
+
+
+def test_save_figure_print_resolution(tmp_path):
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.plot([0, 1], [0, 1])
+    png, svg = _figures.save_figure(fig, tmp_path / "a.png")
+    assert svg == str(tmp_path / "a.svg") and os.path.exists(svg)
+    dpi = Image.open(png).info["dpi"][0]
+    assert dpi == pytest.approx(_figures.PRINT_DPI, abs=1)
+    # an SVG path gets a PNG twin
+    first, twin = _figures.save_figure(fig, tmp_path / "b.svg")
+    assert twin == str(tmp_path / "b.png") and os.path.exists(twin)
+    plt.close(fig)
+
+
+def test_captions_cover_the_reproduction_figures():
+    for n in (2, 3, 4, 5, 6, 7, 8, 9, 11):
+        c = _figures.caption(f"out/fig{n}.png")
+        assert c and c.startswith(f"Fig. {n}.")
+        assert _figures.caption(f"fig{n}.svg") == c
+    assert _figures.caption("table1.md") is None
