@@ -45,8 +45,8 @@ COLORS = {
     "alpha": "#009E73",  # bluish green
     "beta": "#CC79A7",  # reddish purple
     "psi": "#E69F00",  # orange
-    "C_N": "#0072B2",
-    "C_T": "#D55E00",
+    "C_N": "#332288",  # indigo
+    "C_T": "#999933",  # olive
     # the two systems of Eq. 31 where one figure shows both (Fig. 11)
     "stable_system": "#882255",  # C_Na = 0.552 (A)
     "unstable_system": "#44AA99",  # C_Na = 0.152 (B)

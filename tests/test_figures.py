@@ -288,13 +288,24 @@ def test_fig11_marks_printed_roots(tmp_path, checked):
     plt.close(fig)
 
 
-def test_history_and_frame(tmp_path, checked, large):
+def test_history_and_frame(tmp_path, checked, large, monkeypatch):
     from parajax._cli_simulate import write_history
 
     names, traj, summ = large
     j = names.index("stable_lateral_40")
     member = traj[j]
+    seen = []
+    real = _figures.save_figure
+
+    def colours(fig, path, **kw):
+        seen.append({ln.get_label(): ln.get_color() for ln in fig.axes[0].lines})
+        return real(fig, path, **kw)
+
+    monkeypatch.setattr(_figures, "save_figure", colours)
     files = write_history(member, str(tmp_path / "run"))
+    # the same colour per quantity as Figs. 6-9
+    for q in ("theta", "phi", "alpha"):
+        assert seen[0][_figures.SYMBOLS[q]] == _figures.COLORS[q]
     assert [os.path.basename(f) for f in files] == ["history.csv", "history.png"]
     _assert_twins([files[1]])
     g = _animate.render_frame(member, 200, tmp_path / "frame.png", size=3.0, dpi=60)
