@@ -6,8 +6,9 @@
   each final motion, with Wilson score confidence intervals, optionally per
   value of a grid axis.
 
-Only finished chunks (``chunk_done == 1``) are counted or drawn, so both work
-on a sweep that is still running or was interrupted.
+Only finished chunks (``chunk_done == 1``) with a class (``motion >= 0``;
+`open_sweep` masks unfinished and damaged rows with -1) are counted or
+drawn, so both work on a sweep that is still running or was interrupted.
 """
 
 from __future__ import annotations
@@ -58,9 +59,12 @@ def wilson_interval(k, n, confidence: float = 0.95):
 
 
 def _finished(ds) -> np.ndarray:
-    done = np.asarray(ds["chunk_done"].values, dtype=bool)
+    """Rows of finished chunks that hold a class (`open_sweep` masks the rows
+    of unfinished or damaged chunks with motion -1)."""
+    done = np.asarray(ds["chunk_done"].values) == 1
     cs = int(ds.attrs["chunk_size"])
-    return np.repeat(done, cs)[: ds.sizes["case"]]
+    row_done = np.repeat(done, cs)[: ds.sizes["case"]]
+    return row_done & (np.asarray(ds["motion"].values) >= 0)
 
 
 def class_fractions(ds, by: str | None = None, confidence: float = 0.95):

@@ -1,10 +1,23 @@
-"""`parajax sweep SPEC.toml --out STORE`: run a sweep into a Zarr store."""
+"""`parajax sweep SPEC.toml --out STORE`: run a sweep into a Zarr store.
+`parajax sweep --verify STORE`: check a store's finished chunks, recompute damaged ones."""
 
 from __future__ import annotations
 
 import os
+import sys
 
 from ._cli_common import CLIError, emit_json
+
+#: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+
+
+def _one_line_error(parser):
+    def error(message):
+        print(f"{parser.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+    return error
 
 
 def register(sub) -> None:
@@ -13,16 +26,29 @@ def register(sub) -> None:
         help="run a grid/random sweep of systems and disturbances into a Zarr store",
         description="Run the sweep described by SPEC.toml (see docs/sweeps.md) chunk by "
         "chunk into the Zarr store --out. A killed run continues with --resume; a "
-        "finished store is left as it is.",
+        "finished store is left as it is. --verify STORE checks every finished chunk "
+        "of a store against its digest and recomputes the damaged ones.",
     )
-    p.add_argument("spec", metavar="SPEC.toml", help="sweep spec (TOML)")
-    p.add_argument("--out", required=True, metavar="STORE", help="Zarr store directory")
-    p.add_argument("--resume", action="store_true", help="continue an unfinished store")
+    p.error = _one_line_error(p)
+    p.add_argument("spec", nargs="?", metavar="SPEC.toml", help="sweep spec (TOML)")
+    p.add_argument("--out", default=None, metavar="STORE", help="Zarr store directory")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an unfinished store (and recompute damaged chunks)",
+    )
+    p.add_argument(
+        "--verify",
+        default=None,
+        metavar="STORE",
+        help="check every finished chunk of STORE and recompute the damaged ones",
+    )
     p.add_argument(
         "--workers",
         type=int,
         default=None,
-        help="local worker processes (default: one per core for 8+ chunks; 1 = in-process)",
+        help="local worker processes (default: one per core for 8+ chunks; 1 = in-process; "
+        "at most one per core)",
     )
     g = p.add_mutually_exclusive_group()
     g.add_argument(
@@ -33,7 +59,7 @@ def register(sub) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="start a Dask LocalCluster of N workers",
+        help="start a Dask LocalCluster of N workers (at most one per core)",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write the basin figure here")
@@ -41,26 +67,88 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def check_plot_path(path: str) -> None:
+    """Refuse a --plot path that cannot be written, before the sweep runs."""
+    if path == "":
+        raise CLIError("--plot: empty path")
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    if ext not in PLOT_FORMATS:
+        raise CLIError(
+            f"--plot {path!r}: the file name must end in one of .{', .'.join(PLOT_FORMATS)}"
+        )
+    if os.path.isdir(path):
+        raise CLIError(f"--plot {path!r} is a directory")
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise CLIError(f"--plot {path!r}: directory {parent!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (
+        os.path.exists(path) and not os.access(path, os.W_OK)
+    ):
+        raise CLIError(f"--plot {path!r} is not writable")
+
+
+def _check_plottable(spec) -> None:
+    """Refuse --plot for a sweep `plot_basin` cannot draw by default, before it runs."""
+    if len(spec.inputs) < 2:
+        raise CLIError(f"--plot needs a sweep of two inputs or more, this one sweeps {spec.inputs}")
+    x, y = spec.inputs[:2]
+    others = [a for a, n in zip(spec.grid_axes, spec.grid_shape) if a not in (x, y) and n > 1]
+    if others:
+        raise CLIError(f"--plot draws two inputs; the sweep has further grid axes {others}")
+
+
+def _verify(args) -> int:
+    from ._sweep import verify_sweep
+
+    if args.spec is not None or args.out is not None or args.resume or args.plot:
+        raise CLIError("--verify STORE takes no SPEC.toml, --out, --resume or --plot")
+    if args.scheduler or args.dask_workers:
+        raise CLIError("--verify recomputes in this machine's processes: use --workers")
+    summary = verify_sweep(args.verify, workers=args.workers or 1, progress=not args.no_progress)
+    if args.json:
+        emit_json(summary)
+    else:
+        d = summary["damaged"]
+        print(
+            f"{summary['store']}: {summary['checked']} finished chunks checked, "
+            f"{len(d)} damaged"
+            + (f" and recomputed ({', '.join(map(str, d[:20]))})" if d else "")
+            + f"; {summary['chunks_done']}/{summary['n_chunks']} chunks done"
+        )
+    return 0
+
+
 def run(args) -> int:
     from ._basin import class_fractions, plot_basin
-    from ._sweep import load_spec, sweep
+    from ._sweep import SweepError, load_spec, sweep
 
     if args.dask_workers is not None and args.dask_workers < 1:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
-    if not os.path.isfile(args.spec):
-        raise CLIError(f"spec file {args.spec!r} does not exist")
-    spec = load_spec(args.spec)
-    ds = sweep(
-        spec,
-        args.out,
-        resume=args.resume,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        dask_workers=args.dask_workers,
-        progress=not args.no_progress,
-    )
+    try:
+        if args.verify is not None:
+            return _verify(args)
+        if args.spec is None:
+            raise CLIError("give SPEC.toml and --out STORE (or --verify STORE)")
+        if args.out is None:
+            raise CLIError("--out STORE is required")
+        if args.plot is not None:
+            check_plot_path(args.plot)
+        spec = load_spec(args.spec)
+        if args.plot is not None:
+            _check_plottable(spec)
+        ds = sweep(
+            spec,
+            args.out,
+            resume=args.resume,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            dask_workers=args.dask_workers,
+            progress=not args.no_progress,
+        )
+    except SweepError as exc:
+        raise CLIError(str(exc).splitlines()[0]) from None
     fr = class_fractions(ds)
     summary = {
         "store": args.out,
@@ -74,7 +162,10 @@ def run(args) -> int:
 
         matplotlib.use("Agg")
         fig = plot_basin(ds)
-        fig.savefig(args.plot, dpi=120)
+        try:
+            fig.savefig(args.plot, dpi=120)
+        except OSError as exc:
+            raise CLIError(f"--plot {args.plot!r}: cannot write: {exc.strerror or exc}") from None
         summary["plot"] = args.plot
     if args.json:
         emit_json(summary)

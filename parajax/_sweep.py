@@ -78,16 +78,38 @@ import functools
 import json
 import math
 import os
-import shutil
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import tomllib
 
-__all__ = ["sweep", "load_spec", "open_sweep", "SweepSpec", "STORE_FORMAT"]
+from . import _sweep_store
+from ._sweep_exec import SweepError, default_workers
+from ._sweep_store import STORE_FORMAT, open_sweep
 
-STORE_FORMAT = "parajax-sweep/1"
+__all__ = [
+    "sweep",
+    "verify_sweep",
+    "load_spec",
+    "open_sweep",
+    "SweepSpec",
+    "SweepError",
+    "STORE_FORMAT",
+    "MAX_CASES",
+    "MAX_CHUNK_SIZE",
+    "MAX_CHUNK_FLOATS",
+    "MAX_STORE_BYTES",
+    "default_workers",
+]
+
+#: the most cases a sweep may hold (checked from the spec, before any allocation)
+MAX_CASES = 10**8
+#: the most cases per chunk (a chunk is one vmapped solve held in memory)
+MAX_CHUNK_SIZE = 2**16
+#: the most saved state values of one chunk, chunk_size * n_saved * 12 (1 GiB of float64)
+MAX_CHUNK_FLOATS = 2**27
+#: the largest store a spec may describe (time histories included)
+MAX_STORE_BYTES = 2**40
 
 SYSTEM_KEYS = {
     "preset": ("k", "i", "r_c", "r_ch", "C_T0", "alpha0_deg", "C_Na", "C_Ta"),
@@ -169,16 +191,26 @@ def _version() -> str:
 # ---------------------------------------------------------------------------
 
 
+def _short(x) -> str:
+    """repr of a user value, cut short (a 400-digit integer stays one short line)."""
+    if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 10**20:
+        return f"an integer of {len(str(abs(x))) if abs(x) < 10**4000 else 'over 4000'} digits"
+    r = repr(x)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def _num(where: str, x, *, integer: bool = False, positive: bool = False):
     if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise ValueError(f"{where} must be a number, got {x!r}")
+        raise ValueError(f"{where} must be a number, got {_short(x)}")
+    if isinstance(x, int) and abs(x) > 2**63:
+        raise ValueError(f"{where} is out of range, got {_short(x)}")
     if integer and (not float(x).is_integer()):
-        raise ValueError(f"{where} must be an integer, got {x!r}")
+        raise ValueError(f"{where} must be an integer, got {_short(x)}")
+    if not math.isfinite(float(x)):
+        raise ValueError(f"{where} must be finite, got {_short(x)}")
     x = int(x) if integer else float(x)
-    if not math.isfinite(x):
-        raise ValueError(f"{where} must be finite, got {x!r}")
     if positive and x <= 0:
-        raise ValueError(f"{where} must be > 0, got {x!r}")
+        raise ValueError(f"{where} must be > 0, got {_short(x)}")
     return x
 
 
@@ -216,6 +248,8 @@ class SweepSpec:
             raise ValueError(f"seed must be in [0, 2**32), got {seed}")
         chunk_size = _num("chunk_size", spec.get("chunk_size", 256), integer=True, positive=True)
         samples = _num("samples", spec.get("samples", 1), integer=True, positive=True)
+        if samples > MAX_CASES:
+            raise ValueError(f"samples must be <= {MAX_CASES} (the case limit), got {samples}")
 
         system = dict(spec.get("system", {}))
         constructor = system.pop("constructor", "preset")
@@ -278,6 +312,10 @@ class SweepSpec:
                 vals = ax["values"]
                 if not isinstance(vals, list) or not vals:
                     raise ValueError(f"grid.{name}.values must be a non-empty list")
+                if len(vals) > MAX_CASES:
+                    raise ValueError(
+                        f"grid.{name}.values has {len(vals)} values; at most {MAX_CASES}"
+                    )
                 grid[name] = {"values": [_num(f"grid.{name}.values", v) for v in vals]}
             else:
                 if set(ax) != {"start", "stop", "num"}:
@@ -289,6 +327,11 @@ class SweepSpec:
                     "stop": _num(f"grid.{name}.stop", ax["stop"]),
                     "num": _num(f"grid.{name}.num", ax["num"], integer=True, positive=True),
                 }
+                if grid[name]["num"] > MAX_CASES:
+                    raise ValueError(
+                        f"grid.{name}.num must be <= {MAX_CASES} (the case limit), "
+                        f"got {grid[name]['num']}"
+                    )
         rand = {}
         for name, d in dict(spec.get("random", {})).items():
             self._check_name(f"random.{name}", name, names_ok, constructor)
@@ -332,6 +375,32 @@ class SweepSpec:
 
         if rand and "samples" not in spec and not grid:
             raise ValueError("a random sweep needs samples = N (the number of draws)")
+        # Sizes from the spec alone, before any array is made.
+        counts = [len(a["values"]) if "values" in a else a["num"] for a in grid.values()]
+        n_cases = math.prod(counts) * samples
+        if n_cases > MAX_CASES:
+            shape = " x ".join(map(str, counts + [samples]))
+            raise ValueError(
+                f"the sweep has {n_cases} cases (grid x samples = {shape}); "
+                f"the limit is {MAX_CASES} cases"
+            )
+        # a chunk larger than the sweep would only solve padding
+        chunk_size = min(chunk_size, n_cases)
+        if chunk_size > MAX_CHUNK_SIZE:
+            raise ValueError(f"chunk_size must be <= {MAX_CHUNK_SIZE}, got {chunk_size}")
+        n_saved = run["n_history"] if run["history"] else run["n_late"]
+        if chunk_size * n_saved * 12 > MAX_CHUNK_FLOATS:
+            key = "run.n_history" if run["history"] else "run.n_late"
+            raise ValueError(
+                f"chunk_size x {key} = {chunk_size} x {n_saved} saved states per chunk is over "
+                f"the limit of {MAX_CHUNK_FLOATS // 12} (1 GiB); lower chunk_size or {key}"
+            )
+        if run["history"] and n_cases * run["n_history"] * 12 * 8 > MAX_STORE_BYTES:
+            raise ValueError(
+                f"the time histories of {n_cases} cases x run.n_history = {run['n_history']} "
+                f"would take {n_cases * run['n_history'] * 96 / 2**40:.1f} TiB; "
+                "the limit is 1 TiB"
+            )
         self.data = {
             "name": str(spec.get("name", "")),
             "seed": seed,
@@ -355,9 +424,7 @@ class SweepSpec:
         self.grid_values = {n: _axis_values(a) for n, a in grid.items()}
         self.grid_shape = tuple(len(v) for v in self.grid_values.values())
         self.random_vars = list(rand)
-        self.n_cases = int(np.prod(self.grid_shape, dtype=np.int64)) * samples
-        if self.n_cases >= 2**32:
-            raise ValueError(f"a sweep may hold at most 2**32 - 1 cases, got {self.n_cases}")
+        self.n_cases = n_cases
         self.n_chunks = -(-self.n_cases // chunk_size)
         self._validate_values()
 
@@ -408,20 +475,30 @@ def _axis_values(ax) -> np.ndarray:
 
 
 def load_spec(spec) -> SweepSpec:
-    """A `SweepSpec` from a dict, a TOML file path, or a SweepSpec."""
+    """A `SweepSpec` from a dict, a TOML file path, or a SweepSpec.
+
+    A path is checked before it is read (`parajax._files.read_input_text`):
+    a device, FIFO, directory or oversized file is refused at once."""
+    import tomllib
+
+    from ._files import parse_toml, read_input_text
+
     if isinstance(spec, SweepSpec):
         return spec
     if isinstance(spec, (str, os.PathLike)):
         path = os.fspath(spec)
-        if not os.path.isfile(path):
+        if path != "" and not os.path.lexists(path):
             raise ValueError(f"spec file {path!r} does not exist")
+        text = read_input_text(path, what="sweep spec")
         try:
-            with open(path, "rb") as f:
-                data = tomllib.load(f)
+            data = parse_toml(text, path=path, what="sweep spec")
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"spec file {path!r} is not valid TOML: {exc}") from None
         return SweepSpec(data)
-    return SweepSpec(spec)
+    try:
+        return SweepSpec(spec)
+    except RecursionError:
+        raise ValueError("sweep spec: values nested too deeply") from None
 
 
 # ---------------------------------------------------------------------------
@@ -539,9 +616,17 @@ def _draw(dist: Mapping[str, Any], keys):
         lo, hi = math.log(dist["low"]), math.log(dist["high"])
         return jnp.exp(lo + (hi - lo) * u)
     if kind == "normal":
-        lo = (dist.get("low", -jnp.inf) - dist["mean"]) / dist["std"]
-        hi = (dist.get("high", jnp.inf) - dist["mean"]) / dist["std"]
-        z = jax.vmap(lambda k: jax.random.truncated_normal(k, lo, hi, dtype=jnp.float64))(keys)
+        from scipy.stats import truncnorm
+
+        lo = (dist.get("low", -math.inf) - dist["mean"]) / dist["std"]
+        hi = (dist.get("high", math.inf) - dist["mean"]) / dist["std"]
+        # Inverse CDF of the truncated normal. scipy's truncnorm works in log
+        # space in the tails, where 1 - Phi(9) ~ 1e-19 underflows a plain
+        # inverse CDF (and jax.random.truncated_normal) to the bound itself.
+        # The uniform is moved off 0 by half its spacing, so u is in (0, 1).
+        u = jax.vmap(lambda k: jax.random.uniform(k, dtype=jnp.float64))(keys)
+        u = np.asarray(u) + 2.0**-53
+        z = truncnorm.ppf(u, lo, hi)
         return dist["mean"] + dist["std"] * z
     if kind == "choice":
         vals = jnp.asarray(dist["values"], dtype=float)
@@ -661,376 +746,68 @@ def _run_chunk(spec_json: str, chunk_index: int) -> dict[str, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------
-# Store
+# Running
 # ---------------------------------------------------------------------------
 
 
-def _variables(spec: SweepSpec):
-    """name -> (dims, shape, dtype, zarr chunks, attrs) of every stored variable."""
-    n, cs = spec.n_cases, spec.chunk_size
-    v = {}
-    for name in spec.inputs:
-        v[name] = (("case",), (n,), "float64", (cs,), {"description": f"input {name}"})
-    for name, (dt, desc) in OUTPUTS.items():
-        v[name] = (("case",), (n,), dt, (cs,), {"description": desc})
-    run = spec.data["run"]
-    if run["history"]:
-        nt = run["n_history"]
-        v["history"] = (
-            ("case", "time", "state"),
-            (n, nt, 12),
-            "float64",
-            (cs, nt, 12),
-            {"description": "state history [u v w p q quat0..3 x y z]"},
-        )
-    v["chunk_done"] = (
-        ("chunk",),
-        (spec.n_chunks,),
-        "int8",
-        (1,),
-        {"description": "1 = chunk finished"},
-    )
-    return v
-
-
-def _attrs(spec: SweepSpec):
-    return {
-        "format": STORE_FORMAT,
-        "parajax_version": _version(),
-        "seed": spec.seed,
-        "spec": spec.to_json(),
-        "n_cases": spec.n_cases,
-        "chunk_size": spec.chunk_size,
-        "n_chunks": spec.n_chunks,
-        "samples": spec.samples,
-        "grid_axes": json.dumps(spec.grid_axes),
-        "grid_shape": json.dumps(list(spec.grid_shape)),
-        "random_vars": json.dumps(spec.random_vars),
-    }
-
-
-def _create_store(spec: SweepSpec, path: str) -> None:
-    """Create an empty store atomically: built in a temporary directory and
-    renamed into place, so a kill during creation leaves no half store."""
-    import dask.array as da
-    import xarray as xr
-
-    tmp = f"{path}.creating-{os.getpid()}"
-    if os.path.exists(tmp):
-        shutil.rmtree(tmp)
-    data_vars = {}
-    encoding = {}
-    for name, (dims, shape, dt, chunks, attrs) in _variables(spec).items():
-        data_vars[name] = xr.Variable(dims, da.zeros(shape, dtype=dt, chunks=chunks), attrs=attrs)
-        encoding[name] = {"chunks": chunks}
-        if dt.startswith("int"):
-            encoding[name]["_FillValue"] = None
-    coords = {}
-    run = spec.data["run"]
-    if run["history"]:
-        coords["time"] = ("time", _save_times(run)[0])
-    ds = xr.Dataset(data_vars, coords=coords, attrs=_attrs(spec))
-    ds.to_zarr(tmp, mode="w", compute=False, encoding=encoding, consolidated=False, zarr_format=3)
-    os.replace(tmp, path) if not os.path.exists(path) else None
-    if os.path.exists(tmp):  # someone created `path` meanwhile
-        shutil.rmtree(tmp)
-
-
-def _refuse(path, why):
-    raise ValueError(f"store {path!r} {why}")
-
-
-def _check_store(spec: SweepSpec, path: str):
-    """Open an existing store for writing; refuse it if it is not a parajax
-    sweep store, is damaged, or was made from another spec or version."""
-    import zarr
-
-    try:
-        group = zarr.open_group(path, mode="r+")
-        attrs = dict(group.attrs)
-    except Exception as exc:  # noqa: BLE001 - any failure means unusable
-        _refuse(
-            path,
-            f"is not a readable Zarr store ({type(exc).__name__}: {exc}); "
-            "delete it or choose another --out",
-        )
-    if attrs.get("format") != STORE_FORMAT:
-        _refuse(
-            path,
-            f"is not a parajax sweep store (format {attrs.get('format')!r}, "
-            f"expected {STORE_FORMAT!r}); delete it or choose another --out",
-        )
-    stored = attrs.get("spec")
-    if stored != spec.to_json():
-        try:
-            old = json.loads(stored)
-            diff = sorted(k for k in set(old) | set(spec.data) if old.get(k) != spec.data.get(k))
-        except Exception:  # noqa: BLE001
-            diff = ["spec"]
-        _refuse(
-            path,
-            f"was made from a different spec (differs in: {', '.join(diff)}); "
-            "use a new --out, or the spec it was made from",
-        )
-    if attrs.get("parajax_version") != _version():
-        _refuse(
-            path,
-            f"was made by parajax {attrs.get('parajax_version')}, this is "
-            f"{_version()}; results would not be reproducible, so it is not resumed",
-        )
-    arrays = {}
-    for name, (dims, shape, dt, chunks, _) in _variables(spec).items():
-        try:
-            arr = group[name]
-        except Exception:  # noqa: BLE001
-            _refuse(path, f"is damaged: variable {name!r} is missing")
-        if tuple(arr.shape) != shape or str(arr.dtype) != dt or tuple(arr.chunks) != chunks:
-            _refuse(
-                path,
-                f"is damaged: variable {name!r} has shape {arr.shape} dtype "
-                f"{arr.dtype} chunks {arr.chunks}, expected {shape} {dt} {chunks}",
-            )
-        arrays[name] = arr
-    try:
-        done = np.asarray(arrays["chunk_done"][:])
-    except Exception as exc:  # noqa: BLE001
-        _refuse(path, f"is damaged: chunk_done cannot be read ({type(exc).__name__}: {exc})")
-    if not np.all((done == 0) | (done == 1)):
-        _refuse(path, "is damaged: chunk_done holds values other than 0 and 1")
-    return arrays, done.astype(bool)
-
-
-def _write_chunk(spec: SweepSpec, arrays, res) -> None:
-    ci = int(res["chunk_index"])
-    a = ci * spec.chunk_size
-    n = next(iter(v for k, v in res.items() if k != "chunk_index")).shape[0]
-    for name, arr in arrays.items():
-        if name == "chunk_done":
+def _executor_args(scheduler, dask_workers, workers):
+    if scheduler and dask_workers:
+        raise ValueError("give either scheduler or dask_workers, not both")
+    for name, val in (("dask_workers", dask_workers), ("workers", workers)):
+        if val is None:
             continue
-        arr[a : a + n] = res[name]
-    # the flag goes last: a chunk is done only once all its data is on disk
-    arrays["chunk_done"][ci] = 1
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or int(val) < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {val!r}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ValueError(f"scheduler must be an address string, got {scheduler!r}")
 
 
-def _clean_partials(path: str) -> None:
-    # zarr's atomic writes leave `*.partial` temporaries when killed mid-write
-    for root, _, files in os.walk(path):
-        for f in files:
-            if f.endswith(".partial"):
-                try:
-                    os.remove(os.path.join(root, f))
-                except OSError:
-                    pass
+def _run_chunks(spec, store, arrays, done, todo, *, workers, scheduler, dask_workers, progress):
+    """Compute the chunks `todo` with the chosen executor and write them."""
+    from tqdm.auto import tqdm
 
+    from ._sweep_exec import dask_close, dask_connect, dask_results, local_results
 
-def open_sweep(store: str):
-    """The Dataset of a sweep store (lazy; see `sweep`)."""
-    import xarray as xr
-
+    spec_json = spec.to_json()
+    cores = default_workers()
+    client = cluster = None
+    if scheduler or dask_workers:
+        # connected before anything is computed, so a wrong address fails fast
+        n = min(int(dask_workers), cores, len(todo)) if dask_workers else None
+        client, cluster = dask_connect(scheduler, n)
+    sizes = np.minimum(spec.chunk_size, spec.n_cases - spec.chunk_size * np.flatnonzero(done))
+    bar = tqdm(
+        total=spec.n_cases,
+        initial=int(sizes.sum()),
+        unit="case",
+        desc="sweep",
+        disable=not progress,
+        smoothing=0.1,
+    )
     try:
-        ds = xr.open_zarr(store, consolidated=False)
-    except Exception as exc:  # noqa: BLE001
-        raise ValueError(f"store {store!r} cannot be opened as a sweep store: {exc}") from None
-    if ds.attrs.get("format") != STORE_FORMAT:
-        raise ValueError(f"store {store!r} is not a parajax sweep store")
-    return ds
-
-
-# ---------------------------------------------------------------------------
-# Executors
-# ---------------------------------------------------------------------------
-
-
-def _one_host_device(flags: str) -> str:
-    """XLA_FLAGS with the host device count set to 1."""
-    kept = [f for f in flags.split() if "xla_force_host_platform_device_count" not in f]
-    return " ".join(kept + ["--xla_force_host_platform_device_count=1"])
-
-
-class _ProcessPool:
-    """`n` worker processes (`_worker_main` in a fresh interpreter), each
-    solving one chunk at a time. Tasks and results travel as length-prefixed
-    pickles over the workers' stdin/stdout. Unlike multiprocessing's spawn,
-    the workers never re-import the caller's ``__main__``, so a plain script
-    calling `sweep` needs no ``if __name__ == "__main__"`` guard; and they
-    exit by themselves when this process dies (their stdin closes)."""
-
-    def __init__(self, n: int):
-        import subprocess
-        import sys
-
-        import jax
-
-        env = dict(os.environ)
-        cache = jax.config.jax_compilation_cache_dir
-        if cache:
-            env["PARAJAX_CACHE_DIR"] = cache
-        # the workers are the parallelism: one JAX device (one core) each
-        env["XLA_FLAGS"] = _one_host_device(env.get("XLA_FLAGS", ""))
-        self.procs = [
-            subprocess.Popen(
-                [sys.executable, "-c", "from parajax._sweep import _worker_main; _worker_main()"],
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                env=env,
-            )
-            for _ in range(n)
-        ]
-
-    def map_unordered(self, fn_args):
-        import queue
-        import threading
-
-        tasks: queue.Queue = queue.Queue()
-        results: queue.Queue = queue.Queue()
-        for a in fn_args:
-            tasks.put(a)
-
-        def serve(proc):
-            while True:
-                try:
-                    a = tasks.get_nowait()
-                except queue.Empty:
-                    return
-                try:
-                    _send(proc.stdin, a)
-                    results.put(_recv(proc.stdout))
-                except Exception as exc:  # noqa: BLE001 - a dead worker
-                    results.put(("error", f"worker process failed: {exc!r}"))
-                    return
-
-        threads = [threading.Thread(target=serve, args=(p,), daemon=True) for p in self.procs]
-        for t in threads:
-            t.start()
-        for _ in range(len(fn_args)):
-            status, payload = results.get()
-            if status == "error":
-                raise RuntimeError(f"sweep chunk failed in a worker process:\n{payload}")
-            yield payload
-
-    def close(self):
-        for p in self.procs:
-            try:
-                p.stdin.close()
-            except OSError:
-                pass
-        for p in self.procs:
-            try:
-                p.wait(timeout=10)
-            except Exception:  # noqa: BLE001
-                p.kill()
-
-
-def _send(f, obj) -> None:
-    import pickle
-
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    f.write(len(data).to_bytes(8, "little") + data)
-    f.flush()
-
-
-def _recv(f):
-    import pickle
-
-    head = f.read(8)
-    if len(head) < 8:
-        raise EOFError("worker closed its pipe")
-    n = int.from_bytes(head, "little")
-    data = f.read(n)
-    if len(data) < n:
-        raise EOFError("worker closed its pipe mid-message")
-    return pickle.loads(data)
-
-
-def _worker_main() -> None:  # pragma: no cover - runs in the worker processes
-    import sys
-    import traceback
-
-    # The protocol owns the real stdout; anything printed goes to stderr.
-    out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)
-    inp = sys.stdin.buffer
-    import jax
-
-    import parajax  # noqa: F401  (float64)
-
-    cache = os.environ.get("PARAJAX_CACHE_DIR")
-    if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    while True:
+        if client is not None:
+            results = dask_results(spec_json, todo, client)
+        else:
+            if workers is None:
+                # Each worker process pays its own import and compilation
+                # (~10-15 s on a 2-core machine), so small sweeps stay in-process.
+                w = cores if len(todo) >= 8 else 1
+            else:
+                # more workers than cores or chunks only cost memory and start-up
+                w = min(int(workers), cores)
+            results = local_results(spec_json, todo, min(w, len(todo)))
         try:
-            spec_json, ci = _recv(inp)
-        except EOFError:
-            return
-        try:
-            msg = ("ok", _run_chunk(spec_json, ci))
-        except Exception:  # noqa: BLE001
-            msg = ("error", traceback.format_exc())
-        _send(out, msg)
-
-
-def _local_results(spec_json, todo, workers):
-    if workers <= 1:
-        for ci in todo:
-            yield _run_chunk(spec_json, ci)
-        return
-    pool = _ProcessPool(workers)
-    try:
-        yield from pool.map_unordered([(spec_json, ci) for ci in todo])
+            for res in results:
+                _sweep_store.write_chunk(spec, arrays, res)
+                bar.update(int(res["motion"].shape[0]))
+        finally:
+            close = getattr(results, "close", None)
+            if close is not None:
+                close()
     finally:
-        pool.close()
-
-
-def _dask_results(spec_json, todo, scheduler, dask_workers):
-    from distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        cluster = LocalCluster(
-            n_workers=dask_workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            env={"XLA_FLAGS": _one_host_device(os.environ.get("XLA_FLAGS", ""))},
-        )
-        client = Client(cluster)
-    try:
-        nworkers = max(len(client.scheduler_info().get("workers", {})), 1)
-        tag = str(abs(hash(spec_json)) % 10**12)
-        it = iter(todo)
-
-        def submit(ci):
-            # Only the client writes the store; workers return arrays. A
-            # worker lost mid-chunk makes the scheduler rerun that chunk
-            # elsewhere; `retries` also covers exceptions raised in a worker.
-            return client.submit(
-                _run_chunk, spec_json, ci, key=f"parajax-chunk-{tag}-{ci}", retries=3, pure=False
-            )
-
-        futs = [submit(ci) for ci, _ in zip(it, range(2 * nworkers + 1))]
-        ac = as_completed(futs)
-        for fut in ac:
-            res = fut.result()
-            fut.release()
-            nxt = next(it, None)
-            if nxt is not None:
-                ac.add(submit(nxt))
-            yield res
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-
-
-def default_workers() -> int:
-    """Worker processes of the local executor: one per core."""
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except AttributeError:  # pragma: no cover
-        return max(os.cpu_count() or 1, 1)
+        bar.close()
+        if client is not None:
+            dask_close(client, cluster)
 
 
 def sweep(
@@ -1049,76 +826,124 @@ def sweep(
     Arguments:
         spec: a dict, a TOML path or a `SweepSpec` (see the module docs).
         store: directory of the Zarr store.
-        resume: continue an unfinished store made from the same spec. A
-            finished store is left as it is (nothing runs) either way.
+        resume: continue an unfinished store made from the same spec, and
+            recompute its finished chunks that fail verification. A finished,
+            intact store is left as it is (nothing runs) either way.
         workers: local worker processes (1 runs in this process; default:
-            one per core when at least 8 chunks are left, else 1).
+            one per core when at least 8 chunks are left, else 1; at most one
+            per core and per chunk left).
         scheduler: address of a Dask scheduler (``tcp://HOST:PORT``).
         dask_workers: start a Dask `LocalCluster` with this many worker
-            processes (one thread each).
+            processes (one thread each; at most one per core and per chunk left).
         progress: show a tqdm bar (cases done, rate, time left).
         max_chunks: stop after this many chunks (for tests and benchmarks).
 
     Returns:
-        the store's xarray Dataset (lazy).
+        the store's xarray Dataset (lazy; see `open_sweep`).
 
     Raises:
-        ValueError: bad spec; existing store made from another spec or
-        version, damaged, not a sweep store; an unfinished store without
-        `resume`.
+        ValueError: bad spec or store path; existing store made from another
+        spec or version, damaged, not a sweep store, written by another
+        process; an unfinished or damaged store without `resume`.
+        SweepError: a worker process kept dying, or the Dask cluster failed;
+        the finished chunks are kept.
     """
-    from tqdm.auto import tqdm
-
     spec = load_spec(spec)
     store = os.fspath(store)
-    if scheduler and dask_workers:
-        raise ValueError("give either scheduler or dask_workers, not both")
-    if dask_workers is not None and int(dask_workers) < 1:
-        raise ValueError(f"dask_workers must be >= 1, got {dask_workers}")
-    if workers is not None and int(workers) < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    if os.path.exists(store):
-        arrays, done = _check_store(spec, store)
-        if not done.all() and not resume:
+    _executor_args(scheduler, dask_workers, workers)
+    _sweep_store.check_store_path(store)
+    created = not os.path.exists(store)
+    if created:
+        _sweep_store.create_store(spec, store)
+    with _sweep_store.StoreLock(store):
+        arrays, done = _sweep_store.check_store(spec, store)
+        damaged = _sweep_store.verify_chunks(spec, arrays, done)
+        if damaged and not resume:
+            raise ValueError(
+                f"store {store!r} has {len(damaged)} finished chunk(s) that fail verification "
+                f"({_short_list(damaged)}); pass resume=True (--resume) to recompute them"
+            )
+        if not done.all() and not resume and not created:
             raise ValueError(
                 f"store {store!r} holds an unfinished sweep ({int(done.sum())}/{done.size} "
                 "chunks done); pass resume=True (--resume) to continue it"
             )
-        _clean_partials(store)
-    else:
-        _create_store(spec, store)
-        arrays, done = _check_store(spec, store)
-    todo = [int(c) for c in np.flatnonzero(~done)]
-    if max_chunks is not None:
-        todo = todo[: int(max_chunks)]
-    if todo:
-        spec_json = spec.to_json()
-        sizes = np.minimum(
-            spec.chunk_size, spec.n_cases - spec.chunk_size * np.arange(spec.n_chunks)
-        )
-        n_done = int(sizes[done].sum())
-        bar = tqdm(
-            total=spec.n_cases,
-            initial=n_done,
-            unit="case",
-            desc="sweep",
-            disable=not progress,
-            smoothing=0.1,
-        )
-        if scheduler or dask_workers:
-            results = _dask_results(spec_json, todo, scheduler, dask_workers)
-        else:
-            if workers is None:
-                # Each worker process pays its own import and compilation
-                # (~10-15 s on this machine), so small sweeps stay in-process.
-                w = default_workers() if len(todo) >= 8 else 1
-            else:
-                w = int(workers)
-            results = _local_results(spec_json, todo, min(w, len(todo)))
-        try:
-            for res in results:
-                _write_chunk(spec, arrays, res)
-                bar.update(int(res["motion"].shape[0]))
-        finally:
-            bar.close()
-    return open_sweep(store)
+        for c in damaged:
+            arrays["chunk_done"][c] = 0  # unflagged before anything is rewritten
+        done[damaged] = False
+        _sweep_store.clean_partials(store)
+        todo = [int(c) for c in np.flatnonzero(~done)]
+        if max_chunks is not None:
+            todo = todo[: int(max_chunks)]
+        if todo:
+            _run_chunks(
+                spec,
+                store,
+                arrays,
+                done,
+                todo,
+                workers=workers,
+                scheduler=scheduler,
+                dask_workers=dask_workers,
+                progress=progress,
+            )
+    return open_sweep(store, verify=False)
+
+
+def verify_sweep(store: str, *, workers: int | None = 1, progress: bool = False) -> dict:
+    """Check every finished chunk of a store against its digest and recompute
+    the ones that fail (missing, truncated, flipped or garbage chunk files).
+
+    The spec is the one the store records. Returns a summary dict: ``checked``
+    (finished chunks checked), ``damaged`` (their indices), ``recomputed``,
+    ``chunks_done`` and ``n_chunks``.
+    """
+    import zarr
+
+    store = os.fspath(store)
+    _sweep_store.check_store_path(store)
+    if not os.path.isdir(store):
+        raise ValueError(f"store {store!r} does not exist")
+    try:
+        stored = dict(zarr.open_group(store, mode="r").attrs)
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"store {store!r} is not a readable Zarr store ({exc})") from None
+    if stored.get("format") != STORE_FORMAT:
+        raise ValueError(f"store {store!r} is not a parajax sweep store")
+    try:
+        spec = SweepSpec(json.loads(stored["spec"]))
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"store {store!r} has a damaged spec attribute: {exc}") from None
+    with _sweep_store.StoreLock(store):
+        arrays, done = _sweep_store.check_store(spec, store)
+        checked = int(done.sum())
+        damaged = _sweep_store.verify_chunks(spec, arrays, done)
+        for c in damaged:
+            arrays["chunk_done"][c] = 0
+        done[damaged] = False
+        if damaged:
+            _sweep_store.clean_partials(store)
+            _run_chunks(
+                spec,
+                store,
+                arrays,
+                done,
+                damaged,
+                workers=workers,
+                scheduler=None,
+                dask_workers=None,
+                progress=progress,
+            )
+        done_now = _sweep_store.check_store(spec, store)[1]
+    return {
+        "store": store,
+        "checked": checked,
+        "damaged": damaged,
+        "recomputed": len(damaged),
+        "chunks_done": int(done_now.sum()),
+        "n_chunks": spec.n_chunks,
+    }
+
+
+def _short_list(xs, n=10) -> str:
+    return ", ".join(map(str, xs[:n])) + (" ..." if len(xs) > n else "")
