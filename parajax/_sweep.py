@@ -762,8 +762,11 @@ def _executor_args(scheduler, dask_workers, workers):
         raise ValueError(f"scheduler must be an address string, got {scheduler!r}")
 
 
-def _run_chunks(spec, store, arrays, done, todo, *, workers, scheduler, dask_workers, progress):
-    """Compute the chunks `todo` with the chosen executor and write them."""
+def _run_chunks(
+    spec, store, arrays, done, todo, *, workers, scheduler, dask_workers, progress, conn=None
+):
+    """Compute the chunks `todo` with the chosen executor and write them.
+    `conn`: a Dask (client, cluster) already connected, else one is made here."""
     from tqdm.auto import tqdm
 
     from ._sweep_exec import dask_close, dask_connect, dask_results, local_results
@@ -771,8 +774,9 @@ def _run_chunks(spec, store, arrays, done, todo, *, workers, scheduler, dask_wor
     spec_json = spec.to_json()
     cores = default_workers()
     client = cluster = None
-    if scheduler or dask_workers:
-        # connected before anything is computed, so a wrong address fails fast
+    if conn is not None:
+        client, cluster = conn
+    elif scheduler or dask_workers:
         n = min(int(dask_workers), cores, len(todo)) if dask_workers else None
         client, cluster = dask_connect(scheduler, n)
     sizes = np.minimum(spec.chunk_size, spec.n_cases - spec.chunk_size * np.flatnonzero(done))
@@ -806,7 +810,7 @@ def _run_chunks(spec, store, arrays, done, todo, *, workers, scheduler, dask_wor
                 close()
     finally:
         bar.close()
-        if client is not None:
+        if client is not None and conn is None:
             dask_close(client, cluster)
 
 
@@ -853,8 +857,42 @@ def sweep(
     _executor_args(scheduler, dask_workers, workers)
     _sweep_store.check_store_path(store)
     created = not os.path.exists(store)
-    if created:
-        _sweep_store.create_store(spec, store)
+    conn = None
+    if created and (scheduler or dask_workers):
+        # connect before the store is made: a wrong address leaves nothing behind
+        from ._sweep_exec import dask_connect
+
+        n = spec.n_chunks if max_chunks is None else max(min(int(max_chunks), spec.n_chunks), 1)
+        conn = dask_connect(
+            scheduler, min(int(dask_workers), default_workers(), n) if dask_workers else None
+        )
+    try:
+        if created:
+            _sweep_store.create_store(spec, store)
+        _sweep_locked(
+            spec,
+            store,
+            created,
+            resume,
+            workers,
+            scheduler,
+            dask_workers,
+            progress,
+            max_chunks,
+            conn,
+        )
+    finally:
+        if conn is not None:
+            from ._sweep_exec import dask_close
+
+            dask_close(*conn)
+    return open_sweep(store, verify=False)
+
+
+def _sweep_locked(
+    spec, store, created, resume, workers, scheduler, dask_workers, progress, max_chunks, conn
+):
+    """The part of `sweep` that runs under the store's lock."""
     with _sweep_store.StoreLock(store):
         arrays, done = _sweep_store.check_store(spec, store)
         damaged = _sweep_store.verify_chunks(spec, arrays, done)
@@ -886,8 +924,8 @@ def sweep(
                 scheduler=scheduler,
                 dask_workers=dask_workers,
                 progress=progress,
+                conn=conn,
             )
-    return open_sweep(store, verify=False)
 
 
 def verify_sweep(store: str, *, workers: int | None = 1, progress: bool = False) -> dict:

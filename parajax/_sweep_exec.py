@@ -24,7 +24,7 @@ MAX_CHUNK_RETRIES = 3
 KILL_HOOK = "PARAJAX_TEST_KILL_WORKER"
 
 #: seconds to wait for a Dask scheduler to answer
-DASK_CONNECT_TIMEOUT = 10
+DASK_CONNECT_TIMEOUT = 5
 
 
 class SweepError(RuntimeError):

@@ -291,12 +291,15 @@ def test_mismatched_corrupt_and_unfinished_stores_are_refused(tmp_path):
     (tmp_path / "junk" / "zarr.json").write_text("{not json")
     with pytest.raises(ValueError, match="not a readable Zarr store|not a parajax sweep store"):
         sweep(spec, tmp_path / "junk", progress=False)
-    # a chunk_done flag overwritten with garbage
+    # a chunk_done flag overwritten with garbage reads as "not done": the
+    # chunk is recomputed by --resume (refused without it)
+    ref = load(store)
     done_dir = store / "chunk_done" / "c"
     flag = next(p for p in done_dir.rglob("*") if p.is_file())
     flag.write_bytes(b"\x07garbage")
-    with pytest.raises(ValueError, match="damaged"):
-        sweep(spec, store, resume=True, progress=False)
+    with pytest.raises(ValueError, match="unfinished.*resume"):
+        sweep(spec, store, progress=False)
+    assert_same(sweep(spec, store, resume=True, workers=1, progress=False).load(), ref)
 
 
 # -- killed and resumed -------------------------------------------------------

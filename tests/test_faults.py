@@ -1,0 +1,506 @@
+"""Sweeps under injected faults: Dask runs of many chunks, damaged chunk
+files, inputs that would exhaust the machine, bad paths and addresses,
+workers that die, concurrent writers, and the far tails of truncated draws."""
+
+import contextlib
+import io
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import parajax as pj
+from parajax._cli import main
+from parajax._sweep import SweepSpec, chunk_params, load_spec, open_sweep, sweep, verify_sweep
+
+HERE = os.path.dirname(__file__)
+ROOT = os.path.dirname(HERE)
+
+# A tiny, fast spec: short t1 and few saved points, one case per chunk for
+# the many-chunk Dask runs.
+RUN = {"t1": 5.0, "n_late": 5}
+
+
+def tiny(n_pitch=4, n_lat=2, chunk_size=2, **extra):
+    spec = {
+        "chunk_size": chunk_size,
+        "run": dict(RUN),
+        "grid": {
+            "pitch_deg": {"start": -40.0, "stop": 40.0, "num": n_pitch},
+            "lateral_deg": {"values": [0.0, 30.0, 10.0][:n_lat]},
+        },
+    }
+    spec.update(extra)
+    return spec
+
+
+def toml(spec) -> str:
+    lines = []
+    for key in ("chunk_size", "seed", "samples"):
+        if key in spec:
+            lines.append(f"{key} = {spec[key]}")
+    for table in ("system", "disturbance", "run"):
+        if spec.get(table):
+            lines.append(f"[{table}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in spec[table].items()]
+    for table in ("grid", "random"):
+        for name, d in spec.get(table, {}).items():
+            lines.append(f"[{table}.{name}]")
+            lines += [f"{k} = {json.dumps(v)}" for k, v in d.items()]
+    return "\n".join(lines) + "\n"
+
+
+def cli(*argv):
+    """Run the CLI in this process: (exit code, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exc:
+            code = exc.code
+    return code, out.getvalue(), err.getvalue()
+
+
+def assert_one_line_error(code, err, match=None):
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    if match:
+        assert match in lines[0], lines[0]
+
+
+def load(store):
+    return xr.open_zarr(store, consolidated=False).load()
+
+
+def assert_same(a, b):
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert a.attrs == b.attrs
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_compilation_cache(tmp_path_factory):
+    """One persistent XLA cache for this process and every worker it starts."""
+    import jax
+
+    path = str(tmp_path_factory.mktemp("xla-cache"))
+    keys = ("JAX_COMPILATION_CACHE_DIR", "PARAJAX_CACHE_DIR")
+    old_env = {k: os.environ.get(k) for k in keys}
+    old_cfg = (
+        jax.config.jax_compilation_cache_dir,
+        jax.config.jax_persistent_cache_min_compile_time_secs,
+    )
+    os.environ.update({k: path for k in keys})
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    yield path
+    for k, v in old_env.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    jax.config.update("jax_compilation_cache_dir", old_cfg[0])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])
+
+
+# -- Dask: every chunk of a many-chunk sweep ----------------------------------
+
+
+@pytest.fixture(scope="module")
+def many_chunks(tmp_path_factory):
+    """A 42-chunk sweep (one case per chunk) and its in-process result."""
+    spec = tiny(n_pitch=14, n_lat=3, chunk_size=1)
+    d = tmp_path_factory.mktemp("many")
+    path = d / "spec.toml"
+    path.write_text(toml(spec))
+    ref = sweep(spec, d / "ref.zarr", workers=1, progress=False).load()
+    assert load_spec(spec).n_chunks == 42
+    return path, ref
+
+
+def test_dask_workers_compute_every_chunk(many_chunks, tmp_path):
+    pytest.importorskip("distributed")
+    path, ref = many_chunks
+    code, out, err = cli(
+        "sweep", path, "--out", tmp_path / "d.zarr", "--dask-workers", 2, "--json", "--no-progress"
+    )
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["chunks_done"] == summary["n_chunks"] == 42
+    assert_same(load(tmp_path / "d.zarr"), ref)
+
+
+def test_dask_scheduler_computes_every_chunk(many_chunks, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    path, ref = many_chunks
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        code, out, err = cli(
+            "sweep",
+            path,
+            "--out",
+            tmp_path / "s.zarr",
+            "--scheduler",
+            cluster.scheduler_address,
+            "--json",
+            "--no-progress",
+        )
+    assert code == 0, err
+    assert json.loads(out)["chunks_done"] == 42
+    assert_same(load(tmp_path / "s.zarr"), ref)
+
+
+# -- damaged finished chunks ----------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished 4-chunk store, its spec file and its data."""
+    d = tmp_path_factory.mktemp("finished")
+    spec = tiny()
+    path = d / "spec.toml"
+    path.write_text(toml(spec))
+    sweep(spec, d / "ref.zarr", workers=1, progress=False)
+    return path, d / "ref.zarr", load(d / "ref.zarr")
+
+
+def _delete(f):
+    os.remove(f)
+
+
+def _truncate(f):
+    data = f.read_bytes()
+    f.write_bytes(data[: len(data) // 2])
+
+
+def _flip(f):
+    data = bytearray(f.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    f.write_bytes(bytes(data))
+
+
+def _garbage(f):
+    f.write_bytes(b"\x00not a zstd frame at all" * 3)
+
+
+@pytest.mark.parametrize("damage", [_delete, _truncate, _flip, _garbage])
+@pytest.mark.parametrize("repair", ["resume", "verify"])
+def test_damaged_chunk_is_detected_and_recomputed(finished, tmp_path, damage, repair):
+    path, ref_store, ref = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    damage(store / "motion" / "c" / "2")
+    if damage is _flip:
+        damage(store / "beta_deg" / "c" / "1")
+    # reading masks the damaged rows with a fill that is no class
+    with pytest.warns(UserWarning, match="fail verification"):
+        ds = open_sweep(store)
+    assert (ds.motion.values[4:6] == -1).all() and int(ds.chunk_done[2]) == 0
+    assert int(pj.class_fractions(ds)["n"][0]) == ref.sizes["case"] - (4 if damage is _flip else 2)
+    # a plain rerun refuses it, naming the remedy
+    code, _, err = cli("sweep", path, "--out", store, "--no-progress")
+    assert_one_line_error(code, err, "fail verification")
+    if repair == "resume":
+        code, out, err = cli("sweep", path, "--out", store, "--resume", "--no-progress", "--json")
+        assert code == 0, err
+        assert json.loads(out)["chunks_done"] == 4
+    else:
+        code, out, err = cli("sweep", "--verify", store, "--json", "--no-progress")
+        assert code == 0, err
+        summary = json.loads(out)
+        assert summary["damaged"] == ([1, 2] if damage is _flip else [2])
+        assert summary["chunks_done"] == 4
+    assert_same(load(store), ref)
+    assert verify_sweep(store)["damaged"] == []
+
+
+def test_unfinished_rows_read_as_no_class(tmp_path):
+    spec = tiny()
+    ds = sweep(spec, tmp_path / "u.zarr", workers=1, progress=False, max_chunks=1).load()
+    assert ds.chunk_done.values.tolist() == [1, 0, 0, 0]
+    assert (ds.motion.values[2:] == -1).all() and (ds.result.values[2:] == -1).all()
+    assert (ds.glide_sign.values[2:] == -128).all()
+    assert np.isnan(ds.beta_deg.values[2:]).all()
+    assert (ds.motion.values[:2] >= 0).all()
+    # the raw store (read without parajax) holds the same fill values
+    raw = load(tmp_path / "u.zarr")
+    assert (raw.motion.values[2:] == -1).all() and (raw.result.values[2:] == -1).all()
+    assert int(pj.class_fractions(ds)["n"][0]) == 2
+
+
+# -- inputs that would exhaust the machine -----------------------------------------
+
+
+def _refused_quickly(tmp_path, spec_path):
+    """Run the CLI on `spec_path` in a child process; (rc, stderr, seconds, peak RSS MiB)."""
+    probe = (
+        "import resource, subprocess, sys, time\n"
+        "t = time.perf_counter()\n"
+        "r = subprocess.run([sys.executable, '-m', 'parajax._cli', 'sweep', sys.argv[1],"
+        " '--out', sys.argv[2]], capture_output=True, text=True, timeout=60)\n"
+        "dt = time.perf_counter() - t\n"
+        "rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024\n"
+        "print(repr((r.returncode, r.stderr, dt, rss)))\n"
+    )
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-c", probe, str(spec_path), str(tmp_path / "x.zarr")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    out = eval(r.stdout.strip())  # noqa: S307 - our own repr
+    assert not (tmp_path / "x.zarr").exists()
+    return out
+
+
+@pytest.mark.parametrize("kind", ["cases", "devzero", "fifo"])
+def test_huge_inputs_refused_fast_and_small(tmp_path, kind):
+    if kind == "cases":
+        spec_path = tmp_path / "big.toml"
+        spec_path.write_text("[grid.pitch_deg]\nstart = 0.0\nstop = 1.0\nnum = 1000000000000\n")
+        match = "num"
+    elif kind == "devzero":
+        spec_path = "/dev/zero"
+        match = "not a regular file"
+    else:
+        spec_path = tmp_path / "fifo.toml"
+        os.mkfifo(spec_path)
+        match = "not a regular file"
+    rc, err, seconds, rss = _refused_quickly(tmp_path, spec_path)
+    assert_one_line_error(rc, err, match)
+    assert seconds < 5.0, seconds
+    assert rss < 300, rss
+
+
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ({"grid": {"pitch_deg": {"start": 0.0, "stop": 1.0, "num": 400_000_000}}}, "case limit"),
+        (
+            {
+                "samples": 4294967295,
+                "random": {"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.6}},
+            },
+            "case limit",
+        ),
+        (
+            {
+                "grid": {
+                    "pitch_deg": {"start": 0.0, "stop": 1.0, "num": 20000},
+                    "lateral_deg": {"start": 0.0, "stop": 1.0, "num": 20000},
+                }
+            },
+            "the limit is 100000000 cases",
+        ),
+        ({"seed": 10**400}, "seed is out of range"),
+        ({"grid": {"pitch_deg": {"values": [10**400]}}}, "out of range"),
+        (
+            {"chunk_size": 1e30, "grid": {"pitch_deg": {"start": 0, "stop": 1, "num": 10**6}}},
+            "chunk_size must be <=",
+        ),
+        (
+            {
+                "chunk_size": 60000,
+                "run": {"n_late": 10**4},
+                "grid": {"pitch_deg": {"start": 0, "stop": 1, "num": 10**6}},
+            },
+            "chunk_size x run.n_late",
+        ),
+    ],
+)
+def test_sizes_are_checked_before_allocation(spec, match):
+    with pytest.raises(ValueError, match=match):
+        SweepSpec(spec)
+
+
+def test_chunk_size_capped_at_case_count():
+    spec = load_spec(tiny(n_pitch=5, n_lat=1, chunk_size=10_000_000))
+    assert spec.chunk_size == 5 and spec.n_chunks == 1
+    spec = load_spec(tiny(n_pitch=5, n_lat=1, chunk_size=1e30))
+    assert spec.chunk_size == 5
+
+
+def test_worker_counts_capped_at_chunks_and_cores(tmp_path, monkeypatch):
+    import parajax._sweep_exec as ex
+
+    seen = {}
+    real = ex.local_results
+
+    def spy(spec_json, todo, workers):
+        seen["workers"] = workers
+        return real(spec_json, todo, 1)
+
+    monkeypatch.setattr(ex, "local_results", spy)
+    sweep(tiny(), tmp_path / "w.zarr", workers=1000, progress=False)
+    assert seen["workers"] == min(4, ex.default_workers())
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("seed = " + "9" * 400 + "\n", "seed is out of range"),
+        ("[grid.pitch_deg]\nvalues = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+        (
+            "chunk_size = 1e30\n[grid.pitch_deg]\nstart = 0.0\nstop = 1.0\nnum = 1000000\n",
+            "chunk_size",
+        ),
+        ("chunk_size = = 3\n", "not valid TOML"),
+    ],
+)
+def test_bad_spec_text_is_one_line(tmp_path, text, match):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr")
+    assert_one_line_error(code, err, match)
+    assert not (tmp_path / "x.zarr").exists()
+
+
+def test_oversized_spec_file_is_refused(tmp_path):
+    path = tmp_path / "huge.toml"
+    with open(path, "wb") as f:
+        f.truncate(64 * 1024 * 1024)  # sparse: costs no disk
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr")
+    assert_one_line_error(code, err, "limit")
+
+
+# -- bad paths and addresses: one line, nothing left behind ------------------------
+
+
+def test_unreachable_scheduler_fails_fast_and_leaves_nothing(finished, tmp_path):
+    pytest.importorskip("distributed")
+    path = finished[0]
+    code, _, err = cli(
+        "sweep", path, "--out", tmp_path / "x.zarr", "--scheduler", "tcp://127.0.0.1:1"
+    )
+    assert_one_line_error(code, err, "cannot connect")
+    assert os.listdir(tmp_path) == []
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--scheduler", "nonsense")
+    assert_one_line_error(code, err, "--scheduler")
+
+
+def test_bad_plot_path_refused_before_running(finished, tmp_path):
+    path = finished[0]
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--plot", "/nonexistent/x.png")
+    assert_one_line_error(code, err, "does not exist")
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--plot", tmp_path / "x.bogus")
+    assert_one_line_error(code, err, "must end in")
+    assert os.listdir(tmp_path) == []
+
+
+def test_bad_out_paths(finished, tmp_path):
+    path = finished[0]
+    code, _, err = cli("sweep", path, "--out", "")
+    assert_one_line_error(code, err, "empty")
+    link = tmp_path / "dangling"
+    link.symlink_to(tmp_path / "nowhere" / "s.zarr")
+    code, _, err = cli("sweep", path, "--out", link)
+    assert_one_line_error(code, err, "dangling")
+    (tmp_path / "file").write_text("x")
+    code, _, err = cli("sweep", path, "--out", tmp_path / "file")
+    assert_one_line_error(code, err, "not a directory")
+    code, _, err = cli("sweep", path, "--out", tmp_path / "no" / "such" / "dir")
+    assert_one_line_error(code, err, "does not exist")
+    assert sorted(os.listdir(tmp_path)) == ["dangling", "file"]
+    assert not any(".creating-" in f for f in os.listdir(os.getcwd()))
+
+
+def test_reordered_grid_axes_named_on_resume(tmp_path):
+    spec = tiny()
+    sweep(spec, tmp_path / "s.zarr", workers=1, progress=False, max_chunks=1)
+    flipped = dict(spec, grid=dict(reversed(list(spec["grid"].items()))))
+    with pytest.raises(ValueError, match=r"differs in: grid \(order: stored \['pitch_deg', "):
+        sweep(flipped, tmp_path / "s.zarr", resume=True, progress=False)
+
+
+def test_second_writer_is_refused(finished, tmp_path):
+    path, ref_store, _ = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import filelock, sys, time\n"
+            "lock = filelock.FileLock(sys.argv[1]); lock.acquire()\n"
+            "print('locked', flush=True); time.sleep(120)\n",
+            f"{store}.lock",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        for argv in (["sweep", path, "--out", store, "--resume"], ["sweep", "--verify", store]):
+            code, _, err = cli(*argv)
+            assert_one_line_error(code, err, "being written by another parajax process")
+    finally:
+        holder.kill()
+        holder.wait()
+    code, _, err = cli("sweep", path, "--out", store, "--resume", "--no-progress")
+    assert code == 0, err
+
+
+# -- local workers that die ---------------------------------------------------------
+
+
+def test_killed_local_worker_is_replaced(finished, tmp_path, monkeypatch):
+    path, _, ref = finished
+    marker = tmp_path / "killed-once"
+    monkeypatch.setenv("PARAJAX_TEST_KILL_WORKER", str(marker))
+    code, out, err = cli(
+        "sweep", path, "--out", tmp_path / "w.zarr", "--workers", 2, "--json", "--no-progress"
+    )
+    assert code == 0, err
+    assert marker.exists(), "no worker was killed"
+    assert json.loads(out)["chunks_done"] == 4
+    assert_same(load(tmp_path / "w.zarr"), ref)
+
+
+def test_worker_that_keeps_dying_is_one_line_and_keeps_finished_chunks(
+    finished, tmp_path, monkeypatch
+):
+    path = finished[0]
+    store = tmp_path / "w.zarr"
+    sweep(tiny(), store, workers=1, progress=False, max_chunks=1)
+    monkeypatch.setenv("PARAJAX_TEST_KILL_WORKER", "always")
+    # one retry instead of MAX_CHUNK_RETRIES: each retry starts a new interpreter
+    monkeypatch.setattr("parajax._sweep_exec.MAX_CHUNK_RETRIES", 1)
+    code, _, err = cli("sweep", path, "--out", store, "--resume", "--workers", 2, "--no-progress")
+    assert_one_line_error(code, err, "died 2 times (last: killed by SIGKILL)")
+    assert load(store).chunk_done.values.tolist() == [1, 0, 0, 0]
+
+
+# -- truncated normal draws in the far tail -------------------------------------------
+
+
+@pytest.mark.parametrize("lo, hi", [(9.0, 10.0), (-40.0, -39.0), (-1.0, 2.0)])
+def test_truncated_normal_tail(lo, hi):
+    from scipy import stats
+
+    spec = load_spec(
+        {
+            "samples": 2000,
+            "chunk_size": 2000,
+            "random": {
+                "pitch_deg": {"dist": "normal", "mean": 0.0, "std": 1.0, "low": lo, "high": hi}
+            },
+        }
+    )
+    z = chunk_params(spec, 0)[0]["pitch_deg"]
+    assert np.all((z >= lo) & (z <= hi))
+    assert np.unique(z).size == z.size
+    # the draws follow the truncated normal (not the bound, not a uniform)
+    assert stats.kstest(z, stats.truncnorm(lo, hi).cdf).pvalue > 1e-4
+    np.testing.assert_allclose(z.mean(), stats.truncnorm.mean(lo, hi), atol=5 * z.std() / 44)
