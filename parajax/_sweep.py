@@ -251,18 +251,25 @@ class SweepSpec:
         if samples > MAX_CASES:
             raise ValueError(f"samples must be <= {MAX_CASES} (the case limit), got {samples}")
 
+        for key in ("system", "disturbance", "run", "grid", "random"):
+            if not isinstance(spec.get(key, {}), Mapping):
+                raise ValueError(f"{key} must be a table, got {_short(spec[key])}")
+        if not isinstance(spec.get("name", ""), str):
+            raise ValueError(f"name must be a string, got {_short(spec['name'])}")
         system = dict(spec.get("system", {}))
         constructor = system.pop("constructor", "preset")
-        if constructor not in SYSTEM_KEYS:
+        if not isinstance(constructor, str) or constructor not in SYSTEM_KEYS:
             raise ValueError(
-                f"system.constructor must be one of {sorted(SYSTEM_KEYS)}, got {constructor!r}"
+                f"system.constructor must be one of {sorted(SYSTEM_KEYS)}, "
+                f"got {_short(constructor)}"
             )
         preset = system.pop("preset", "white-wolf")
         from . import presets
 
-        if preset not in presets.PRESETS:
+        if not isinstance(preset, str) or preset not in presets.PRESETS:
             raise ValueError(
-                f"system.preset: unknown preset {preset!r}; choose one of {sorted(presets.PRESETS)}"
+                f"system.preset: unknown preset {_short(preset)}; "
+                f"choose one of {sorted(presets.PRESETS)}"
             )
         sys_keys = SYSTEM_KEYS[constructor]
         for key, val in system.items():
@@ -341,8 +348,10 @@ class SweepSpec:
                 raise ValueError(f"random.{name} must be a table with a dist key")
             d = dict(d)
             dist = d.pop("dist")
-            if dist not in DISTS:
-                raise ValueError(f"random.{name}.dist must be one of {sorted(DISTS)}, got {dist!r}")
+            if not isinstance(dist, str) or dist not in DISTS:
+                raise ValueError(
+                    f"random.{name}.dist must be one of {sorted(DISTS)}, got {_short(dist)}"
+                )
             need = set(DISTS[dist])
             opt = {"low", "high"} if dist == "normal" else set()
             if not need <= set(d) or not set(d) <= need | opt:
