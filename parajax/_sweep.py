@@ -62,13 +62,16 @@ stores whichever way they were run.
 The store is a Zarr directory holding an xarray Dataset with one row per
 case (dimension ``case``): the inputs, ``motion`` (`Motion` code),
 ``glide_sign``, ``result`` (`Result` code), late amplitudes, beta, gamma-dot,
-alpha range, t_end and the solver step count; ``chunk_done`` (dimension
-``chunk``) says which chunks are finished. Each Zarr chunk of the store is
-exactly one sweep chunk, Zarr's local store writes every chunk file
-atomically (temporary file + rename), and a chunk's ``chunk_done`` flag is
-written only after all of its data: a process killed at any moment leaves
-every flagged chunk complete, and `sweep(..., resume=True)` recomputes only
-the unflagged ones.
+alpha range, t_end and the solver step count; ``chunk_done`` and
+``chunk_digest`` (dimension ``chunk``) say which chunks are finished and
+what their rows hash to. Each Zarr chunk of the store is exactly one sweep
+chunk; a chunk's rows are written first, its digest next and its flag last,
+so a process killed at any moment leaves every flagged chunk complete.
+`sweep(..., resume=True)` and `verify_sweep` check every finished chunk
+against its digest and recompute the unflagged and damaged ones (see
+`parajax._sweep_store`). Sizes are checked from the spec before anything is
+allocated (`MAX_CASES`, `MAX_CHUNK_SIZE`, `MAX_CHUNK_FLOATS`,
+`MAX_STORE_BYTES`; docs/sweeps.md gives the reasons).
 """
 
 from __future__ import annotations
