@@ -814,7 +814,13 @@ def _run_chunks(
             results = local_results(spec_json, todo, min(w, len(todo)))
         try:
             for res in results:
-                _sweep_store.write_chunk(spec, arrays, res)
+                try:
+                    _sweep_store.write_chunk(spec, arrays, res)
+                except OSError as exc:  # disk full, store removed under us, ...
+                    raise SweepError(
+                        f"cannot write chunk {int(res['chunk_index'])} to store {store!r}: "
+                        f"{exc.strerror or exc}; the finished chunks are kept"
+                    ) from None
                 bar.update(int(res["motion"].shape[0]))
         finally:
             close = getattr(results, "close", None)

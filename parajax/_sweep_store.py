@@ -238,7 +238,14 @@ def check_store(spec, path: str, mode: str = "r+"):
             f"is not a readable Zarr store ({type(exc).__name__}: {str(exc)[:200]}); "
             "delete it or choose another --out",
         )
-    if gattrs.get("format") != STORE_FORMAT:
+    fmt = gattrs.get("format")
+    if isinstance(fmt, str) and fmt.startswith("parajax-sweep/") and fmt != STORE_FORMAT:
+        _refuse(
+            path,
+            f"is in the older store format {fmt!r} (this parajax reads and writes "
+            f"{STORE_FORMAT!r}, with chunk digests); rerun the sweep into a new --out",
+        )
+    if fmt != STORE_FORMAT:
         _refuse(
             path,
             f"is not a parajax sweep store (format {gattrs.get('format')!r}, "

@@ -347,6 +347,33 @@ def test_worker_counts_capped_at_chunks_and_cores(tmp_path, monkeypatch):
     assert seen["workers"] == min(4, ex.default_workers())
 
 
+def test_dask_worker_count_capped_at_chunks_and_cores(tmp_path, monkeypatch):
+    import parajax._sweep_exec as ex
+
+    seen = {}
+
+    def refuse(scheduler, n):
+        seen["n"] = n
+        raise ex.SweepError("no cluster in this test")
+
+    monkeypatch.setattr(ex, "dask_connect", refuse)
+    with pytest.raises(ex.SweepError, match="no cluster"):
+        sweep(tiny(), tmp_path / "d.zarr", dask_workers=1000, progress=False)
+    assert seen["n"] == min(4, ex.default_workers())
+    assert not (tmp_path / "d.zarr").exists()
+
+
+def test_old_store_format_is_named(finished, tmp_path):
+    import zarr
+
+    path, ref_store, _ = finished
+    store = tmp_path / "old.zarr"
+    shutil.copytree(ref_store, store)
+    zarr.open_group(store, mode="r+").attrs["format"] = "parajax-sweep/1"
+    code, _, err = cli("sweep", path, "--out", store, "--resume")
+    assert_one_line_error(code, err, "older store format 'parajax-sweep/1'")
+
+
 @pytest.mark.parametrize(
     "text, match",
     [
