@@ -99,6 +99,12 @@ class _ProcessPool:
             tasks.put((a, 0))
 
         def serve(slot):
+            try:
+                serve_chunks(slot)
+            except Exception as exc:  # noqa: BLE001 - e.g. no new process could be started
+                results.put(("failed", f"{type(exc).__name__}: {exc}"))
+
+        def serve_chunks(slot):
             while not self.stopping:
                 try:
                     a, retries = tasks.get_nowait()
@@ -137,6 +143,8 @@ class _ProcessPool:
                     f"chunk {ci}: its worker process died {tries} times (last: "
                     f"{_signal_name(rc)}); the finished chunks are kept, --resume continues"
                 )
+            if status == "failed":
+                raise SweepError(f"the local worker pool failed: {payload}")
             if status == "error":
                 ci, last = payload
                 raise SweepError(f"chunk {ci} failed in a worker process: {last}")
@@ -234,7 +242,12 @@ def local_results(spec_json, todo, workers):
         for ci in todo:
             yield _run_chunk(spec_json, ci)
         return
-    pool = _ProcessPool(workers)
+    try:
+        pool = _ProcessPool(workers)
+    except OSError as exc:
+        raise SweepError(
+            f"cannot start {workers} worker processes: {exc.strerror or exc}"
+        ) from None
     try:
         yield from pool.map_unordered([(spec_json, ci) for ci in todo])
     finally:

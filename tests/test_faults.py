@@ -93,12 +93,13 @@ def shared_compilation_cache(tmp_path_factory):
 
     path = str(tmp_path_factory.mktemp("xla-cache"))
     keys = ("JAX_COMPILATION_CACHE_DIR", "PARAJAX_CACHE_DIR")
-    old_env = {k: os.environ.get(k) for k in keys}
+    old_env = {k: os.environ.get(k) for k in (*keys, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}
     old_cfg = (
         jax.config.jax_compilation_cache_dir,
         jax.config.jax_persistent_cache_min_compile_time_secs,
     )
     os.environ.update({k: path for k in keys})
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     yield path

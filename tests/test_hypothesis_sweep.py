@@ -129,7 +129,7 @@ specs = st.fixed_dictionaries(
     {},
     optional={
         "seed": st.one_of(st.sampled_from([0, 3]), values),
-        "chunk_size": st.one_of(st.sampled_from([2, 2, 2]), values),
+        "chunk_size": st.one_of(st.just(2), values),
         "samples": st.one_of(st.sampled_from([1, 2]), values),
         "system": st.one_of(
             st.just({"preset": "white-wolf", "C_Na": 0.552}),
