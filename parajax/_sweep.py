@@ -493,7 +493,7 @@ def load_spec(spec) -> SweepSpec:
     a device, FIFO, directory or oversized file is refused at once."""
     import tomllib
 
-    from ._files import parse_toml, read_input_text
+    from ._files import InputFileError, parse_toml, read_input_text
 
     if isinstance(spec, SweepSpec):
         return spec
@@ -504,8 +504,12 @@ def load_spec(spec) -> SweepSpec:
         text = read_input_text(path, what="sweep spec")
         try:
             data = parse_toml(text, path=path, what="sweep spec")
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"spec file {path!r} is not valid TOML: {exc}") from None
+        except InputFileError:
+            raise
+        except (tomllib.TOMLDecodeError, ValueError) as exc:
+            # ValueError: e.g. an integer of more digits than Python converts
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"spec file {path!r} is not valid TOML: {msg}") from None
         return SweepSpec(data)
     try:
         return SweepSpec(spec)
