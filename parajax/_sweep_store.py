@@ -330,9 +330,7 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
     )
     block = max(1, _VERIFY_BLOCK_BYTES // max(row_bytes * spec.chunk_size, 1))
     damaged = []
-    finished = np.flatnonzero(done)
-    for j in range(0, finished.size, block):
-        todo = [int(c) for c in finished[j : j + block]]
+    for todo in _runs(np.flatnonzero(done), block):
         a0, b0 = _chunk_rows(spec, todo[0])[0], _chunk_rows(spec, todo[-1])[1]
         bad: set[int] = set()
         data = {}
@@ -361,6 +359,19 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
             if chunk_digest(spec, vals) != int(digests[c]):
                 damaged.append(c)
     return damaged
+
+
+def _runs(chunks, most: int):
+    """Split sorted chunk indices into runs of consecutive ones, at most `most` long
+    (one read per run: a run's rows are contiguous, and its size is bounded)."""
+    run: list[int] = []
+    for c in map(int, chunks):
+        if run and (c != run[-1] + 1 or len(run) == most):
+            yield run
+            run = []
+        run.append(c)
+    if run:
+        yield run
 
 
 class _MaskedChunks:

@@ -533,3 +533,23 @@ def test_truncated_normal_tail(lo, hi):
     # the draws follow the truncated normal (not the bound, not a uniform)
     assert stats.kstest(z, stats.truncnorm(lo, hi).cdf).pvalue > 1e-4
     np.testing.assert_allclose(z.mean(), stats.truncnorm.mean(lo, hi), atol=5 * z.std() / 44)
+
+
+def test_verification_reads_runs_of_finished_chunks(finished, tmp_path):
+    import zarr
+
+    from parajax._sweep_store import _runs
+
+    assert list(_runs([0, 1, 2, 5, 6, 9, 10, 11, 12], 3)) == [[0, 1, 2], [5, 6], [9, 10, 11], [12]]
+    # finished chunks with a gap: the gap is neither read as data nor reported
+    path, ref_store, ref = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    zarr.open_group(store, mode="r+")["chunk_done"][1] = 0
+    _flip(store / "t_end" / "c" / "3")
+    summary = verify_sweep(store)
+    assert summary["checked"] == 3 and summary["damaged"] == [3]
+    assert summary["chunks_done"] == 3
+    code, _, err = cli("sweep", path, "--out", store, "--resume", "--no-progress")
+    assert code == 0, err
+    assert_same(load(store), ref)
