@@ -161,9 +161,12 @@ def run(args) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        fig = plot_basin(ds)
+        from ._figures import save_figure, style
+
         try:
-            fig.savefig(args.plot, dpi=120)
+            with style():
+                fig = plot_basin(ds)
+                save_figure(fig, args.plot)
         except OSError as exc:
             raise CLIError(f"--plot {args.plot!r}: cannot write: {exc.strerror or exc}") from None
         summary["plot"] = args.plot
