@@ -28,6 +28,13 @@ def register(sub) -> None:
     p.add_argument(
         "--t1", type=float, default=600.0, help="classification horizon t* (default 600)"
     )
+    p.add_argument(
+        "--max-t1",
+        type=float,
+        default=None,
+        help="settle option: extend a classification run whose motion has not settled by "
+        "--t1 (horizon doubled) up to this t* (default: classify at --t1)",
+    )
     p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
     p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
     p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
@@ -59,22 +66,32 @@ def run(args) -> int:
         v = getattr(args, name)
         if not math.isfinite(v) or v <= 0:
             raise CLIError(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    if args.max_t1 is not None and not (math.isfinite(args.max_t1) and args.max_t1 >= args.t1):
+        raise CLIError(f"--max-t1 must be a number >= --t1 = {args.t1:g}, got {args.max_t1}")
     if args.steps < 0 or args.directions < 2:
         raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
-        res = minimal_seed(
-            system,
-            args.mode,
-            comps,
-            t1=args.t1,
-            max_deg=args.max_deg,
-            xtol_deg=args.xtol_deg,
-            steps=args.steps,
-            n_directions=args.directions,
-        )
-        out = res.to_dict()
+        try:
+            res = minimal_seed(
+                system,
+                args.mode,
+                comps,
+                t1=args.t1,
+                max_deg=args.max_deg,
+                xtol_deg=args.xtol_deg,
+                steps=args.steps,
+                n_directions=args.directions,
+                max_t1=args.max_t1,
+            )
+        except ValueError as exc:
+            if "transition found" not in str(exc):
+                raise
+            # nothing to report but that: no seed, no norm
+            out = {"found": False, "mode": args.mode, "components": comps, "message": str(exc)}
+        else:
+            out = res.to_dict()
     else:
         direction = _direction(args.direction) or ("-pitch" if args.mode == "pitch" else "lateral")
         try:
@@ -82,10 +99,19 @@ def run(args) -> int:
         except ValueError as exc:
             raise CLIError(str(exc)) from None
         res = find_threshold(
-            system, direction, args.mode, t1=args.t1, max_deg=args.max_deg, xtol_deg=args.xtol_deg
+            system,
+            direction,
+            args.mode,
+            t1=args.t1,
+            max_deg=args.max_deg,
+            xtol_deg=args.xtol_deg,
+            max_t1=args.max_t1,
         )
         out = res.to_dict()
         out["direction_name"] = direction if isinstance(direction, str) else None
+        if out["bracket_deg"] is None:
+            # nothing was bracketed: no bracket to print
+            del out["bracket_deg"]
     if args.json:
         emit_json(out)
     else:

@@ -136,6 +136,31 @@ def _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps):
     return classify(traj, late_fraction=1.0).motion
 
 
+def _classify_settled(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1):
+    """Final motion codes of a flat batch, each member's run extended (the
+    horizon doubled, at most max_t1) while its motion is unsettled."""
+    import equinox as eqx
+    import jax
+    import jax.numpy as jnp
+
+    from ._classify import simulate_until_settled
+
+    y0 = eqx.filter_jit(jax.vmap(_y0))(system, jnp.asarray(s), jnp.asarray(d))
+    run = simulate_until_settled(
+        system,
+        y0,
+        t1,
+        max_t1=max_t1,
+        late_fraction=0.25,  # the window [0.75 t1, t1] of the unextended path
+        n_late=n_late,
+        rtol=rtol,
+        atol=atol,
+        max_steps=max_steps,
+        devices=1 if int(np.shape(s)[0]) <= 64 else None,
+    )
+    return run.summary.motion
+
+
 def _functional_one(system, s, d, T, mode_code, n_late, rtol, atol, max_steps):
     """F_T(s) for one member (see module docs)."""
     import diffrax
@@ -188,17 +213,25 @@ def _make_solvers():
     if not _FAST_CLASSIFY:
 
         @eqx.filter_jit
-        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps):
+        def classify_jitted(system, s, d, t1, n_late, rtol, atol, max_steps):
             return _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps)
+
+        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1=None):
+            if max_t1 is not None and max_t1 > t1:
+                return _classify_settled(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1)
+            return classify_jitted(system, s, d, t1, n_late, rtol, atol, max_steps)
 
         classify_flat = _padded(classify_flat)
     else:
         y0_flat = eqx.filter_jit(jax.vmap(_y0))
         classify_jit = jax.jit(classify, static_argnames=("late_fraction",))
 
-        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps):
-            """Final motion codes at t1: the non-differentiable solves of the
-            search (scan, probes, bisection) on the fast ensemble path."""
+        def classify_flat(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1=None):
+            """Final motion codes at t1 (extended up to max_t1 while unsettled):
+            the non-differentiable solves of the search (scan, probes,
+            bisection) on the fast ensemble path."""
+            if max_t1 is not None and max_t1 > t1:
+                return _classify_settled(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1)
             n = int(np.shape(s)[0])
             ts = np.linspace(0.75 * t1, t1, n_late)
             y0 = y0_flat(system, jnp.asarray(s), jnp.asarray(d))
@@ -313,7 +346,10 @@ class ThresholdResult:
 
     threshold_deg: magnitude s (converted by 180/pi; see module docs);
         NaN where no transition was found up to max_deg.
-    bracket_deg: (lo, hi) of the scan bracket.
+    bracket_deg: (lo, hi) of the scan bracket; NaN where nothing was
+        bracketed (no transition found).
+    found: whether the scan found the target motion up to max_deg.
+    max_deg: the largest magnitude scanned.
     solves: trajectory integrations used (per member).
     newton_steps, bisection_steps: accepted steps of each kind.
     verified: the final motions at threshold -+ xtol_deg are non-target /
@@ -325,6 +361,8 @@ class ThresholdResult:
     mode: str
     direction: dict
     bracket_deg: np.ndarray
+    found: np.ndarray
+    max_deg: float
     solves: np.ndarray
     newton_steps: np.ndarray
     bisection_steps: np.ndarray
@@ -332,11 +370,45 @@ class ThresholdResult:
     method: np.ndarray
     horizon: np.ndarray
 
+    @property
+    def message(self):
+        """One line per member saying what was found (a list for a batch)."""
+        found = np.asarray(self.found)
+        thr = np.asarray(self.threshold_deg)
+
+        def line(f, t):
+            if f:
+                return f"{self.mode} threshold {t:.4g} deg"
+            return f"no {self.mode} transition found up to {self.max_deg:g} deg"
+
+        if found.ndim == 0:
+            return line(bool(found), float(thr))
+        return [line(bool(f), float(t)) for f, t in zip(found.reshape(-1), thr.reshape(-1))]
+
     def to_dict(self):
+        """JSON-ready dict; a member with no transition has threshold_deg and
+        bracket_deg None (nothing was bracketed)."""
+
+        def clean(x):
+            if isinstance(x, list):
+                return [clean(v) for v in x]
+            if isinstance(x, float) and not math.isfinite(x):
+                return None
+            return x
+
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+            out[f.name] = clean(v.tolist()) if isinstance(v, np.ndarray) else v
+        found = np.asarray(self.found)
+        if found.ndim == 0 and not bool(found):
+            out["bracket_deg"] = None
+        elif found.ndim:
+            br = np.asarray(self.bracket_deg).reshape(-1, 2)
+            out["bracket_deg"] = [
+                [float(a), float(b)] if f else None for f, (a, b) in zip(found.reshape(-1), br)
+            ]
+        out["message"] = self.message
         return out
 
 
@@ -356,6 +428,7 @@ def _scan(system_flat, n, d, mode_code, max_deg, n_scan, opts):
             opts["rtol"],
             opts["atol"],
             opts["max_steps"],
+            opts["max_t1"],
         )
     ).reshape(n, n_scan)
     hit = motion == mode_code
@@ -457,6 +530,7 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
                 rtol,
                 atol,
                 opts["max_steps"],
+                opts["max_t1"],
             )
         ).reshape(n, 2)
         counts["solves"] += 2 * todo
@@ -489,6 +563,7 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
                     rtol,
                     atol,
                     opts["max_steps"],
+                    opts["max_t1"],
                 )
             ).reshape(n, 2)
             counts["solves"] += 2 * act
@@ -502,13 +577,19 @@ def _solve_in_bracket(sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter,
     return s, verified, method, horizons, ends
 
 
-def _search_opts(t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, **more):
+def _search_opts(
+    t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, max_t1=None, **more
+):
     """Validate the search arguments shared by the threshold functions and
     return the solve options (ValueError names the bad argument)."""
     checks = [("t1", t1), ("max_deg", max_deg), ("horizon", horizon), ("xtol_deg", xtol_deg)]
     for name, val in checks + list(more.items()):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be a positive number, got {val!r}")
+    if max_t1 is not None and not (
+        isinstance(max_t1, (int, float)) and math.isfinite(max_t1) and max_t1 >= t1
+    ):
+        raise ValueError(f"max_t1 must be a number >= t1 = {t1:g}, got {max_t1!r}")
     if max_deg > 180:
         raise ValueError(f"max_deg must be <= 180, got {max_deg}")
     if int(n_scan) < 2:
@@ -519,6 +600,7 @@ def _search_opts(t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max
         "rtol": rtol,
         "atol": atol,
         "max_steps": int(max_steps),
+        "max_t1": None if max_t1 is None else float(max_t1),
     }
 
 
@@ -537,6 +619,7 @@ def find_threshold(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_steps: int = 200_000,
+    max_t1: float | None = None,
 ) -> ThresholdResult:
     """Smallest disturbance magnitude along `direction` whose final motion is
     a pitching oscillation (``mode="pitch"``) or coning (``mode="coning"``).
@@ -554,9 +637,15 @@ def find_threshold(
         horizon: first horizon T of the smooth functional F_T (doubled on a
             failed verification, at most t1).
         xtol_deg: tolerance on the threshold.
+        max_t1: settle option: a classification run whose motion is still
+            `Motion.unsettled` at t1 is extended (horizon doubled) up to this
+            t*, so a slowly decaying glide or a slowly building coning is
+            classified by what it settles into (default None: classify at t1).
 
     Returns:
-        a `ThresholdResult` (see the module docs for the method).
+        a `ThresholdResult` (see the module docs for the method); where no
+        transition is found up to max_deg, `found` is False, threshold_deg is
+        NaN and there is no bracket (NaN).
     """
 
     mode_code = _check_mode(mode)
@@ -568,7 +657,9 @@ def find_threshold(
         system = _broadcast_system(system, dirs.shape[0])
     else:
         d0 = parse_direction(direction)
-    opts = _search_opts(t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps)
+    opts = _search_opts(
+        t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, max_t1
+    )
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = _flat_system(system, n)
@@ -602,7 +693,11 @@ def find_threshold(
             if multi
             else {c: float(v) for c, v in zip(COMPONENTS, d0)}
         ),
-        bracket_deg=np.degrees(np.stack([lo, hi], -1)).reshape(shape + (2,)),
+        bracket_deg=np.where(found[:, None], np.degrees(np.stack([lo, hi], -1)), np.nan).reshape(
+            shape + (2,)
+        ),
+        found=r(found),
+        max_deg=float(max_deg),
         solves=r(counts["solves"]),
         newton_steps=r(counts["newton"]),
         bisection_steps=r(counts["bisection"]),
@@ -724,6 +819,7 @@ def _warm_brackets(sys_flat, d, mode_code, s0, window, max_s, opts, counts, trie
                 opts["rtol"],
                 opts["atol"],
                 opts["max_steps"],
+                opts["max_t1"],
             )
         ).reshape(n, 2)
         counts["solves"] += 2 * pending
@@ -761,6 +857,7 @@ def threshold_value_and_grad(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_steps: int = 200_000,
+    max_t1: float | None = None,
 ) -> ThresholdGradient:
     """The threshold s* of `find_threshold` and its gradient with respect to
     every parameter of the System, by the implicit function theorem.
@@ -805,7 +902,17 @@ def threshold_value_and_grad(
     mode_code = _check_mode(mode)
     d0 = parse_direction(direction)
     opts = _search_opts(
-        t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, window_deg=window_deg
+        t1,
+        max_deg,
+        horizon,
+        xtol_deg,
+        n_scan,
+        n_late,
+        rtol,
+        atol,
+        max_steps,
+        max_t1,
+        window_deg=window_deg,
     )
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
@@ -1076,6 +1183,7 @@ def minimal_seed(
                 kw.get("rtol", 1e-8),
                 kw.get("atol", 1e-10),
                 kw.get("max_steps", 200_000),
+                kw.get("max_t1"),
             )
         )[0]
     )
