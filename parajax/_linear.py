@@ -495,105 +495,113 @@ def _paper_quartic_printed(system: System):
     return E3p, (K1, K2, K3), r
 
 
-def _verdict(rel: float, printed_digits_tol: float) -> str:
-    return "agrees" if abs(rel) <= printed_digits_tol else "differs"
+STABILITY_SECTION = "glide-point stability (Eqs. 18-30)"
 
 
 def paper_comparison() -> list[dict]:
-    """Rows of the Must-show-3 table: the paper's printed values beside parajax's.
+    """The paper's printed glide-point stability numbers beside parajax's.
 
-    Each row is a dict with keys name, paper, parajax, rel_diff, verdict,
-    note. `verdict` is "agrees" when the relative difference is within the
-    rounding of the printed value (half a unit in its last digit, plus 0.5 %
-    for the paper's hand/1968-computer arithmetic), else "differs" (the note
-    then points to docs/errata.md).
+    Returns report rows (`parajax._verdict.report_row`: keys section, name,
+    paper, paper_value, parajax, unit, rel_diff, printed_formula, verdict,
+    link, note), graded by the one verdict function of the report.
     """
     from . import presets
+    from ._verdict import UNEXPLAINED, report_row
 
     rows = []
 
-    def add(name, paper, ours, last_digit, note):
-        rel = (ours - paper) / abs(paper)
-        tol = 0.5 * last_digit / abs(paper) + 0.005
-        rows.append(
-            dict(
-                name=name,
-                paper=paper,
-                parajax=float(ours),
-                rel_diff=float(rel),
-                verdict=_verdict(rel, tol),
-                note=note,
-            )
-        )
+    def add(name, paper, ours, unit, note, **kw):
+        rows.append(report_row(STABILITY_SECTION, name, paper, float(ours), unit, note, **kw))
 
     base = presets.white_wolf(0.552)
+    E3p, _, printed_root = _paper_quartic_printed(base)
     add(
-        "C_Na(min), basic system, Eq. 24",
-        0.352,
+        "minimum normal-force slope C_Nα(min), basic system, Eq. 24",
+        "0.352",
         float(cna_min(base)),
-        0.001,
-        "quartic boundary with C_Ta = -0.1, alpha0 = 25 deg, corrected E3 and K2 (errata 1-2); "
-        "rounds to 0.353; the printed E3/K2 would give 0.520",
+        "1/rad",
+        "quartic boundary with C_Tα = −0.1 and the corrected E3 and K2 (errata 1-2): 0.3529 "
+        "rounds to 0.353. Likely reason: the paper states one value for Eqs. 24 and 29, and "
+        "the two differ only in the fourth digit (finding 6); the printed E3 and K2 would give "
+        f"{float(printed_root):.3f}, so the printed 0.352 does not come from them",
+        link="docs/errata.md#erratum-2-k2-in-eq-23",
     )
     add(
-        "C_Na(min), basic system, Eq. 29",
-        0.352,
+        "minimum normal-force slope C_Nα(min), basic system, Eq. 29",
+        "0.352",
         float(cna_min_conservative(base)),
-        0.001,
-        "conservative cubic boundary",
+        "1/rad",
+        "conservative cubic boundary (C_Tα = 0), bracket as corrected in erratum 4",
     )
     lin = linearize(base)
     add(
-        "damping rate, Eq. 18 (C_Na = 0.552)",
-        0.0478,
+        "damping rate of the pitching mode, quartic Eq. 18 (C_Nα = 0.552)",
+        "0.0478",
         float(lin.dominant_damping),
-        0.0001,
-        "-Re of the least-damped quartic root; Jacobian and a simulated 1 deg response give "
-        "the same; no misprint tried reproduces 0.0478 (errata, E5)",
+        "1",
+        "−Re of the least-damped root of the derived quartic; the autodiff Jacobian and a fit "
+        "of a simulated 1° response give the same 0.0565. Tried: the printed E3, the printed "
+        "Eq. 14, Eq. 14 with +sin α0 D, C_Tα = 0, +0.1, −0.2, C_Nα = 0.52; none gives both "
+        "0.0478 and 13.03 (errata, finding 5)",
+        otherwise=UNEXPLAINED,
+        link="docs/errata.md#finding-5-not-a-misprint-we-can-identify-the-damping-rate-from-eq-18",
     )
     add(
-        "period T*, Eq. 18 (C_Na = 0.552)",
-        13.03,
+        "period T* of the pitching mode, quartic Eq. 18 (C_Nα = 0.552)",
+        "13.03",
         float(lin.dominant_period),
-        0.01,
-        "2 pi/Im of the least-damped quartic root",
+        "1",
+        "2π/Im of the least-damped quartic root. Likely reason: the same unexplained slip as "
+        "the printed damping rate 0.0478 of this root (errata, finding 5), which moves the "
+        "period much less",
+        link="docs/errata.md#finding-5-not-a-misprint-we-can-identify-the-damping-rate-from-eq-18",
     )
     cub = cubic_roots(base)
     lam = cub[jnp.argmax(cub.real + 1e-12 * jnp.sign(cub.imag))]
     add(
-        "damping rate, Eq. 28 (C_Na = 0.552)",
-        0.0518,
+        "damping rate of the pitching mode, cubic Eq. 28 (C_Nα = 0.552)",
+        "0.0518",
         float(-lam.real),
-        0.0001,
-        "-Re of the complex cubic root",
+        "1",
+        "−Re of the complex cubic root",
     )
     add(
-        "period T*, Eq. 28 (C_Na = 0.552)",
-        12.87,
+        "period T* of the pitching mode, cubic Eq. 28 (C_Nα = 0.552)",
+        "12.87",
         float(2 * math.pi / abs(float(lam.imag))),
-        0.01,
-        "2 pi/Im of the complex cubic root",
+        "1",
+        "2π/Im of the complex cubic root. Likely reason: 12.8647 sits next to the rounding "
+        "boundary (0.04 % off), within the arithmetic precision of a 1968 hand or machine "
+        "computation; the damping of the same root agrees to all printed digits",
     )
     add(
-        "lateral period T*, Eq. 30",
-        35.2,
+        "period T* of the lateral oscillation, Eq. 30",
+        "35.2",
         float(lateral_period(base)),
-        0.1,
-        "2 pi (2 i (1 + r_c)/(C_T0 r_ch))^(1/2)",
+        "1",
+        "2π (2 i (1 + r_c)/(C_T0 r_ch))^(1/2)",
     )
     from ._aero import PolynomialAero
 
-    sand = [
-        System(k, i, rc, rch, 0.8, PolynomialAero(math.radians(19.0), 0.2, 0.0))
-        for (k, i, rc, rch) in SAND_TABLE1.values()
-    ]
-    for alt, s in zip(SAND_TABLE1, sand):
+    sand = {
+        alt: System(k, i, rc, rch, 0.8, PolynomialAero(math.radians(19.0), 0.2, 0.0))
+        for alt, (k, i, rc, rch) in SAND_TABLE1.items()
+    }
+    values = {alt: float(cna_min_conservative(s)) for alt, s in sand.items()}
+    spread = ", ".join(f"{v:.4f}" for v in values.values())
+    for alt in sand:
         add(
-            f"SAND C_Na(min), Eq. 29, {alt} ft",
-            0.045,
-            float(cna_min_conservative(s)),
-            0.001,
-            "Table 1 with C_T0 = 0.8; the paper quotes one rounded value for all three "
-            "altitudes, which span 0.042-0.046 (errata, E7)",
+            f"SAND minimum normal-force slope C_Nα(min), Eq. 29, {alt:,} ft",
+            "0.045",
+            values[alt],
+            "1/rad",
+            'Table 1 with C_T0 = 0.8. The paper quotes one value, 0.045, "for all three '
+            f'altitudes"; Eq. 29 gives {spread} at 180,600, 143,300 and 121,800 ft (0.046, '
+            "0.044, 0.042 to the printed precision). Tried: Table 1 as printed, Eq. 29 with the "
+            "corrected bracket (erratum 4), Eq. 24 with C_Tα = 0 (the same boundary); 0.045 is "
+            "close to their mean, but the paper does not say how it got one value. The "
+            "conclusion (glide-stable at C_Nα = 0.2) stands (errata, finding 7)",
+            otherwise=UNEXPLAINED,
+            link="docs/errata.md#finding-7-sand-c_nαmin-from-table-1",
         )
     return rows
