@@ -587,54 +587,91 @@ PAPER_TABLE2 = {
 }
 
 
-def _verdict(rel: float, tol: float) -> str:
-    """'agrees' within the paper's printing precision `tol`, 'close' within
-    1 %, else 'differs'."""
-    if not math.isfinite(rel):
-        return "no value"
-    if rel <= tol:
-        return "agrees"
-    return "close (<1 %)" if rel <= 0.01 else "differs"
+CONING_SECTION = "coning (Eqs. 33-38)"
 
 
 def paper_comparison() -> list[dict]:
     """The paper's printed coning numbers for Eq. 31 beside parajax's.
 
-    Returns a list of dicts with keys name, paper, parajax, rel_diff, verdict,
-    note. The verdict is 'agrees' when the difference is inside the paper's
-    printing precision (half a unit of its last digit), 'close (<1 %)'
-    within 1 %, otherwise 'differs'.
+    Returns report rows (`parajax._verdict.report_row`), graded by the one
+    verdict function of the report. a and b do not depend on C_Na, so they
+    are listed once.
     """
     from . import presets
+    from ._verdict import report_row
 
+    sim = "the simulated run of Fig. {fig} settles on the same value (to 1e-4, tested)"
     rows = []
-    for C_Na, printed in PAPER_ETA31.items():
+    base = presets.white_wolf(C_Na=0.552)
+    sol = coning(base)
+    pa, pb = (float(x) for x in printed_coefficients(base))
+    for key, value, printed, name, note in (
+        (
+            "a",
+            float(sol.a),
+            "0.99",
+            "coefficient a of Eq. 35 (basic system, any C_Nα)",
+            f"a = b − 1 as derived; the printed formula gives {pa:.4f} too, since k = i here",
+        ),
+        (
+            "b",
+            float(sol.b),
+            "1.99",
+            "coefficient b of Eq. 35 (basic system, any C_Nα)",
+            f"the printed formula gives {pb:.4f} too, since k = i here",
+        ),
+    ):
+        rows.append(report_row(CONING_SECTION, name, printed, value, "1", note))
+    for C_Na, fig in ((0.552, 8), (0.152, 9)):
         system = presets.white_wolf(C_Na=C_Na)
         sol = coning(system)
-        pa, pb = (float(x) for x in printed_coefficients(system))
-        label = f"Eq. 31, C_Na = {C_Na}"
-        ours = {
-            "a": (float(sol.a), 0.005, f"a = b - 1 as derived; the printed formula gives {pa:.4f}"),
-            "b": (float(sol.b), 0.005, f"the printed formula gives {pb:.4f} (equal: k = i here)"),
-            "beta_deg": (math.degrees(float(sol.beta)), 0.05, "root of Eq. 35"),
-            "Vc": (float(sol.Vc), 0.0005, "Eq. 36"),
-            "gamma_dot": (float(sol.gamma_dot), 0.0005, "Eq. 37"),
-        }
-        for key, (value, half_unit, note) in ours.items():
-            if key not in printed:
-                continue
-            paper = printed[key]
-            rel = abs(value - paper) / abs(paper)
-            rows.append(
-                {
-                    "name": f"{label}: {key}",
-                    "paper": paper,
-                    "parajax": value,
-                    "rel_diff": rel,
-                    "verdict": _verdict(rel, half_unit / abs(paper)),
-                    "note": note,
-                }
+        printed = PAPER_ETA31[C_Na]
+        beta = math.degrees(float(sol.beta))
+        gd = float(sol.gamma_dot)
+        cosb = math.cos(math.radians(float(printed["beta_deg"])))
+        k, r_c, C_T0 = float(system.k), float(system.r_c), float(system.C_T0)
+        # Eq. 37 at the paper's own beta (gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2 k cos beta))
+        gd_at_paper_beta = math.sqrt((1 + r_c) * C_T0 * float(sol.a / sol.b) / (2 * k * cosb))
+        label = f"C_Nα = {C_Na}"
+        beta_note = "root of Eq. 35; " + sim.format(fig=fig)
+        if C_Na == 0.152:
+            beta_note += (
+                ". Likely reason: the paper solved Eq. 35 graphically (its Fig. 11) and read "
+                "the crossing about 0.25° low"
             )
+        rows.append(
+            report_row(
+                CONING_SECTION,
+                f"coning angle β, {label}",
+                str(printed["beta_deg"]),
+                beta,
+                "deg",
+                beta_note,
+            )
+        )
+        if "Vc" in printed:
+            rows.append(
+                report_row(
+                    CONING_SECTION,
+                    f"canopy speed V_c* in coning, {label}",
+                    str(printed["Vc"]),
+                    float(sol.Vc),
+                    "1",
+                    "Eq. 36",
+                )
+            )
+        rows.append(
+            report_row(
+                CONING_SECTION,
+                f"coning rate γ̇, {label}",
+                str(printed["gamma_dot"]),
+                gd,
+                "1",
+                f"Eq. 37; {sim.format(fig=fig)}. Likely reason: arithmetic of the paper's "
+                f"Eq. 37, since with the paper's own β = {printed['beta_deg']}° Eq. 37 gives "
+                f"{gd_at_paper_beta:.4f}, so rounding β does not explain it",
+            )
+        )
     return rows
 
 
@@ -661,6 +698,35 @@ def _sand_dimensional(altitude_ft: float, system: System) -> dict:
     return {"rho": rho, "L_ft": L / ft, "V0_ft_s": V0 / ft, "V0_over_L": V0 / L}
 
 
+def _eq35_root_numpy(system: System, a: float, b: float) -> float:
+    """The largest root above alpha0 of C_T/C_N = a tan(beta) + b cot(beta)
+    (Eq. 35) for given a, b (e.g. the printed ones), by a grid and
+    bisection in float64; NaN if there is none."""
+    a0 = float(system.alpha0)
+    grid = np.linspace(a0 + 1e-4, math.pi / 2 - 1e-4, 2001)
+
+    def f(x):
+        x = np.asarray(x, dtype=float)
+        CN = np.asarray(system.aero.C_N(jnp.asarray(x)))
+        CT = float(system.C_T0) + np.asarray(system.aero.delta_C_T(jnp.asarray(x)))
+        return CT / CN - a * np.tan(x) - b / np.tan(x)
+
+    v = f(grid)
+    idx = np.flatnonzero(np.sign(v[:-1]) * np.sign(v[1:]) < 0)
+    if idx.size == 0:
+        return float("nan")
+    lo, hi = grid[idx[-1]], grid[idx[-1] + 1]
+    flo = float(f(lo))
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fm = float(f(mid))
+        if np.sign(fm) == np.sign(flo):
+            lo, flo = mid, fm
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
     """Reproduce Table 2 (SAND coning) beside the paper's values.
 
@@ -673,7 +739,9 @@ def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
     parajax's beta, gamma-dot, Vc*, the dimensional rate (rev/s), the derived
     rho, L, V0, V0/L, and two curve-independent checks: the gamma-dot that
     Eq. 37 gives at the *paper's* beta with the derived a/b and with the
-    printed a/b (at a root of Eq. 35, gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2k cos beta)).
+    printed a/b (at a root of Eq. 35, gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2k cos beta)),
+    the rate that the printed a/b give at the paper's beta, and the beta that
+    Eq. 35 gives with the printed a/b and the presets' curves.
     """
     from . import presets
 
@@ -694,9 +762,13 @@ def sand_table2(C_Ta: float | None = None, **aero_overrides) -> list[dict]:
         gd_scale = (1.0 + r_c) * C_T0 / (2.0 * k * cosb)
 
         gd = float(sol.gamma_dot)
+        beta_pr = _eq35_root_numpy(system, pa, pb)
+        gd_pr_paper = math.sqrt(gd_scale * pa / pb)
         rows.append(
             {
                 "altitude_ft": alt,
+                "beta_printed_deg": math.degrees(beta_pr),
+                "rps_at_paper_beta_printed": gd_pr_paper * dim["V0_over_L"] / (2.0 * math.pi),
                 "paper_beta_deg": paper["beta_deg"],
                 "beta_deg": math.degrees(float(sol.beta)),
                 "paper_gamma_dot": paper["gamma_dot"],

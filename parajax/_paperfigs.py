@@ -15,8 +15,9 @@ from . import presets
 from ._classify import Motion, classify
 from ._simulate import simulate
 from ._state import disturb
+from ._verdict import report_row
 
-DOC = "docs/large-disturbance.md"
+SECTION = "large disturbances (Figs. 6-9)"
 
 
 def _plt():
@@ -174,110 +175,80 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
     def motion(n):
         return Motion(int(np.asarray(summ.motion)[ix[n]])).name
 
+    def peaks(n, t_lo, t_hi):
+        """|theta| peaks (deg) between t_lo and t_hi, as 'value (t*)'."""
+        x = np.abs(th[ix[n]])
+        k = np.where((x[1:-1] >= x[:-2]) & (x[1:-1] > x[2:]))[0] + 1
+        k = k[(ts[k] >= t_lo) & (ts[k] <= t_hi)]
+        return ", ".join(f"{x[j]:.1f}° ({ts[j]:.0f})" for j in k)
+
     rows = []
 
-    def row(name, paper, value, unit, note, tol=0.01):
-        rel = abs(value - paper) / abs(paper)
-        rows.append(
-            {
-                "section": "large-disturbance",
-                "name": name,
-                "paper": paper,
-                "parajax": value,
-                "unit": unit,
-                "rel_diff": rel,
-                "verdict": "reproduced" if rel <= tol else "differs: see errata",
-                "link": None if rel <= tol else DOC,
-                "note": note,
-            }
-        )
+    def row(name, printed, value, unit, note, **kw):
+        rows.append(report_row(SECTION, name, printed, value, unit, note, **kw))
 
-    j40 = ix["stable_lateral_40"]
-    Vc40 = float(np.asarray(traj.Vc)[j40][-1])
+    # beta, gamma-dot and Vc* of these runs are the coning rows (Eqs. 35-37),
+    # which say that the simulations land on them; listed once there.
     row(
-        "Fig. 8, 40° lateral: coning angle beta",
-        38.7,
-        math.degrees(g("coning_angle", "stable_lateral_40")),
-        "deg",
-        f"final motion: {motion('stable_lateral_40')}",
-    )
-    row(
-        "Fig. 8, 40° lateral: theta amplitude",
-        38.7,
+        "pitch and roll amplitudes of the 40° lateral run (Fig. 8)",
+        "38.7",
         math.degrees(g("pitch_amplitude", "stable_lateral_40")),
         "deg",
-        "late (max-min)/2 of theta",
-    )
-    row(
-        "Fig. 8, 40° lateral: phi amplitude",
-        38.7,
-        math.degrees(g("lateral_amplitude", "stable_lateral_40")),
-        "deg",
-        "late (max-min)/2 of phi (the paper: equal to the theta amplitude)",
-    )
-    row("Fig. 8, 40° lateral: canopy speed Vc*", 1.038, Vc40, "-", "at t* end")
-    row(
-        "Fig. 8, 40° lateral: coning rate gamma-dot",
-        0.493,
-        abs(g("coning_rate", "stable_lateral_40")),
-        "-",
-        "late mean |d gamma/dt*|",
+        "late (max − min)/2 of θ; that of φ is "
+        f"{math.degrees(g('lateral_amplitude', 'stable_lateral_40')):.3f}°; final motion "
+        f"{motion('stable_lateral_40')}",
     )
     j1 = ix["stable_lateral_1"]
     row(
-        "Fig. 8, 1° lateral: period T*",
-        35.2,
+        "period T* of the simulated 1° lateral oscillation (Fig. 8)",
+        "35.2",
         _lateral_period(ts, ph[j1]),
-        "-",
-        "mean period of phi zero crossings (simulated)",
-    )
-    row(
-        "Fig. 9, unstable 1° lateral: coning angle beta",
-        58.6,
-        math.degrees(g("coning_angle", "unstable_lateral_1")),
-        "deg",
-        f"final motion: {motion('unstable_lateral_1')}",
-    )
-    row(
-        "Fig. 9, unstable 1° lateral: coning rate gamma-dot",
-        0.606,
-        abs(g("coning_rate", "unstable_lateral_1")),
-        "-",
-        "late mean |d gamma/dt*|",
+        "1",
+        "mean period of the zero crossings of φ. Likely reason: the paper prints the linear "
+        "period of Eq. 30 (35.22, reproduced above); at 1° the nonlinear oscillation is 0.3 % "
+        "slower (at 0.01° the simulation gives 35.22)",
     )
     ju = ix["unstable_lateral_1"]
     row(
-        "Fig. 9, unstable 1° lateral: induced theta'",
-        0.02,
+        "induced pitch θ′ at the start of the unstable 1° lateral run (Fig. 9)",
+        "0.02",
         _first_peak(np.abs(th[ju])),
         "deg",
-        "first local maximum of |theta| (the seed of the build-up); "
-        "the paper does not say where it reads 0.02°",
-        tol=0.25,
+        "read as the first local maximum of |θ| (the seed of the build-up, t* < 10); the "
+        "paper reads 0.02° off its Fig. 9 without saying where; |θ| then grows to about 2° "
+        f"by t* = 80; final motion {motion('unstable_lateral_1')}",
+        source="figure",
     )
     row(
-        "Fig. 6, 20° pitch: pitching amplitude",
-        32.0,
+        "amplitude of the pitching oscillation after a 20° pitch (Fig. 6)",
+        "32",
         math.degrees(g("pitch_amplitude", "stable_pitch_-20")),
         "deg",
-        f"our -20° (alpha0 + 20° at t*=0) case, final motion {motion('stable_pitch_-20')}; "
-        f"+20° ends in {motion('stable_pitch_+20')}",
-        tol=0.03,
+        "parajax: late (max − min)/2 of θ of the −20° case (α0 + 20° at t* = 0), final motion "
+        f"{motion('stable_pitch_-20')} (+20° ends in {motion('stable_pitch_+20')}). The "
+        "oscillation grows for about 150 time units: |θ| peaks "
+        f"{peaks('stable_pitch_-20', 5, 60)}; the paper's ±32° matches the cycles near "
+        "t* = 30-40, so we read Fig. 6 as ending before the oscillation settles",
+        source="figure",
     )
     row(
-        "Fig. 6, 20° pitch: alpha amplitude",
-        32.0,
+        "amplitude of α in the pitching oscillation after a 20° pitch (Fig. 6)",
+        "32",
         math.degrees(g("alpha_max", "stable_pitch_-20")),
         "deg",
-        "late max alpha of the -20° case (alpha >= 0 by Eq. 8)",
-        tol=0.03,
+        "parajax: late maximum of α (α ≥ 0 by Eq. 8) of the −20° case, in the settled "
+        "oscillation; the paper's ±32° is read off the same still-growing part of Fig. 6 "
+        "as its θ amplitude",
+        source="figure",
     )
     row(
-        "Fig. 7, unstable 1° pitch: pitching amplitude",
-        65.0,
+        "amplitude of the pitching oscillation of the unstable system after 1° (Fig. 7)",
+        "65",
         math.degrees(g("pitch_amplitude", "unstable_pitch_1")),
         "deg",
-        f"final motion {motion('unstable_pitch_1')}",
-        tol=0.03,
+        f"parajax: late (max − min)/2 of θ, final motion {motion('unstable_pitch_1')}; "
+        f"|θ| peaks {peaks('unstable_pitch_1', 135, 200)}: 65° is passed while the motion "
+        "still grows; we read the paper's 65° as taken off Fig. 7 before it settled",
+        source="figure",
     )
     return files, rows

@@ -1,7 +1,8 @@
 """`parajax reproduce`: regenerate the paper's figures and tables, and a report.
 
-Each step writes its files and returns comparison rows (dicts with keys
-section, name, paper, parajax, unit, rel_diff, verdict, link, note). After
+Each step writes its files and returns report rows (`parajax._verdict.report_row`:
+section, name, paper as printed, parajax, unit, rel_diff, printed_formula,
+verdict, link, note), each graded by the one verdict function there. After
 every step `report.json` is rewritten, so an interrupted run keeps what it
 finished; `report.md` is written at the end from the same rows.
 """
@@ -14,9 +15,10 @@ import os
 import time
 from collections.abc import Callable
 
+from ._verdict import COMPARED, LISTED, MEANINGS, UNEXPLAINED, VERDICTS, report_row
 from ._version import __version__
 
-VERDICTS = ("reproduced", "differs: see errata", "not reproducible: missing data")
+CONING_DOC = "docs/coning.md#table-2-with-the-printed-a-and-b"
 
 
 def _step_fig2(out):
@@ -31,40 +33,11 @@ def _step_large(out):
     return figs_6_to_9(out)
 
 
-def _as_report_rows(rows, section, link, unit=""):
-    """Map a module's comparison rows onto the report's three verdicts.
-
-    The modules grade a row 'agrees' (inside the paper's printing precision)
-    or 'close (<1 %)', both reported as reproduced; anything else differs
-    and links to the page that explains it.
-    """
-    out = []
-    for r in rows:
-        ok = r["verdict"] in ("agrees", "close (<1 %)")
-        rel = r.get("rel_diff")
-        out.append(
-            {
-                "section": section,
-                "name": r["name"],
-                "paper": r["paper"],
-                "parajax": r["parajax"],
-                "unit": r.get("unit", unit),
-                "rel_diff": abs(rel) if rel is not None else None,
-                "verdict": "reproduced" if ok else "differs: see errata",
-                "link": None if ok else link,
-                "note": r.get("note", ""),
-            }
-        )
-    return out
-
-
 def _step_charts(out):
     from ._charts import write_charts
     from ._linear import paper_comparison
 
-    files = write_charts(out)
-    rows = _as_report_rows(paper_comparison(), "glide-point stability", "docs/errata.md")
-    return files, rows
+    return write_charts(out), paper_comparison()
 
 
 def _write_table(path_base, header, rows):
@@ -81,90 +54,155 @@ def _write_table(path_base, header, rows):
     return [path_base + ".csv", path_base + ".md"]
 
 
+#: Table 1 of the paper exactly as printed: altitude (ft) -> k, i, r_c, r_ch
+TABLE1_PRINTED = {
+    180600: ("198", "11.0", "0.051", "0.0006"),
+    143300: ("49.8", "2.76", "0.052", "0.0023"),
+    121800: ("20.0", "1.11", "0.057", "0.0066"),
+}
+TABLE1_NAMES = {
+    "k": "mass parameter k",
+    "i": "inertia parameter i",
+    "r_c": "canopy-mass ratio r_c",
+    "r_ch": "hydrodynamic-mass ratio r_ch",
+}
+#: Table 2 exactly as printed: altitude -> beta deg, gamma-dot, theoretical rps, observed rps
+TABLE2_PRINTED = {
+    180600: ("39.3", "0.0352", "0.105", "0.10"),
+    143300: ("39.0", "0.0702", "0.110", "0.12"),
+    121800: ("38.5", "0.114", "0.115", "0.22"),
+}
+
+
 def _step_coning(out):
     from . import presets
     from ._coning import paper_comparison, plot_fig11, sand_table2
 
     files = [plot_fig11(os.path.join(out, "fig11.png"))]
-    rows = _as_report_rows(paper_comparison(), "coning (Eqs. 33-38)", "docs/coning.md")
+    rows = paper_comparison()
 
     # Table 1: the SAND input data, as used by the presets.
     t1 = []
+    sec1 = "SAND Table 1 (input data)"
     for alt in (180600, 143300, 121800):
         s = presets.get(f"sand-{alt}")
         t1.append([alt, float(s.k), float(s.i), float(s.r_c), float(s.r_ch)])
-        for key, val in zip(("k", "i", "r_c", "r_ch"), t1[-1][1:]):
+        for key, printed in zip(("k", "i", "r_c", "r_ch"), TABLE1_PRINTED[alt]):
+            used = float(getattr(s, key))
             rows.append(
-                {
-                    "section": "SAND Table 1 (input data)",
-                    "name": f"Table 1, {alt} ft: {key}",
-                    "paper": val,
-                    "parajax": None,
-                    "unit": "-",
-                    "rel_diff": None,
-                    "verdict": "not reproducible: missing data",
-                    "link": "docs/coning.md",
-                    "note": "input to the model; recomputing it needs the canopy mass, "
-                    "apparent mass and line length, which the paper does not give",
-                }
+                report_row(
+                    sec1,
+                    f"{TABLE1_NAMES[key]}, {alt:,} ft",
+                    printed,
+                    None,
+                    "1",
+                    f"used as given by the preset sand-{alt} ({used:g}); recomputing it needs the "
+                    "canopy mass, apparent mass and line length, which the paper does not give",
+                    source="input",
+                )
             )
     files += _write_table(os.path.join(out, "table1"), ["altitude_ft", "k", "i", "r_c", "r_ch"], t1)
 
     # Table 2: SAND coning, derived coning theory beside the paper.
     t2 = []
+    sec2 = "SAND Table 2 (coning)"
+    assume = (
+        "C_Tα = −0.1 is parajax's assumption (the paper gives no SAND C_T curve; presets.SAND_C_TA)"
+    )
+    beta_printed_04 = {r["altitude_ft"]: r["beta_printed_deg"] for r in sand_table2(C_Ta=-0.4)}
     for r in sand_table2():
         alt = r["altitude_ft"]
+        pb, pg, prps, pobs = TABLE2_PRINTED[alt]
         t2.append(
             [
                 alt,
                 r["beta_deg"],
                 r["paper_beta_deg"],
+                r["beta_printed_deg"],
                 r["gamma_dot"],
                 r["paper_gamma_dot"],
+                r["gamma_dot_at_paper_beta_printed"],
                 r["rps"],
                 r["paper_rps"],
+                r["rps_at_paper_beta_printed"],
                 r["observed_rps"],
                 r["V0_over_L"],
             ]
         )
-        for key, ours, paper, unit in (
-            ("beta", r["beta_deg"], r["paper_beta_deg"], "deg"),
-            ("gamma-dot", r["gamma_dot"], r["paper_gamma_dot"], "-"),
-            ("theoretical rate", r["rps"], r["paper_rps"], "rev/s"),
-            ("observed rate (flight data) vs parajax", r["rps"], r["observed_rps"], "rev/s"),
-        ):
-            rel = abs(ours - paper) / abs(paper)
-            ok = rel <= 0.01 if key != "observed rate (flight data) vs parajax" else rel <= 0.1
-            rows.append(
-                {
-                    "section": "SAND Table 2 (coning)",
-                    "name": f"Table 2, {alt} ft: {key}",
-                    "paper": paper,
-                    "parajax": ours,
-                    "unit": unit,
-                    "rel_diff": rel,
-                    "verdict": "reproduced" if ok else "differs: see errata",
-                    "link": None if ok else "docs/coning.md",
-                    "note": f"a = {r['a']:.3g}, b = {r['b']:.3g} (derived); printed formulas "
-                    f"give a = {r['a_printed']:.3g}, b = {r['b_printed']:.3g}; "
-                    f"V0/L = {r['V0_over_L']:.3g} 1/s (derived, see docs/coning.md)",
-                }
-            )
-    # The flight observation quoted in the text: "coned continuously at beta ~ 40 deg".
-    for r in sand_table2():
-        rel = abs(r["beta_deg"] - 40.0) / 40.0
+        coeffs = (
+            f"derived a = {r['a']:.3g}, b = {r['b']:.3g}; printed a = {r['a_printed']:.3g}, "
+            f"b = {r['b_printed']:.3g}"
+        )
         rows.append(
-            {
-                "section": "SAND Table 2 (coning)",
-                "name": f"observed coning angle ~40° (flight) vs parajax, {r['altitude_ft']} ft",
-                "paper": 40.0,
-                "parajax": r["beta_deg"],
-                "unit": "deg",
-                "rel_diff": rel,
-                "verdict": "reproduced" if rel <= 0.1 else "differs: see errata",
-                "link": None if rel <= 0.1 else "docs/coning.md",
-                "note": "flight data quoted to one figure; 10 % tolerance",
-            }
+            report_row(
+                sec2,
+                f"coning angle β, {alt:,} ft",
+                pb,
+                r["beta_deg"],
+                "deg",
+                f"root of Eq. 35 with the {coeffs}; {assume}. Tried: the printed a, b give "
+                f"{r['beta_printed_deg']:.1f}° (printed-formula column), "
+                f"{beta_printed_04[alt]:.1f}° with C_Tα = −0.4; neither the derived nor the "
+                "printed coefficients give the paper's β with any curve we could build from "
+                "the paper's data",
+                otherwise=UNEXPLAINED,
+                link=CONING_DOC,
+                printed_formula=r["beta_printed_deg"],
+            )
+        )
+        rows.append(
+            report_row(
+                sec2,
+                f"coning rate γ̇, {alt:,} ft",
+                pg,
+                r["gamma_dot"],
+                "1",
+                f"Eq. 37 at parajax's β ({coeffs}); {assume}. The printed-formula column is "
+                "Eq. 37 with the printed a/b at the paper's own β, which needs no aerodynamic "
+                f"curve; the derived a/b there give {r['gamma_dot_at_paper_beta_derived']:.4f}",
+                otherwise="misprint",
+                link=CONING_DOC,
+                printed_formula=r["gamma_dot_at_paper_beta_printed"],
+            )
+        )
+        rows.append(
+            report_row(
+                sec2,
+                f"theoretical coning rate, {alt:,} ft",
+                prps,
+                r["rps"],
+                "rev/s",
+                f"γ̇ V0/L/2π with V0/L = {r['V0_over_L']:.3g} 1/s derived from the paper's data "
+                "(docs/coning.md); the printed-formula column is the printed a/b at the "
+                f"paper's β with the same V0/L; {assume}",
+                otherwise="misprint",
+                link=CONING_DOC,
+                printed_formula=r["rps_at_paper_beta_printed"],
+            )
+        )
+        rows.append(
+            report_row(
+                sec2,
+                f"observed coning rate (flight) against the model, {alt:,} ft",
+                pobs,
+                r["rps"],
+                "rev/s",
+                f"flight data against parajax's theoretical rate; {assume}",
+                source="experiment",
+            )
+        )
+        # "coned continuously at an angle beta ~ 40 deg throughout the altitude range"
+        rows.append(
+            report_row(
+                sec2,
+                f"observed coning angle ~40° (flight) against the model, {alt:,} ft",
+                "40",
+                r["beta_deg"],
+                "deg",
+                "the flight observation quoted in the text, one value for the whole altitude "
+                f"range; {assume}",
+                source="experiment",
+            )
         )
     files += _write_table(
         os.path.join(out, "table2"),
@@ -172,10 +210,13 @@ def _step_coning(out):
             "altitude_ft",
             "beta_deg",
             "paper_beta_deg",
+            "printed_ab_beta_deg",
             "gamma_dot",
             "paper_gamma_dot",
+            "printed_ab_gamma_dot_at_paper_beta",
             "rps",
             "paper_rps",
+            "printed_ab_rps_at_paper_beta",
             "observed_rps",
             "V0_over_L_per_s",
         ],
@@ -192,25 +233,28 @@ def _step_threshold(out):
 
     system = presets.white_wolf()
     half = math.degrees(float(system.alpha0)) / 2.0
+    res = {d: find_threshold(system, d, "pitch") for d in ("-pitch", "pitch")}
+    thr = {d: float(r.threshold_deg) for d, r in res.items()}
     rows = []
-    for direction in ("-pitch", "pitch"):
-        res = find_threshold(system, direction, "pitch")
-        thr = float(res.threshold_deg)
-        rel = abs(thr - half) / half
-        ok = rel <= 0.1
+    for direction, r in res.items():
         rows.append(
-            {
-                "section": "large-disturbance",
-                "name": f"rule of thumb: pitch jump beyond alpha0/2 ({direction} direction)",
-                "paper": half,
-                "parajax": thr,
-                "unit": "deg",
-                "rel_diff": rel,
-                "verdict": "reproduced" if ok else "differs: see errata",
-                "link": None if ok else "docs/sweeps.md",
-                "note": f"find_threshold, {int(res.solves)} solves, verified at t* = 600: "
-                f"{bool(res.verified)}; the paper states a rule of thumb, not a computed value",
-            }
+            report_row(
+                "pitch-transition threshold",
+                f"pitch disturbance that starts a pitching oscillation ({direction} direction), "
+                "against the rule of thumb α0/2",
+                f"{half:g}",
+                thr[direction],
+                "deg",
+                f"find_threshold, {int(r.solves)} solves, verified at t* = 600: "
+                f"{bool(r.verified)}. The paper states a rule of thumb, not a computation: its "
+                "own runs only bracket the threshold between 10° (damps) and 20° (jumps). "
+                f"Tried: both pitch signs (thresholds {thr['-pitch']:.2f}° and "
+                f"{thr['pitch']:.2f}°) and the body-axis reading of the disturbance "
+                "(docs/large-disturbance.md), which damps at 20°; nothing we tried jumps "
+                "near 12.5°",
+                otherwise=UNEXPLAINED,
+                link="docs/large-disturbance.md#sign-convention-of-the-pitch-disturbance",
+            )
         )
     return [], rows
 
@@ -223,76 +267,101 @@ def _step_inputs(out):
     from ._system import apparent_mass
 
     rows = []
-
-    def add(name, paper, ours, note, verdict=None, link=None):
-        rel = None if ours is None else abs(ours - paper) / abs(paper)
-        if verdict is None:
-            verdict = "reproduced" if rel is not None and rel <= 0.01 else "differs: see errata"
-        rows.append(
-            {
-                "section": "input data (anchors and wind-tunnel/flight data)",
-                "name": name,
-                "paper": paper,
-                "parajax": ours,
-                "unit": "-",
-                "rel_diff": rel,
-                "verdict": verdict,
-                "link": link,
-                "note": note,
-            }
-        )
-
-    for lam, (pm, pi_) in ((0.0, (0.7, 0.23)), (0.4, (0.03, 0.04))):
+    sec = "input data (apparent-mass anchors, wind-tunnel and flight data)"
+    for lam, (pm, pi_) in ((0.0, ("0.7", "0.23")), (0.4, ("0.03", "0.04"))):
         B_m, B_i = (float(x) for x in apparent_mass(lam))
-        anchor = "anchor of the log-linear apparent_mass assumption (passes through it)"
-        add(f"B_m at {lam:.0%} porosity (Ref. 16)", pm, B_m, anchor)
-        add(f"B_i at {lam:.0%} porosity (Ref. 17)", pi_, B_i, anchor)
-    gone = "not reproducible: missing data"
-    data = "docs/coning.md"
-    add(
-        "measured C_Ta range lower end, Ref. 2",
-        -0.4,
-        None,
-        "wind-tunnel data; used as the Fig. 3 C_Ta",
-        gone,
-        "docs/errata.md",
+        anchor = (
+            "the log-linear apparent_mass assumption is fitted through this point, so it "
+            "returns it by construction ({:g})"
+        )
+        rows.append(
+            report_row(
+                sec,
+                f"apparent-mass coefficient B_m at {lam:.0%} porosity (Ref. 16)",
+                pm,
+                None,
+                "1",
+                anchor.format(B_m),
+                source="identity",
+            )
+        )
+        rows.append(
+            report_row(
+                sec,
+                f"apparent-inertia coefficient B_i at {lam:.0%} porosity (Ref. 17)",
+                pi_,
+                None,
+                "1",
+                anchor.format(B_i),
+                source="identity",
+            )
+        )
+    rows.append(
+        report_row(
+            sec,
+            "measured tangent-force slope C_Tα, lower end of the range (Ref. 2)",
+            "-0.4",
+            None,
+            "1/rad",
+            "wind-tunnel data; used as the Fig. 3 C_Tα",
+            source="input",
+        )
     )
-    add(
-        "measured C_Na range upper end, Ref. 2",
-        0.4,
-        None,
-        "wind-tunnel data",
-        gone,
-        "docs/errata.md",
+    rows.append(
+        report_row(
+            sec,
+            "measured normal-force slope C_Nα, upper end of the range (Ref. 2)",
+            "0.4",
+            None,
+            "1/rad",
+            "wind-tunnel data",
+            source="input",
+        )
     )
     sand = presets.get("sand-180600")
-    for name, paper, ours in (
-        ("SAND C_T0 (Ref. 2, porosity 0.042)", 0.8, float(sand.C_T0)),
-        ("SAND alpha0 deg (Ref. 2)", 19.0, math.degrees(float(sand.aero.alpha0))),
-        ("SAND C_Na (Ref. 2)", 0.2, float(sand.aero.C_Na)),
+    for name, printed, ours, unit in (
+        (
+            "SAND tangent-force coefficient C_T0 (Ref. 2, effective porosity 0.042)",
+            "0.8",
+            float(sand.C_T0),
+            "1",
+        ),
+        (
+            "SAND glide angle of attack α0 (Ref. 2)",
+            "19",
+            math.degrees(float(sand.aero.alpha0)),
+            "deg",
+        ),
+        ("SAND normal-force slope C_Nα (Ref. 2)", "0.2", float(sand.aero.C_Na), "1/rad"),
     ):
-        add(
-            name,
-            paper,
-            None,
-            f"wind-tunnel datum, used as given by the SAND presets ({ours:g})",
-            gone,
-            data,
+        rows.append(
+            report_row(
+                sec,
+                name,
+                printed,
+                None,
+                unit,
+                f"wind-tunnel datum, used as given by the SAND presets ({ours:g})",
+                source="input",
+            )
         )
-    for name, paper in (
-        ("SAND nominal diameter, ft", 50.5),
-        ("SAND payload, lb", 700.0),
-        ("SAND canopy porosity (fully extended skirt), %", 14.3),
+    for name, printed, unit, note in (
+        (
+            "SAND parachute nominal diameter",
+            "50.5",
+            "ft",
+            "flight-test datum; feeds the rev/s conversion of Table 2",
+        ),
+        ("SAND payload", "700", "lb", "flight-test datum; feeds the rev/s conversion of Table 2"),
+        (
+            "SAND parachute type: extended-skirt size (a 14.3 % full extended skirt)",
+            "14.3",
+            "%",
+            "the canopy's extended-skirt size (the paper: \"a 14.3% full extended skirt "
+            'parachute"), not a porosity; not used by the model',
+        ),
     ):
-        add(
-            name,
-            paper,
-            None,
-            "flight-test datum; diameter and payload feed the rev/s "
-            "conversion of Table 2, porosity is not used",
-            gone,
-            data,
-        )
+        rows.append(report_row(sec, name, printed, None, unit, note, source="input"))
     return [], rows
 
 
@@ -314,15 +383,35 @@ def _clean(v):
     return v
 
 
+def verdict_counts(rows) -> dict[str, int]:
+    """Rows per verdict, in the order of `VERDICTS` (every verdict listed)."""
+    return {v: sum(r["verdict"] == v for r in rows) for v in VERDICTS}
+
+
+def summary_line(rows) -> str:
+    """The report's summary: the count of every verdict; inputs and
+    identities are counted apart, never as results."""
+    c = verdict_counts(rows)
+    compared = ", ".join(f"{c[v]} {v}" for v in COMPARED)
+    listed = ", ".join(f"{c[v]} {v}" for v in LISTED)
+    return (
+        f"Verdicts of the {sum(c[v] for v in COMPARED)} compared numbers: {compared}. "
+        f"Listed, not counted: {listed}."
+    )
+
+
 def write_report_json(path, rows, files, meta):
     data = {
         "meta": meta,
+        "verdicts": MEANINGS,
+        "counts": verdict_counts(rows),
+        "summary": summary_line(rows),
         "files": files,
         "rows": [{k: _clean(v) for k, v in r.items()} for r in rows],
     }
     tmp = path + ".tmp"
     with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=1)
+        json.dump(data, fh, indent=1, ensure_ascii=False)
     os.replace(tmp, path)
 
 
@@ -338,15 +427,17 @@ _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _link(target: str, from_dir: str) -> str:
-    """A repo-relative docs link made relative to the report's folder (in a
-    source checkout); otherwise left repo-relative."""
-    full = os.path.join(_ROOT, target)
+    """A repo-relative docs link (with an optional #anchor) made relative to
+    the report's folder (in a source checkout); otherwise left repo-relative."""
+    path, _, anchor = target.partition("#")
+    full = os.path.join(_ROOT, path)
     if os.path.exists(full):
-        return os.path.relpath(full, from_dir)
-    return target
+        path = os.path.relpath(full, from_dir)
+    return path + ("#" + anchor if anchor else "")
 
 
 def write_report_md(path, rows, files, meta):
+    here = os.path.dirname(os.path.abspath(path))
     lines = [
         "# parajax reproduction of White & Wolf (1968)",
         "",
@@ -354,30 +445,40 @@ def write_report_md(path, rows, files, meta):
         f"{meta['elapsed_s']:.0f} s.",
         "",
         "Every number in the *parajax* column is computed by the model; the *paper* column",
-        "is the value printed in the paper. `rel. diff` = |parajax − paper| / |paper|.",
+        "is the value exactly as the paper prints it. `rel. diff` = |parajax − paper| / |paper|.",
+        "*Printed formula gives* is the value of the paper's printed (misprinted) formula",
+        "where there is one.",
         "",
+        summary_line(rows),
+        "",
+        "## Verdicts",
+        "",
+        "Each row has exactly one verdict:",
+        "",
+        "| verdict | meaning |",
+        "|---|---|",
     ]
-    counts = {v: sum(r["verdict"] == v for r in rows) for v in VERDICTS}
-    lines.append("Verdicts: " + ", ".join(f"{n} {v}" for v, n in counts.items()) + ".")
+    lines += [f"| {v} | {m} |" for v, m in MEANINGS.items()]
     lines.append("")
+    header = [
+        "| quantity | paper | parajax | unit | rel. diff | printed formula gives | verdict "
+        "| note |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     section = None
-    for r in rows:
+    for j, r in enumerate(rows):
         if r["section"] != section:
             section = r["section"]
-            lines += [
-                f"## {section}",
-                "",
-                "| quantity | paper | parajax | unit | rel. diff | verdict | note |",
-                "|---|---|---|---|---|---|---|",
-            ]
+            lines += [f"## {section}", ""] + header
         verdict = r["verdict"]
         if r.get("link"):
-            verdict = f"[{verdict}]({_link(r['link'], os.path.dirname(os.path.abspath(path)))})"
+            verdict = f"[{verdict}]({_link(r['link'], here)})"
         lines.append(
-            f"| {r['name']} | {_fmt(r['paper'])} | {_fmt(r['parajax'])} | {r.get('unit', '')} | "
-            f"{_fmt(r['rel_diff'])} | {verdict} | {r.get('note', '')} |"
+            f"| {r['name']} | {r['paper']} | {_fmt(r['parajax'])} | {r['unit']} | "
+            f"{_fmt(r['rel_diff'])} | {_fmt(r.get('printed_formula'))} | {verdict} | "
+            f"{r.get('note', '')} |"
         )
-        if r is rows[-1] or rows[rows.index(r) + 1]["section"] != section:
+        if j == len(rows) - 1 or rows[j + 1]["section"] != section:
             lines.append("")
     lines += ["## Files", ""] + [f"- `{os.path.basename(f)}`" for f in files] + [""]
     with open(path, "w") as fh:
@@ -411,6 +512,8 @@ def reproduce(out: str = "parajax-out", *, progress: bool = True) -> dict:
         for row in r:
             if row["verdict"] not in VERDICTS:
                 raise RuntimeError(f"bad verdict {row['verdict']!r} in step {name}")
+            if any(row["name"] == old["name"] for old in rows):
+                raise RuntimeError(f"duplicate report row {row['name']!r} in step {name}")
         rows += list(r)
         meta["elapsed_s"] = time.time() - t0
         write_report_json(json_path, rows, files, meta)
