@@ -272,16 +272,16 @@ def _step_inputs(out):
         B_m, B_i = (float(x) for x in apparent_mass(lam))
         anchor = (
             "the log-linear apparent_mass assumption is fitted through this point, so it "
-            "returns it by construction ({:g})"
+            "returns it by construction"
         )
         rows.append(
             report_row(
                 sec,
                 f"apparent-mass coefficient B_m at {lam:.0%} porosity (Ref. 16)",
                 pm,
-                None,
+                B_m,
                 "1",
-                anchor.format(B_m),
+                anchor,
                 source="identity",
             )
         )
@@ -290,9 +290,9 @@ def _step_inputs(out):
                 sec,
                 f"apparent-inertia coefficient B_i at {lam:.0%} porosity (Ref. 17)",
                 pi_,
-                None,
+                B_i,
                 "1",
-                anchor.format(B_i),
+                anchor,
                 source="identity",
             )
         )
