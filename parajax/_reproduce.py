@@ -423,6 +423,11 @@ def _fmt(v):
     return str(v)
 
 
+def _cell(text: str) -> str:
+    """Text for a markdown table cell (a literal | would end the cell)."""
+    return str(text).replace("|", "\\|")
+
+
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -474,9 +479,9 @@ def write_report_md(path, rows, files, meta):
         if r.get("link"):
             verdict = f"[{verdict}]({_link(r['link'], here)})"
         lines.append(
-            f"| {r['name']} | {r['paper']} | {_fmt(r['parajax'])} | {r['unit']} | "
+            f"| {_cell(r['name'])} | {r['paper']} | {_fmt(r['parajax'])} | {r['unit']} | "
             f"{_fmt(r['rel_diff'])} | {_fmt(r.get('printed_formula'))} | {verdict} | "
-            f"{r.get('note', '')} |"
+            f"{_cell(r.get('note', ''))} |"
         )
         if j == len(rows) - 1 or rows[j + 1]["section"] != section:
             lines.append("")
@@ -523,3 +528,23 @@ def reproduce(out: str = "parajax-out", *, progress: bool = True) -> dict:
     write_report_md(os.path.join(out, "report.md"), rows, files, meta)
     with open(json_path) as fh:
         return json.load(fh)
+
+
+def write_docs_page(path: str | None = None, out: str | None = None) -> str:
+    """Run `reproduce` and write its report.md as docs/reproduction.md (links
+    relative to docs/). Returns the page's path."""
+    import tempfile
+
+    path = path or os.path.join(_ROOT, "docs", "reproduction.md")
+    with tempfile.TemporaryDirectory() as tmp:
+        data = reproduce(out or tmp, progress=False)
+    write_report_md(path, data["rows"], data["files"], data["meta"])
+    return path
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--docs"]:
+        raise SystemExit("usage: python -m parajax._reproduce --docs")
+    print(write_docs_page())
