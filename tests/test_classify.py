@@ -154,3 +154,109 @@ def test_pitching_oscillation_is_an_attractor(runs):
     a1 = float(summary.pitch_amplitude[IDS.index("unstable pitch 1")])
     a10 = float(summary.pitch_amplitude[IDS.index("unstable pitch 10")])
     assert a10 == pytest.approx(a1, rel=1e-3)
+
+
+# ---------------------------------------------------------------------------
+# Each class by its own test: synthetic late windows with known measures
+# ---------------------------------------------------------------------------
+
+
+def _synthetic(theta, phi=None, result=None):
+    """A Trajectory over t* = 450-600 with the given theta(t) (and phi(t))
+    histories (radians, shape (m, n)), glide body velocities, and
+    q = d theta/dt; classify reads only these."""
+    ts = np.linspace(450.0, 600.0, 301)
+    theta = np.atleast_2d(theta)
+    phi = np.zeros_like(theta) if phi is None else np.atleast_2d(phi)
+    m = theta.shape[0]
+    system = pj.presets.white_wolf().replace(C_Na=np.full(m, 0.552))
+    a0 = float(system.alpha0[0]) if np.ndim(system.alpha0) else float(system.alpha0)
+    state = np.zeros((m, ts.size, 12))
+    state[..., 0], state[..., 2] = math.sin(a0), math.cos(a0)
+    state[..., 4] = np.gradient(theta, ts, axis=-1)
+    state[..., 5:9] = np.asarray(pj.euler_to_quat(0.0 * theta, theta, phi))
+    res = np.zeros(m, np.int32) if result is None else np.asarray(result, np.int32)
+    return pj.Trajectory(
+        ts=ts,
+        state=state,
+        result=res,
+        t_end=np.full(m, 600.0),
+        num_steps=np.zeros(m, np.int32),
+        system=system,
+    )
+
+
+def test_each_class_by_its_own_test():
+    t = np.linspace(450.0, 600.0, 301)
+    w = 2 * math.pi / 15.0
+    A = math.radians(30.0)
+    theta = np.stack(
+        [
+            A * np.sin(w * t),  # sustained planar oscillation above the floor
+            A * np.exp(-0.01 * (t - 450.0)) * np.sin(w * t),  # still decaying
+            A * np.exp(+0.004 * (t - 450.0)) * np.sin(w * t),  # still growing
+            math.radians(1.0) * np.sin(w * t),  # small, within the glide tolerance
+            math.radians(3.0) * np.sin(w * t),  # small but above the 2 deg floor, sustained
+            A * np.sin(w * t),  # non-planar: phi swings as much
+            A * np.sin(w * t),  # left the alpha range
+        ]
+    )
+    phi = np.zeros_like(theta)
+    phi[5] = 0.5 * A * np.sin(w * t + 1.0)
+    result = [0, 0, 0, 0, 0, 0, int(pj.Result.left_alpha_range)]
+    s = pj.classify(_synthetic(theta, phi, result), late_fraction=1.0)
+    M = pj.Motion
+    expected = [
+        M.pitching_oscillation,
+        M.unsettled,
+        M.unsettled,
+        M.glide,
+        M.pitching_oscillation,
+        M.unsettled,
+        M.tumbling,
+    ]
+    assert [M(int(c)) for c in s.motion] == expected
+    ratio = np.asarray(s.pitch_amplitude_ratio)
+    assert abs(ratio[0] - 1) < 0.02 and ratio[1] < 0.6 and ratio[2] > 1.2
+    # the measures of an unsettled member are reported as for any class
+    assert float(s.pitch_amplitude[1]) > 0 and np.isfinite(float(s.coning_angle[1]))
+
+
+def test_unsettled_code_is_appended():
+    """Stored sweeps keep their meaning: the old codes are unchanged."""
+    assert [(m.name, int(m)) for m in pj.Motion] == [
+        ("glide", 0),
+        ("pitching_oscillation", 1),
+        ("coning", 2),
+        ("tumbling", 3),
+        ("failed", 4),
+        ("unsettled", 5),
+    ]
+
+
+def test_random_disturbances_example_has_no_small_pitching_oscillation(tmp_path):
+    """examples/random_disturbances.toml (2000 cases, t* = 600): no case whose
+    late pitch amplitude is under 2 deg is a pitching oscillation (three
+    decaying glides used to be); those cases are unsettled, and settle into
+    a glide."""
+    from pathlib import Path
+
+    from parajax._classify import simulate_until_settled
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "random_disturbances.toml"
+    ds = pj.sweep(str(example), str(tmp_path / "mc.zarr"), progress=False)
+    motion = np.asarray(ds["motion"])
+    amp = np.asarray(ds["pitch_amplitude_deg"])
+    assert motion.size == 2000
+    assert not np.any((motion == pj.Motion.pitching_oscillation) & (amp < 2.0))
+    odd = np.flatnonzero(motion == pj.Motion.unsettled)
+    assert 0 < odd.size < 20
+    s = pj.presets.white_wolf().replace(C_Na=np.asarray(ds["C_Na"])[odd])
+    y0 = pj.disturb(
+        s,
+        np.radians(np.asarray(ds["pitch_deg"])[odd]),
+        np.radians(np.asarray(ds["lateral_deg"])[odd]),
+        q=np.asarray(ds["q"])[odd],
+    )
+    run = simulate_until_settled(s, y0, 600.0, max_t1=4800.0)
+    assert np.all(np.asarray(run.summary.motion) == pj.Motion.glide)

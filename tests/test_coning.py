@@ -537,12 +537,37 @@ def test_sand_presets_and_table2():
 
 
 def test_paper_comparison_rows():
+    from parajax import _verdict as V
+
     rows = _coning.paper_comparison()
     names = [r["name"] for r in rows]
-    assert "Eq. 31, C_Na = 0.552: beta_deg" in names and len(rows) == 9
+    assert "coning angle β, C_Nα = 0.552" in names and len(rows) == 7
+    assert len(set(names)) == len(names)  # a and b listed once
     for r in rows:
-        assert set(r) == {"name", "paper", "parajax", "rel_diff", "verdict", "note"}
-        assert r["rel_diff"] < 0.01  # every printed Eq. 31 number within 1 %
+        assert r["verdict"] in (V.REPRODUCED, V.CLOSE)  # every printed Eq. 31 number within 1 %
+        assert r["rel_diff"] < 0.01 and r["unit"]
+    by = {r["name"]: r["verdict"] for r in rows}
+    assert by["coning angle β, C_Nα = 0.552"] == V.REPRODUCED
+    assert by["coning rate γ̇, C_Nα = 0.552"] == V.CLOSE
+
+
+def test_sand_table2_printed_coefficient_columns():
+    """The printed a/b at the paper's beta (no curve needed) are closer to
+    the paper's gamma-dot than the derived ones; the printed a, b with the
+    presets' curves give a root of Eq. 35 (checked here)."""
+    for r in _coning.sand_table2():
+        paper = r["paper_gamma_dot"]
+        assert abs(r["gamma_dot_at_paper_beta_printed"] - paper) < 0.1 * paper
+        assert abs(r["gamma_dot_at_paper_beta_derived"] - paper) > 0.25 * paper
+        s = pj.presets.sand(r["altitude_ft"])
+        b = math.radians(r["beta_printed_deg"])
+        ratio = float((s.C_T0 + s.aero.delta_C_T(b)) / s.aero.C_N(b))
+        rhs = r["a_printed"] * math.tan(b) + r["b_printed"] / math.tan(b)
+        assert ratio == pytest.approx(rhs, rel=1e-9)
+        np.testing.assert_allclose(
+            r["rps_at_paper_beta_printed"],
+            r["gamma_dot_at_paper_beta_printed"] * r["V0_over_L"] / (2 * math.pi),
+        )
 
 
 def test_fig11_png(tmp_path):

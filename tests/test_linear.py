@@ -309,16 +309,22 @@ def test_sensitivities_batched():
 
 
 def test_paper_comparison_rows():
+    from parajax import _verdict as V
+
     rows = L.paper_comparison()
     assert len(rows) == 10
     for r in rows:
-        assert set(r) == {"name", "paper", "parajax", "rel_diff", "verdict", "note"}
-        assert r["rel_diff"] == pytest.approx((r["parajax"] - r["paper"]) / abs(r["paper"]))
-        assert r["verdict"] in ("agrees", "differs")
-    by = {r["name"]: r for r in rows}
-    assert by["C_Na(min), basic system, Eq. 24"]["verdict"] == "agrees"
-    assert by["period T*, Eq. 28 (C_Na = 0.552)"]["verdict"] == "agrees"
-    assert by["damping rate, Eq. 18 (C_Na = 0.552)"]["verdict"] == "differs"
+        assert r["verdict"] in V.VERDICTS and r["unit"]
+        assert r["rel_diff"] == pytest.approx(
+            abs(r["parajax"] - r["paper_value"]) / r["paper_value"]
+        )
+        assert r["paper_value"] == float(r["paper"])
+    by = {r["name"]: r["verdict"] for r in rows}
+    # 0.35295 does not round to the printed 0.352, but is within 1 %
+    assert by["minimum normal-force slope C_Nα(min), basic system, Eq. 24"] == V.CLOSE
+    assert by["minimum normal-force slope C_Nα(min), basic system, Eq. 29"] == V.REPRODUCED
+    assert by["damping rate of the pitching mode, cubic Eq. 28 (C_Nα = 0.552)"] == V.REPRODUCED
+    assert by["damping rate of the pitching mode, quartic Eq. 18 (C_Nα = 0.552)"] == V.UNEXPLAINED
 
 
 def test_tabulated_aero_same_as_polynomial():
