@@ -38,7 +38,9 @@ from ._animate import render_frame as render_frame  # noqa: E402
 from ._basin import class_fractions as class_fractions  # noqa: E402
 from ._basin import plot_basin as plot_basin  # noqa: E402
 from ._classify import Motion as Motion  # noqa: E402
+from ._classify import SettledRun as SettledRun  # noqa: E402
 from ._classify import classify as classify  # noqa: E402
+from ._classify import simulate_until_settled as simulate_until_settled  # noqa: E402
 from ._config import ConfigError as ConfigError  # noqa: E402
 from ._config import load_config as load_config  # noqa: E402
 from ._coning import ConingSolution as ConingSolution  # noqa: E402

@@ -232,7 +232,7 @@ def classify(
 
 
 class SettledRun(eqx.Module):
-    """Result of `simulate_until_settled` (flat arrays over the batch shape).
+    """Result of `simulate_until_settled` (arrays over the broadcast batch shape).
 
     Fields:
         summary: the `MotionSummary` read over each member's last late window.
