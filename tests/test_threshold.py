@@ -73,6 +73,9 @@ def basic():
 )
 def test_threshold_agrees_with_brute_force_bisection(basic, direction, mode, ray):
     r = find_threshold(basic, direction, mode)
+    # the values of docs/sweeps.md, unchanged by the unsettled class
+    known = {"-pitch": 19.17, "pitch": 30.49, "lateral": 20.03}[direction]
+    assert abs(float(r.threshold_deg) - known) < 0.02
     target = pj.Motion.pitching_oscillation if mode == "pitch" else pj.Motion.coning
     ref, width = brute_threshold(basic, np.array([ray]), target)
     assert width[0] < 0.05
@@ -206,3 +209,37 @@ def test_fast_classification_solves_match_diffrax(basic):
     # the set spans both sides of each boundary, so the test can fail
     assert {int(c) for c in codes[True]} >= {int(pj.Motion.glide), int(pj.Motion.coning)}
     assert codes[True][2] != codes[True][3]
+
+
+def test_threshold_unchanged_with_settling_on(basic):
+    """Extending unsettled classification runs (max_t1) moves no threshold."""
+    plain = find_threshold(basic, "-pitch", "pitch")
+    settled = find_threshold(basic, "-pitch", "pitch", max_t1=2400.0)
+    assert settled.verified
+    assert abs(float(settled.threshold_deg) - float(plain.threshold_deg)) < 0.02
+
+
+def test_threshold_not_found_says_so_and_has_no_bracket(basic, capsys):
+    import json
+
+    from parajax._cli import main
+
+    r = find_threshold(basic, "-pitch", "pitch", max_deg=15.0)
+    assert not r.found and np.isnan(r.threshold_deg)
+    assert np.all(np.isnan(r.bracket_deg))
+    d = r.to_dict()
+    assert d["bracket_deg"] is None and d["threshold_deg"] is None
+    assert d["message"] == "no pitch transition found up to 15 deg"
+    found = find_threshold(basic.replace(C_Na=np.array([0.552, 0.552])), "-pitch", "pitch")
+    assert list(found.found) == [True, True] and found.to_dict()["bracket_deg"][0] is not None
+
+    args = ["threshold", "--mode", "pitch", "--direction=-pitch", "--max-deg", "15"]
+    assert main(args + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "bracket_deg" not in out and out["found"] is False
+    assert out["message"] == "no pitch transition found up to 15 deg"
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "bracket" not in text and "no pitch transition found up to 15 deg" in text
+    assert main(["threshold", "--mode", "pitch", "--t1", "600", "--max-t1", "300"]) == 2
+    assert "--max-t1" in capsys.readouterr().err
