@@ -233,8 +233,12 @@ def _step_threshold(out):
 
     system = presets.white_wolf()
     half = math.degrees(float(system.alpha0)) / 2.0
-    res = {d: find_threshold(system, d, "pitch") for d in ("-pitch", "pitch")}
-    thr = {d: float(r.threshold_deg) for d, r in res.items()}
+    import numpy as np
+
+    # the paper's C_Na and one just above C_Na(min) = 0.352, in one batch
+    pair = system.replace(C_Na=np.array([float(system.aero.C_Na), 0.40]))
+    res = {d: find_threshold(pair, d, "pitch") for d in ("-pitch", "pitch")}
+    thr = {d: [float(x) for x in r.threshold_deg] for d, r in res.items()}
     rows = []
     for direction, r in res.items():
         rows.append(
@@ -243,15 +247,17 @@ def _step_threshold(out):
                 f"pitch disturbance that starts a pitching oscillation ({direction} direction), "
                 "against the rule of thumb α0/2",
                 f"{half:g}",
-                thr[direction],
+                thr[direction][0],
                 "deg",
-                f"find_threshold, {int(r.solves)} solves, verified at t* = 600: "
-                f"{bool(r.verified)}. The paper states a rule of thumb, not a computation: its "
-                "own runs only bracket the threshold between 10° (damps) and 20° (jumps). "
-                f"Tried: both pitch signs (thresholds {thr['-pitch']:.2f}° and "
-                f"{thr['pitch']:.2f}°) and the body-axis reading of the disturbance "
-                "(docs/large-disturbance.md), which damps at 20°; nothing we tried jumps "
-                "near 12.5°",
+                f"find_threshold, {int(r.solves[0])} solves, verified at t* = 600: "
+                f"{bool(r.verified[0])}. The paper states a rule of thumb, not a computation: "
+                "its own runs only bracket the threshold between 10° (damps) and 20° (jumps), "
+                "which the model's value meets. Tried: both pitch signs (thresholds "
+                f"{thr['-pitch'][0]:.2f}° and {thr['pitch'][0]:.2f}°), the body-axis reading "
+                "of the disturbance (docs/large-disturbance.md, damps at 20°), and a softer "
+                f"canopy: at C_Nα = 0.40, just above C_Nα(min), the thresholds are "
+                f"{thr['-pitch'][1]:.1f}° and {thr['pitch'][1]:.1f}°, near α0/2; at the "
+                "paper's C_Nα = 0.552 nothing we tried gives 12.5°",
                 otherwise=UNEXPLAINED,
                 link="docs/large-disturbance.md#sign-convention-of-the-pitch-disturbance",
             )

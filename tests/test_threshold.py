@@ -106,6 +106,9 @@ def test_threshold_batched_over_systems_matches_single(basic):
 
 def test_minimal_seed_is_on_the_boundary_and_below_single_axis(basic):
     res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=8, steps=2)
+    # the value these settings gave before the unsettled class (9.95 deg with
+    # the CLI's 16 directions and 8 steps)
+    assert abs(res.norm_deg - 9.975) < 0.02
     lateral_axis = find_threshold(basic, "lateral", "coning")
     assert res.norm_deg <= float(lateral_axis.threshold_deg) + 1e-9
     assert res.final_motion == "coning"
