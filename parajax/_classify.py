@@ -240,6 +240,8 @@ class SettledRun(eqx.Module):
             as something other than `Motion.unsettled`; NaN where it was
             still unsettled at `max_t1`.
         t1: the horizon of each member's last run (t_settled, or max_t1).
+        t_end: the time each member reached in its last run (t1, or less
+            where the solve stopped early: tumbling, failed).
         late_ts: (..., n_late) save times of each member's last late window.
         late_state: (..., n_late, 12) raw states at those times (+inf after
             a member stopped early).
@@ -249,6 +251,7 @@ class SettledRun(eqx.Module):
     summary: MotionSummary
     t_settled: Float[Array, "..."]
     t1: Float[Array, "..."]
+    t_end: Float[Array, "..."]
     late_ts: Float[Array, "... n"]
     late_state: Float[Array, "... n 12"]
     num_steps: Int[Array, "..."]
@@ -347,6 +350,7 @@ def simulate_until_settled(
     late_ts = np.tile(np.asarray(traj.ts), (n, 1))
     late_state = np.array(traj.state)
     num_steps = np.array(traj.num_steps)
+    t_end = np.array(traj.t_end)
     horizons = np.full(n, horizon)
     while horizon < max_t1:
         todo = np.flatnonzero(fields["motion"] == Motion.unsettled)
@@ -366,6 +370,7 @@ def simulate_until_settled(
         late_ts[todo] = np.asarray(traj.ts)
         late_state[todo] = np.asarray(traj.state)
         num_steps[todo] += np.asarray(traj.num_steps)
+        t_end[todo] = np.asarray(traj.t_end)
         horizons[todo] = new
         horizon = new
     settled = fields["motion"] != Motion.unsettled
@@ -374,6 +379,7 @@ def simulate_until_settled(
         summary=MotionSummary(**{k: jnp.asarray(v) for k, v in fields.items()}),
         t_settled=jnp.asarray(t_settled),
         t1=jnp.asarray(horizons),
+        t_end=jnp.asarray(t_end),
         late_ts=jnp.asarray(late_ts),
         late_state=jnp.asarray(late_state),
         num_steps=jnp.asarray(num_steps),

@@ -43,7 +43,7 @@ def test_decaying_glide_is_unsettled_not_a_pitching_oscillation():
 
     run = simulate_until_settled(s, y0, 600.0, max_t1=4800.0)
     assert int(run.summary.motion) == pj.Motion.glide
-    assert float(run.t_settled) == 1200.0
+    assert float(run.t_settled) == 1200.0 and float(run.t_end) == 1200.0
     # capped before it settles: reported as unsettled, with its measures
     capped = simulate_until_settled(s, y0, 600.0, max_t1=600.0)
     assert int(capped.summary.motion) == pj.Motion.unsettled
