@@ -590,6 +590,18 @@ PAPER_TABLE2 = {
 CONING_SECTION = "coning (Eqs. 33-38)"
 
 
+def _eq37(system: System, beta: float) -> float:
+    """gamma-dot from Eqs. 36-37 at a given beta (e.g. the paper's printed
+    one): Vc^2 = C_T0 sin(beta)/(b C_N), then Eq. 37."""
+    _, b = coning_coefficients(system)
+    C_N = float(system.aero.C_N(jnp.asarray(beta)))
+    C_T = float(system.C_T0) + float(system.aero.delta_C_T(jnp.asarray(beta)))
+    C_T0, k, r_c = float(system.C_T0), float(system.k), float(system.r_c)
+    Vc2 = C_T0 * math.sin(beta) / (float(b) * C_N)
+    gd2 = (1.0 + r_c) / (2.0 * k) * (C_T * Vc2 - C_T0 * math.cos(beta)) / math.sin(beta) ** 2
+    return math.sqrt(gd2)
+
+
 def paper_comparison() -> list[dict]:
     """The paper's printed coning numbers for Eq. 31 beside parajax's.
 
@@ -628,10 +640,7 @@ def paper_comparison() -> list[dict]:
         printed = PAPER_ETA31[C_Na]
         beta = math.degrees(float(sol.beta))
         gd = float(sol.gamma_dot)
-        cosb = math.cos(math.radians(float(printed["beta_deg"])))
-        k, r_c, C_T0 = float(system.k), float(system.r_c), float(system.C_T0)
-        # Eq. 37 at the paper's own beta (gamma-dot^2 = (1 + r_c) C_T0 (a/b)/(2 k cos beta))
-        gd_at_paper_beta = math.sqrt((1 + r_c) * C_T0 * float(sol.a / sol.b) / (2 * k * cosb))
+        gd_at_paper_beta = _eq37(system, math.radians(float(printed["beta_deg"])))
         label = f"C_Nα = {C_Na}"
         beta_note = "root of Eq. 35; " + sim.format(fig=fig)
         if C_Na == 0.152:

@@ -173,7 +173,7 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         return float(np.asarray(getattr(summ, field))[ix[n]])
 
     def motion(n):
-        return Motion(int(np.asarray(summ.motion)[ix[n]])).name
+        return Motion(int(np.asarray(summ.motion)[ix[n]])).name.replace("_", " ")
 
     def peaks(n, t_lo, t_hi):
         """|theta| peaks (deg) between t_lo and t_hi, as 'value (t*)'."""
