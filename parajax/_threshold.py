@@ -136,6 +136,9 @@ def _classify_batch(system, s, d, t1, n_late, rtol, atol, max_steps):
     return classify(traj, late_fraction=1.0).motion
 
 
+_Y0_FLAT = None
+
+
 def _classify_settled(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1):
     """Final motion codes of a flat batch, each member's run extended (the
     horizon doubled, at most max_t1) while its motion is unsettled."""
@@ -145,7 +148,10 @@ def _classify_settled(system, s, d, t1, n_late, rtol, atol, max_steps, max_t1):
 
     from ._classify import simulate_until_settled
 
-    y0 = eqx.filter_jit(jax.vmap(_y0))(system, jnp.asarray(s), jnp.asarray(d))
+    global _Y0_FLAT
+    if _Y0_FLAT is None:  # one jitted function, traced once per batch size
+        _Y0_FLAT = eqx.filter_jit(jax.vmap(_y0))
+    y0 = _Y0_FLAT(system, jnp.asarray(s), jnp.asarray(d))
     run = simulate_until_settled(
         system,
         y0,
