@@ -29,6 +29,7 @@ MOTION_COLORS = {
     Motion.coning: "#d6453d",
     Motion.tumbling: "#7b4fb8",
     Motion.failed: "#444444",
+    Motion.unsettled: "#b8b8b8",
 }
 _NOT_RUN = "#f0f0f0"
 

@@ -254,11 +254,15 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
 
 
 def _printed(rows, *words):
-    """The paper's value of the first comparison row whose name holds all `words`."""
+    """The paper's value of the first comparison row whose name holds all `words`.
+
+    Raises `LookupError` if no row matches, so a renamed row cannot silently
+    drop the paper's mark from a figure.
+    """
     for r in rows:
         if all(w in r["name"] for w in words):
             return float(r["paper"])
-    return None
+    raise LookupError(f"no comparison row names all of {words!r}")
 
 
 def _legend_below(fig, handles, ncol=3):
@@ -283,6 +287,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     """
     from matplotlib.lines import Line2D
 
+    from ._coning import paper_comparison as coning_rows
     from ._linear import paper_comparison as linear_rows
 
     plt = _plt()
@@ -313,8 +318,10 @@ def large_figures(names, traj, summ, rows) -> dict:
     # the paper's "20 deg" case jumps into a persisting pitching oscillation;
     # the sign that does so here is the one it is compared with
     osc = [sg for sg, j in big.items() if motion[j] == Motion.pitching_oscillation]
-    damp = next((r for r in linear_rows() if r["name"].startswith("damping rate, Eq. 18")), None)
-    p32 = _printed(rows, "Fig. 6", "pitching amplitude")
+    damp = next(
+        r for r in linear_rows() if r["name"].startswith("damping rate of the pitching mode, quartic")
+    )
+    p32 = _printed(rows, "Fig. 6", "amplitude of the pitching oscillation")
     for col, sgn in enumerate((+1, -1)):
         for row, d in enumerate((1, 10, 20)):
             ax = axs[row, col]
@@ -332,7 +339,7 @@ def large_figures(names, traj, summ, rows) -> dict:
             if d == 1 and damp is not None:
                 env_t = ts[ts <= 150]
                 for rate, st in (
-                    (damp["paper"], PAPER_STYLE),
+                    (float(damp["paper"]), PAPER_STYLE),
                     (damp["parajax"], {"color": COLORS["linear"], "ls": ":", "lw": 1.1}),
                 ):
                     e = abs(th[j][0]) * np.exp(-rate * env_t)
@@ -371,7 +378,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     ]
     if damp is not None:
         handles += [
-            Line2D([], [], **PAPER_STYLE, label=rf"paper: $e^{{-{damp['paper']:g}t^*}}$ envelope"),
+            Line2D([], [], **PAPER_STYLE, label=rf"paper: $e^{{-{float(damp['paper']):g}t^*}}$ envelope"),
             Line2D(
                 [],
                 [],
@@ -398,7 +405,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     ax.plot(ts, th[j], color=COLORS["theta"], label=r"$\theta$")
     ax.plot(ts, al[j], color=COLORS["alpha"], lw=0.9, label=r"$\alpha$")
     ax.axhline(0, color="k", lw=0.4)
-    p65 = _printed(rows, "Fig. 7", "pitching amplitude")
+    p65 = _printed(rows, "Fig. 7", "amplitude of the pitching oscillation")
     if p65 is not None:
         for v in (p65, -p65):
             ax.axhline(v, **PAPER_STYLE)
@@ -421,7 +428,7 @@ def large_figures(names, traj, summ, rows) -> dict:
 
     # ---- Fig. 8: stable system, 1 and 40 deg lateral
     fig, axs = plt.subplots(2, 1, figsize=(7.2, 5.6), sharex=True)
-    p387 = _printed(rows, "Fig. 8", "coning angle")
+    p387 = _printed(coning_rows(), "coning angle β, C_Nα = 0.552")
     T_paper = _printed(rows, "Fig. 8", "period")
     for ax, n in zip(axs, ("stable_lateral_1", "stable_lateral_40")):
         j = ix[n]
@@ -482,7 +489,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     ax.plot(ts[m], th[j][m], color=COLORS["theta"])
     ax.plot(ts[m], be[j][m], color=COLORS["beta"], lw=1.0)
     ax.axhline(0, color="k", lw=0.4)
-    p586 = _printed(rows, "Fig. 9", "coning angle")
+    p586 = _printed(coning_rows(), "coning angle β, C_Nα = 0.152")
     if p586 is not None:
         ax.axhline(p586, **PAPER_STYLE)
     ax.axhline(cone[j], color=COLORS["beta"], ls=":", lw=1.0)
