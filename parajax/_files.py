@@ -51,9 +51,7 @@ def read_input_text(path: str | os.PathLike, *, what: str, max_bytes: int = MAX_
     if not stat.S_ISREG(st.st_mode):
         raise InputFileError(path, f"{what} is not a regular file")
     if st.st_size > max_bytes:
-        raise InputFileError(
-            path, f"{what} is {st.st_size} bytes; the limit is {max_bytes} bytes"
-        )
+        raise InputFileError(path, f"{what} is {st.st_size} bytes; the limit is {max_bytes} bytes")
     try:
         # O_NONBLOCK: should the path have been swapped for a FIFO since the
         # stat, opening it must not wait for a writer.

@@ -318,9 +318,8 @@ def large_figures(names, traj, summ, rows) -> dict:
     # the paper's "20 deg" case jumps into a persisting pitching oscillation;
     # the sign that does so here is the one it is compared with
     osc = [sg for sg, j in big.items() if motion[j] == Motion.pitching_oscillation]
-    damp = next(
-        r for r in linear_rows() if r["name"].startswith("damping rate of the pitching mode, quartic")
-    )
+    quartic = "damping rate of the pitching mode, quartic"
+    damp = next(r for r in linear_rows() if r["name"].startswith(quartic))
     p32 = _printed(rows, "Fig. 6", "amplitude of the pitching oscillation")
     for col, sgn in enumerate((+1, -1)):
         for row, d in enumerate((1, 10, 20)):
@@ -377,8 +376,9 @@ def large_figures(names, traj, summ, rows) -> dict:
         q("alpha", label=r"$\alpha$ (1° row: $\alpha - \alpha_0$)"),
     ]
     if damp is not None:
+        paper_rate = float(damp["paper"])
         handles += [
-            Line2D([], [], **PAPER_STYLE, label=rf"paper: $e^{{-{float(damp['paper']):g}t^*}}$ envelope"),
+            Line2D([], [], **PAPER_STYLE, label=rf"paper: $e^{{-{paper_rate:g}t^*}}$ envelope"),
             Line2D(
                 [],
                 [],
