@@ -68,8 +68,10 @@ from ._state import disturb as disturb  # noqa: E402
 from ._state import euler_to_quat as euler_to_quat  # noqa: E402
 from ._state import glide_state as glide_state  # noqa: E402
 from ._state import quat_to_euler as quat_to_euler  # noqa: E402
+from ._sweep import SweepError as SweepError  # noqa: E402
 from ._sweep import open_sweep as open_sweep  # noqa: E402
 from ._sweep import sweep as sweep  # noqa: E402
+from ._sweep import verify_sweep as verify_sweep  # noqa: E402
 from ._system import System as System  # noqa: E402
 from ._system import apparent_mass as apparent_mass  # noqa: E402
 from ._threshold import find_threshold as find_threshold  # noqa: E402

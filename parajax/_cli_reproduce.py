@@ -16,10 +16,8 @@ def run(args) -> int:
     from ._reproduce import reproduce
 
     data = reproduce(args.out, progress=not args.no_progress)
-    rows = data["rows"]
-    n_ok = sum(r["verdict"] == "reproduced" for r in rows)
     print(
-        f"parajax reproduce: {len(data['files'])} files, {len(rows)} numbers compared "
-        f"({n_ok} reproduced) in {data['meta']['elapsed_s']:.0f} s -> {args.out}/report.md"
+        f"parajax reproduce: {len(data['files'])} files in {data['meta']['elapsed_s']:.0f} s "
+        f"-> {args.out}/report.md\n{data['summary']}"
     )
     return 0

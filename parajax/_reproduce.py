@@ -15,6 +15,7 @@ import os
 import time
 from collections.abc import Callable
 
+from ._figures import caption
 from ._verdict import COMPARED, LISTED, MEANINGS, UNEXPLAINED, VERDICTS, report_row
 from ._version import __version__
 
@@ -492,6 +493,19 @@ def write_report_md(path, rows, files, meta):
         )
         if j == len(rows) - 1 or rows[j + 1]["section"] != section:
             lines.append("")
+    figures = [
+        f
+        for f in files
+        if f.endswith(".png")
+        and caption(f) is not None
+        and os.path.dirname(os.path.abspath(f)) == here
+    ]
+    if figures:
+        lines += ["## Figures", ""]
+        for f in figures:
+            name = os.path.basename(f)
+            svg = os.path.splitext(name)[0] + ".svg"
+            lines += [f"![{caption(f)}]({name})", "", f"*{caption(f)}* (vector: `{svg}`)", ""]
     lines += ["## Files", ""] + [f"- `{os.path.basename(f)}`" for f in files] + [""]
     with open(path, "w") as fh:
         fh.write("\n".join(lines))
