@@ -31,6 +31,8 @@ __all__ = ["Motion", "MotionSummary", "classify"]
 
 
 class Motion(enum.IntEnum):
+    """Final-motion class of a trajectory: the `motion` code that `classify` returns."""
+
     glide = 0
     pitching_oscillation = 1
     coning = 2

@@ -448,10 +448,10 @@ def load_config(path: str | os.PathLike):
         a `System` (dimensionless groups of Eq. 6).
 
     Raises:
-        ConfigError (a ValueError) with a one-line message
-        ``FILE:LINE: key 'table.key': message`` for a TOML syntax error, an
-        unknown table or key (with the nearest valid name), a missing key, a
-        value of the wrong type, an out-of-range value or conflicting keys.
+        ConfigError: (a ValueError) with a one-line message
+            ``FILE:LINE: key 'table.key': message`` for a TOML syntax error, an
+            unknown table or key (with the nearest valid name), a missing key, a
+            value of the wrong type, an out-of-range value or conflicting keys.
 
     Example:
         >>> system = parajax.load_config("examples/personnel.toml")

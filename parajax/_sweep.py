@@ -1064,8 +1064,8 @@ def sweep(
 
     Raises:
         ValueError: bad spec; existing store made from another spec or
-        version, damaged, not a sweep store; an unfinished store without
-        `resume`.
+            version, damaged, not a sweep store; an unfinished store without
+            `resume`.
     """
     from tqdm.auto import tqdm
 
