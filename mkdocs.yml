@@ -29,6 +29,9 @@ validation:
   unrecognized_links: warn
   anchors: warn
 
+extra_css:
+  - stylesheets/extra.css
+
 markdown_extensions:
   - admonition
   - attr_list
@@ -49,6 +52,11 @@ plugins:
       # so it could show outputs the current code no longer produces.
       cache: false
       include_source: true
+      # The page titles are the nav's, not the notebooks' first headings.
+      ignore_h1_titles: true
+      # Renders the notebooks' TeX when online; offline the TeX shows as written.
+      custom_mathjax_url: "https://cdnjs.cloudflare.com/ajax/libs/mathjax/2.7.7/MathJax.js?config=TeX-AMS_CHTML-full,Safe"
+
   - mkdocstrings:
       default_handler: python
       handlers:

@@ -124,8 +124,12 @@ class RequireDocstrings(griffe.Extension):
     docstring.
     """
 
+    def __init__(self, package: str = "parajax") -> None:
+        super().__init__()
+        self.package = package
+
     def on_package(self, *, pkg, **kwargs) -> None:
-        if pkg.name != "parajax":
+        if pkg.name != self.package:
             return
         for name, member in pkg.members.items():
             if not _is_public(name, member):
@@ -133,12 +137,12 @@ class RequireDocstrings(griffe.Extension):
             target = _resolve(member)
             if target is None:
                 continue
-            self._check(f"parajax.{name}", target)
+            self._check(f"{pkg.name}.{name}", target)
             if target.is_module:
                 for sub in target.exports or []:
                     obj = _resolve(target.members.get(sub))
                     if obj is not None and (obj.is_class or obj.is_function):
-                        self._check(f"parajax.{name}.{sub}", obj)
+                        self._check(f"{pkg.name}.{name}.{sub}", obj)
 
     @staticmethod
     def _check(path: str, obj) -> None:
