@@ -66,6 +66,7 @@ plugins:
           options:
             extensions:
               - docs/hooks.py:RequireDocstrings
+              - docs/hooks.py:DocstringSections
             docstring_style: google
             docstring_options:
               # "rtol, atol: ..." documents two parameters in one entry.

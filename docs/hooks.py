@@ -8,7 +8,8 @@
 - Every public name of `parajax` must have a `::: parajax.NAME` block in
   `docs/reference/`, exactly once.
 - `RequireDocstrings` (loaded by mkdocstrings, see `mkdocs.yml`) warns about a
-  public object without a docstring.
+  public object without a docstring; `DocstringSections` reads parajax's
+  `Fields:` sections as Google-style `Attributes:` (rendered as a table).
 
 Each problem is a warning, which `mkdocs build --strict` turns into a failure.
 """
@@ -148,6 +149,33 @@ class RequireDocstrings(griffe.Extension):
     def _check(path: str, obj) -> None:
         if obj.docstring is None or not obj.docstring.value.strip():
             griffe.logger.warning(f"{path} is public but has no docstring")
+
+
+class DocstringSections(griffe.Extension):
+    """Read parajax's own section titles as the Google-style ones.
+
+    `Fields:` (or `Fields (a note):`) lists an `eqx.Module`'s fields: it becomes
+    `Attributes:`, the note a sentence before it. `Performance options:` lists
+    keyword arguments: it becomes `Other Parameters:`.
+    """
+
+    _FIELDS = re.compile(
+        r"^(?P<indent>[ \t]*)Fields(?: \((?P<note>[^)]*)\))?:[ \t]*$", re.MULTILINE
+    )
+    _OPTIONS = re.compile(r"^(?P<indent>[ \t]*)Performance options:[ \t]*$", re.MULTILINE)
+
+    def on_instance(self, *, obj, **kwargs) -> None:
+        doc = obj.docstring
+        if doc is None:
+            return
+        text = self._FIELDS.sub(self._fields, doc.value)
+        doc.value = self._OPTIONS.sub(r"\g<indent>Other Parameters:", text)
+
+    @staticmethod
+    def _fields(m: re.Match) -> str:
+        indent, note = m["indent"], m["note"]
+        head = f"{indent}Fields: {note}.\n\n" if note else ""
+        return f"{head}{indent}Attributes:"
 
 
 def _resolve(member):

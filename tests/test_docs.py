@@ -125,6 +125,28 @@ def test_missing_docstring_is_reported(tmp_path, caplog):
     assert missing == ["fakepkg.sub.Bare", "fakepkg.undocumented"]
 
 
+def test_fields_sections_are_read_as_attributes(tmp_path):
+    import griffe
+
+    (tmp_path / "fakefields.py").write_text(
+        "class Thing:\n"
+        '    """A thing.\n\n'
+        "    Fields (all dimensionless):\n"
+        "        k: the mass.\n"
+        "        i: the inertia,\n"
+        "            over two lines.\n"
+        '    """\n'
+    )
+    extensions = griffe.load_extensions(f"{ROOT / 'docs' / 'hooks.py'}:DocstringSections")
+    mod = griffe.load("fakefields", search_paths=[str(tmp_path)], extensions=extensions)
+    sections = mod["Thing"].docstring.parse("google")
+    kinds = [sec.kind.value for sec in sections]
+    assert kinds == ["text", "attributes"], kinds
+    assert "all dimensionless" in sections[0].value
+    attrs = {a.name: a.description for a in sections[1].value}
+    assert attrs == {"k": "the mass.", "i": "the inertia,\nover two lines."}
+
+
 def test_links_to_repository_files_are_included(tmp_path, monkeypatch):
     hooks = _hooks()
     docs = tmp_path / "docs"
