@@ -97,10 +97,10 @@ nav:
       - Coning: coning.md
       - Errata: errata.md
   - Notebooks:
-      - Reproducing the paper: notebooks/01_reproduce_paper.ipynb
-      - Stability basins: notebooks/02_stability_basins.ipynb
-      - Transition thresholds: notebooks/03_thresholds.ipynb
-      - Design: notebooks/04_design.ipynb
+      - Reproducing the paper: ../notebooks/01_reproduce_paper.ipynb
+      - Stability basins: ../notebooks/02_stability_basins.ipynb
+      - Transition thresholds: ../notebooks/03_thresholds.ipynb
+      - Design: ../notebooks/04_design.ipynb
   - API reference:
       - reference/index.md
       - Systems and aerodynamics: reference/systems.md

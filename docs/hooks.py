@@ -1,7 +1,8 @@
 """MkDocs hooks and a griffe extension for the parajax documentation site.
 
 - The notebooks live in `notebooks/`, outside `docs/`; they are added to the
-  site as `notebooks/NAME.ipynb` pages (rendered by mkdocs-jupyter).
+  site as pages (rendered by mkdocs-jupyter) that docs pages and the nav name
+  `../notebooks/NAME.ipynb`, their path in the repository.
 - A docs page may link a repository file outside `docs/` by its relative path
   (`../examples/basin.toml`, `../benchmarks/README.md`), so the link also works
   on the repository itself; such files are copied into the site under `repo/`.
@@ -57,16 +58,37 @@ def _linked_repo_files() -> set[Path]:
     return found
 
 
-# Before mkdocs-jupyter's on_files, which turns the notebook files into pages.
-@event_priority(100)
+def _notebooks() -> list[Path]:
+    return sorted((ROOT / "notebooks").glob("*.ipynb"))
+
+
+def _notebook_page(nb: Path, config) -> File:
+    """The page of a notebook, named `../notebooks/NAME.ipynb` like its repository path.
+
+    Docs pages and the nav name a notebook by that path relative to docs/, so
+    the same link also works on the repository. The page is written to
+    notebooks/NAME.html.
+    """
+    from mkdocs_jupyter.plugin import NotebookFile
+
+    src = File(f"../notebooks/{nb.name}", str(DOCS), config.site_dir, config.use_directory_urls)
+    page = NotebookFile(src, config.use_directory_urls, config.site_dir)
+    dest = f"notebooks/{nb.stem}.html"
+    page.dest_path = dest
+    page.abs_dest_path = str(Path(config.site_dir) / dest)
+    page.url = dest
+    # Set explicitly: the default exclusion of dot-paths would drop a src_uri
+    # that starts with "../".
+    page.inclusion = InclusionLevel.INCLUDED
+    return page
+
+
+# After mkdocs-jupyter's on_files: the notebook pages are made here, whole.
+@event_priority(-100)
 def on_files(files: Files, config) -> Files:
-    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
-        # A real src_dir (not File.generated): mkdocs-jupyter's NotebookFile
-        # wrapper recomputes abs_src_path from it.
-        files.append(
-            File(f"notebooks/{nb.name}", str(ROOT), config.site_dir, config.use_directory_urls)
-        )
-    for path in sorted(_linked_repo_files()):
+    for nb in _notebooks():
+        files.append(_notebook_page(nb, config))
+    for path in sorted(_linked_repo_files() - set(_notebooks())):
         rel = path.relative_to(ROOT).as_posix()
         # The src_uri is the link as a docs page writes it, relative to docs/.
         files.append(
@@ -76,8 +98,6 @@ def on_files(files: Files, config) -> Files:
                 config.site_dir,
                 config.use_directory_urls,
                 dest_uri=f"repo/{rel}",
-                # Set explicitly: the default exclusion of dot-paths would
-                # drop a src_uri that starts with "../".
                 inclusion=InclusionLevel.NOT_IN_NAV,
             )
         )
