@@ -38,6 +38,11 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+      # GitHub's anchors (unicode kept, lower case), so a `page.md#heading` link
+      # works on the site and on the repository alike.
+      slugify: !!python/object/apply:pymdownx.slugs.slugify
+        kwds:
+          case: lower
   - pymdownx.highlight
   - pymdownx.superfences
 
