@@ -869,10 +869,10 @@ def sweep(
 
     Raises:
         ValueError: bad spec or store path; existing store made from another
-        spec or version, damaged, not a sweep store, written by another
-        process; an unfinished or damaged store without `resume`.
+            spec or version, damaged, not a sweep store, written by another
+            process; an unfinished or damaged store without `resume`.
         SweepError: a worker process kept dying, or the Dask cluster failed;
-        the finished chunks are kept.
+            the finished chunks are kept.
     """
     spec = load_spec(spec)
     store = os.fspath(store)
