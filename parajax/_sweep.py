@@ -23,6 +23,7 @@ content)::
     max_steps = 200000
     history = false     # store full time histories (n_history samples)
     n_history = 1201
+    max_t1 = 1200.0     # optional: extend unsettled cases up to this t*
 
     [grid.pitch_deg]    # grid axes: outer product, in the order given
     start = -90.0
@@ -62,7 +63,9 @@ stores whichever way they were run.
 The store is a Zarr directory holding an xarray Dataset with one row per
 case (dimension ``case``): the inputs, ``motion`` (`Motion` code),
 ``glide_sign``, ``result`` (`Result` code), late amplitudes, beta, gamma-dot,
-alpha range, t_end and the solver step count; ``chunk_done`` and
+alpha range, t_end, the solver step count and ``t_settled`` (the horizon
+at which the motion was classified; NaN where it is still ``unsettled``:
+``[run] max_t1`` extends those cases, see `simulate_until_settled`); ``chunk_done`` and
 ``chunk_digest`` (dimension ``chunk``) say which chunks are finished and
 what their rows hash to. Each Zarr chunk of the store is exactly one sweep
 chunk; a chunk's rows are written first, its digest next and its flag last,
@@ -113,6 +116,8 @@ MAX_CHUNK_SIZE = 2**16
 MAX_CHUNK_FLOATS = 2**27
 #: the largest store a spec may describe (time histories included)
 MAX_STORE_BYTES = 2**40
+#: run.max_t1 at most this many times run.t1 (each doubling of the horizon is one more solve)
+MAX_T1_FACTOR = 2**10
 
 SYSTEM_KEYS = {
     "preset": ("k", "i", "r_c", "r_ch", "C_T0", "alpha0_deg", "C_Na", "C_Ta"),
@@ -180,7 +185,11 @@ OUTPUTS = {
     "q_rms": ("float64", "late root-mean-square pitch rate q"),
     "t_end": ("float64", "time reached"),
     "num_steps": ("int32", "solver steps"),
+    "t_settled": ("float64", "horizon t* at which the motion was classified; NaN = unsettled"),
 }
+
+#: optional run keys (absent = off; not part of the canonical spec when absent)
+RUN_OPTIONAL = ("max_t1",)
 
 
 def _version() -> str:
@@ -292,8 +301,9 @@ class SweepSpec:
 
         run = dict(RUN_DEFAULTS)
         for key, val in dict(spec.get("run", {})).items():
-            if key not in RUN_DEFAULTS:
-                raise ValueError(f"run.{key}: unknown; allowed: {', '.join(RUN_DEFAULTS)}")
+            if key not in RUN_DEFAULTS and key not in RUN_OPTIONAL:
+                allowed = ", ".join([*RUN_DEFAULTS, *RUN_OPTIONAL])
+                raise ValueError(f"run.{key}: unknown; allowed: {allowed}")
             if key == "history":
                 if not isinstance(val, bool):
                     raise ValueError(f"run.history must be true or false, got {val!r}")
@@ -308,6 +318,23 @@ class SweepSpec:
             raise ValueError("run.rtol and run.atol must be in (0, 1)")
         if run["n_late"] < 2 or run["n_history"] < 2:
             raise ValueError("run.n_late and run.n_history must be >= 2")
+        if "max_t1" in run:
+            if not run["max_t1"] >= run["t1"]:
+                raise ValueError(
+                    f"run.max_t1 must be >= run.t1 = {run['t1']:g}, got {run['max_t1']:g}"
+                )
+            if run["max_t1"] > MAX_T1_FACTOR * run["t1"]:
+                raise ValueError(
+                    f"run.max_t1 must be <= {MAX_T1_FACTOR} x run.t1 = "
+                    f"{MAX_T1_FACTOR * run['t1']:g}, got {run['max_t1']:g}"
+                )
+            if run["history"]:
+                raise ValueError(
+                    "run.max_t1 cannot be combined with run.history = true "
+                    "(the history would cover [0, t1] only); drop one of them"
+                )
+            if run["n_late"] < 4:
+                raise ValueError(f"run.n_late must be >= 4 with run.max_t1, got {run['n_late']}")
 
         names_ok = set(sys_keys) | set(DISTURBANCE_KEYS)
         grid = {}
@@ -698,11 +725,54 @@ def _save_times(run):
     return np.linspace(t1 * (1.0 - run["late_fraction"]), t1, run["n_late"]), 1.0
 
 
+def _outputs(s, q_rms, t_end, num_steps, t_settled):
+    """The per-case outputs (`OUTPUTS`) from a `MotionSummary` and the run's extras."""
+    deg = 180.0 / math.pi
+    return {
+        "motion": s.motion,
+        "glide_sign": s.glide_sign,
+        "result": s.result,
+        "pitch_amplitude_deg": s.pitch_amplitude * deg,
+        "lateral_amplitude_deg": s.lateral_amplitude * deg,
+        "beta_deg": s.coning_angle * deg,
+        "beta_range_deg": s.coning_angle_range * deg,
+        "gamma_dot": s.coning_rate,
+        "alpha_min_deg": s.alpha_min * deg,
+        "alpha_max_deg": s.alpha_max * deg,
+        "q_rms": q_rms,
+        "t_end": t_end,
+        "num_steps": num_steps,
+        "t_settled": t_settled,
+    }
+
+
 def _solve_classify(system, y0, run):
     import jax.numpy as jnp
 
-    from ._classify import classify
+    from ._classify import Motion, classify, simulate_until_settled
     from ._ensemble import simulate_ensemble
+
+    if "max_t1" in run:
+        # History is refused with max_t1 (SweepSpec), so only the late
+        # window is saved, as below.
+        r = simulate_until_settled(
+            system,
+            y0,
+            run["t1"],
+            max_t1=run["max_t1"],
+            late_fraction=run["late_fraction"],
+            n_late=run["n_late"],
+            rtol=run["rtol"],
+            atol=run["atol"],
+            max_steps=run["max_steps"],
+        )
+        # late_state is +inf after a member stopped early
+        q = r.late_state[..., 4]
+        ok = jnp.isfinite(q)
+        cnt = jnp.maximum(jnp.sum(ok, -1), 1)
+        q_rms = jnp.sqrt(jnp.sum(jnp.where(ok, q**2, 0.0), -1) / cnt)
+        q_rms = jnp.where(jnp.any(ok, -1), q_rms, jnp.nan)
+        return _outputs(r.summary, q_rms, r.t_end, r.num_steps, r.t_settled), None
 
     ts, lf = _save_times(run)
     # The fast ensemble path (benchmarks/README.md): a sweep needs no
@@ -717,27 +787,14 @@ def _solve_classify(system, y0, run):
         max_steps=run["max_steps"],
     )
     s = classify(traj, late_fraction=lf)
-    deg = 180.0 / math.pi
     t_end = traj.t_end[..., None]
     window = traj.valid & (traj.ts >= t_end - lf * (t_end - traj.ts[0]))
     cnt = jnp.maximum(jnp.sum(window, -1), 1)
     q_rms = jnp.sqrt(jnp.sum(jnp.where(window, traj.q**2, 0.0), -1) / cnt)
     q_rms = jnp.where(jnp.any(window, -1), q_rms, jnp.nan)
-    out = {
-        "motion": s.motion,
-        "glide_sign": s.glide_sign,
-        "result": s.result,
-        "pitch_amplitude_deg": s.pitch_amplitude * deg,
-        "lateral_amplitude_deg": s.lateral_amplitude * deg,
-        "beta_deg": s.coning_angle * deg,
-        "beta_range_deg": s.coning_angle_range * deg,
-        "gamma_dot": s.coning_rate,
-        "alpha_min_deg": s.alpha_min * deg,
-        "alpha_max_deg": s.alpha_max * deg,
-        "q_rms": q_rms,
-        "t_end": traj.t_end,
-        "num_steps": traj.num_steps,
-    }
+    # without settling, a case is settled at t1 or not at all
+    t_settled = jnp.where(s.motion != Motion.unsettled, run["t1"], jnp.nan)
+    out = _outputs(s, q_rms, traj.t_end, traj.num_steps, t_settled)
     hist = traj.state if run["history"] else None
     return out, hist
 

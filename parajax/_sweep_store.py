@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = ["STORE_FORMAT", "FILL", "open_sweep", "verify_chunks", "StoreLock"]
 
-STORE_FORMAT = "parajax-sweep/2"
+STORE_FORMAT = "parajax-sweep/3"
 
 #: what the rows of an unfinished or damaged chunk read as (no class, no value)
 FILL = {"int8": -1, "int32": -1, "float64": float("nan")}
