@@ -124,3 +124,18 @@ def test_resume_with_another_max_t1_is_refused(tmp_path):
     for other in (tiny(), tiny(max_t1=20.0)):
         with pytest.raises(ValueError, match=r"different spec \(differs in: run\)"):
             sweep(other, store, resume=True, workers=1, progress=False)
+
+
+def test_chunk_digest_covers_t_settled(tmp_path):
+    import zarr
+
+    from parajax._sweep import verify_sweep
+
+    store = tmp_path / "s.zarr"
+    sweep(tiny(max_t1=10.0), store, workers=1, progress=False)
+    assert verify_sweep(store)["damaged"] == []
+    arr = zarr.open_group(store, mode="r+")["t_settled"]
+    arr[0] = 123.0  # a plausible value, not garbage: only the digest can tell
+    summary = verify_sweep(store)
+    assert summary["damaged"] == [0] and summary["recomputed"] == 1
+    assert verify_sweep(store)["damaged"] == []
