@@ -14,6 +14,7 @@ import sys
 
 from ._cli_cache import enable_compilation_cache
 from ._cli_common import CLIError
+from ._files import one_line
 
 # command name -> module implementing it (one line per command).
 COMMANDS = {
@@ -30,8 +31,20 @@ COMMANDS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr (exit code 2).
+
+    argparse's own `error` prints the whole usage block first; every other
+    input error of the CLI is one line, and so is this one (`--help` still
+    shows the usage). Subparsers inherit the class.
+    """
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="parajax",
         description="Parachute dynamic stability (White & Wolf 1968) in JAX.",
     )
@@ -49,10 +62,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         code = args.func(args)
     except CLIError as exc:
-        print(f"parajax {args.command}: error: {exc}", file=sys.stderr)
+        print(f"parajax {args.command}: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except ValueError as exc:  # validation errors from the library: one line, exit 2
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"parajax {args.command}: error: {one_line(msg)}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output path that cannot be written, a full disk
+        where = f"{exc.filename}: " if exc.filename else ""
+        msg = one_line(f"{where}{exc.strerror or exc}")
         print(f"parajax {args.command}: error: {msg}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -74,7 +74,7 @@ def system_from_args(args):
     from . import presets
 
     config = getattr(args, "config", None)
-    if config:
+    if config is not None:  # `--config ''` is an error, not "no config"
         from ._config import load_config
 
         try:

@@ -15,6 +15,10 @@ The spec (TOML, SI units):
     [optimizer]   name ("adam", "sgd", "adabelief"), learning_rate, steps,
                   starts, seed, penalty, outer
 
+The spec must be a regular file of at most 4 MiB (checked before reading);
+starts, steps, outer, seed and --grid are capped (parajax.design.MAX_STARTS
+and the others; docs/design.md, "Limits") before anything is allocated.
+
 Exit codes: 0 = optimum found (converged or not: see "converged"),
 1 = infeasible (the JSON names the violated constraints), 2 = bad spec.
 """
@@ -28,6 +32,7 @@ import sys
 import tomllib
 
 from ._cli_common import CLIError, emit_json
+from ._files import InputFileError, parse_toml, read_input_text
 
 _TABLES = {
     "canopy": {"mass", "diameter"},
@@ -68,10 +73,24 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _show(v) -> str:
+    """repr of a spec value for a message, cut to 40 characters."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**20:
+        return f"an integer of {len(str(abs(v)))} digits"
+    try:
+        s = repr(v)
+    except (RecursionError, ValueError):
+        s = f"a {type(v).__name__}"
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
 def _num(spec_path, key, v, *, lo=None, lo_open=False, allow_int=True):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise CLIError(f"{spec_path}: key '{key}': expected a number, got {v!r}")
-    v = float(v)
+        raise CLIError(f"{spec_path}: key '{key}': expected a number, got {_show(v)}")
+    try:
+        v = float(v)
+    except OverflowError:  # an integer beyond the float range
+        raise CLIError(f"{spec_path}: key '{key}': must be finite, got {_show(v)}") from None
     if not math.isfinite(v):
         raise CLIError(f"{spec_path}: key '{key}': must be finite, got {v}")
     if lo is not None and (v < lo or (lo_open and v == lo)):
@@ -82,13 +101,13 @@ def _num(spec_path, key, v, *, lo=None, lo_open=False, allow_int=True):
 
 def _pair(spec_path, key, v):
     if not isinstance(v, list) or len(v) != 2:
-        raise CLIError(f"{spec_path}: key '{key}': expected [min, max], got {v!r}")
+        raise CLIError(f"{spec_path}: key '{key}': expected [min, max], got {_show(v)}")
     return tuple(_num(spec_path, key, x) for x in v)
 
 
 def _numlist(spec_path, key, v):
     if not isinstance(v, list) or len(v) < 2:
-        raise CLIError(f"{spec_path}: key '{key}': expected a list of >= 2 numbers, got {v!r}")
+        raise CLIError(f"{spec_path}: key '{key}': expected a list of >= 2 numbers, got {_show(v)}")
     return [_num(spec_path, key, x) for x in v]
 
 
@@ -100,10 +119,10 @@ def load_spec(path: str):
     from ._aero import PolynomialAero
 
     try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except OSError as exc:
-        raise CLIError(f"cannot read design spec {path}: {exc.strerror}") from None
+        # a regular file under the size cap, checked before reading
+        doc = parse_toml(read_input_text(path, what="design spec"), path=path, what="design spec")
+    except InputFileError as exc:
+        raise CLIError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise CLIError(f"{path}: TOML syntax error: {exc}") from None
     for key, val in doc.items():
@@ -171,6 +190,8 @@ def load_spec(path: str):
                 "[aero.porosity_table], not both"
             )
         tab = aero["porosity_table"]
+        if not isinstance(tab, dict):
+            raise CLIError(f"{path}: 'aero.porosity_table' must be a table, got {_show(tab)}")
         cols = ("porosity", "C_T0", "alpha0_deg", "C_Na", "C_Ta")
         for c in tab:
             if c not in cols:
@@ -183,28 +204,33 @@ def load_spec(path: str):
             if c not in tab:
                 raise CLIError(f"{path}: key 'aero.porosity_table.{c}': missing required key")
             vals[c] = _numlist(path, f"aero.porosity_table.{c}", tab[c])
-        model = d.PorosityTable(
-            vals["porosity"],
-            vals["C_T0"],
-            np.radians(vals["alpha0_deg"]),
-            vals["C_Na"],
-            vals["C_Ta"],
-        )
+        try:
+            model = d.PorosityTable(
+                vals["porosity"],
+                vals["C_T0"],
+                np.radians(vals["alpha0_deg"]),
+                vals["C_Na"],
+                vals["C_Ta"],
+            )
+        except ValueError as exc:
+            msg = str(exc).splitlines()[0]
+            raise CLIError(f"{path}: table [aero.porosity_table]: {msg}") from None
     else:
         C_T0 = _num(path, "aero.C_T0", aero.get("C_T0", 0.7), lo=0.0, lo_open=True)
         a0 = _num(path, "aero.alpha0_deg", aero.get("alpha0_deg", 25.0))
         if not 0.0 < a0 < 90.0:
             raise CLIError(f"{path}: key 'aero.alpha0_deg': must be in (0, 90), got {a0:g}")
-        model = d.FixedCoefficients(
-            C_T0,
-            PolynomialAero(
-                math.radians(a0),
-                _num(path, "aero.C_Na", aero.get("C_Na", 0.552)),
-                _num(path, "aero.C_Ta", aero.get("C_Ta", -0.1)),
-            ),
-        )
+        C_Na = _num(path, "aero.C_Na", aero.get("C_Na", 0.552))
+        C_Ta = _num(path, "aero.C_Ta", aero.get("C_Ta", -0.1))
+        try:
+            model = d.FixedCoefficients(C_T0, PolynomialAero(math.radians(a0), C_Na, C_Ta))
+        except ValueError as exc:
+            raise CLIError(f"{path}: table [aero]: {str(exc).splitlines()[0]}") from None
     kw["aero"] = model
-    problem = d.Problem(**kw)
+    try:
+        problem = d.Problem(**kw)
+    except ValueError as exc:
+        raise CLIError(f"{path}: {str(exc).splitlines()[0]}") from None
     obj_spec = doc.get("objective", {"margin": 1.0})
     for name in obj_spec:
         if name not in d.OBJECTIVES and name != "pitch_threshold":
@@ -212,39 +238,52 @@ def load_spec(path: str):
                 f"{path}: key 'objective.{name}': unknown objective; allowed: "
                 + ", ".join(d.OBJECTIVES)
             )
-    objective = d.objective_from_spec(obj_spec)
+    try:
+        objective = d.objective_from_spec(obj_spec)
+    except ValueError as exc:
+        raise CLIError(f"{path}: table [objective]: {str(exc).splitlines()[0]}") from None
     opt = doc.get("optimizer", {})
     options = {}
-    for key, cast, lo in (
-        ("steps", int, 1),
-        ("starts", int, 1),
-        ("seed", int, 0),
-        ("outer", int, 1),
+    for key, lo, hi in (
+        ("steps", 1, d.MAX_STEPS),
+        ("starts", 1, d.MAX_STARTS),
+        ("seed", 0, d.MAX_SEED),
+        ("outer", 1, d.MAX_STEPS),
     ):
         if key in opt:
             v = opt[key]
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
                 raise CLIError(
-                    f"{path}: key 'optimizer.{key}': expected an integer >= {lo}, got {v!r}"
+                    f"{path}: key 'optimizer.{key}': expected an integer in [{lo}, {hi}], "
+                    f"got {_show(v)}"
                 )
-            options[key] = cast(v)
+            options[key] = int(v)
     for key in ("learning_rate", "penalty"):
         if key in opt:
             options[key] = _num(path, f"optimizer.{key}", opt[key], lo=0.0, lo_open=True)
     name = opt.get("name", "adam")
-    if name not in _OPTIMIZERS:
+    if not isinstance(name, str) or name not in _OPTIMIZERS:
         raise CLIError(
-            f"{path}: key 'optimizer.name': must be one of {', '.join(_OPTIMIZERS)}, got {name!r}"
+            f"{path}: key 'optimizer.name': must be one of {', '.join(_OPTIMIZERS)}, "
+            f"got {_show(name)}"
         )
+    # the same defaults as `optimize`: 30 steps decaying to 1e-2 with a
+    # PitchThreshold term (host loop), else 1000 steps decaying to 1e-4
+    host = d._has_threshold(objective)
+    steps = options.get("steps", 30 if host else 1000)
+    # sizes from the spec, refused before anything is allocated
+    try:
+        d.check_optimizer_size(
+            options.get("starts", 4 if host else 8),
+            steps,
+            options.get("outer", 10),
+            options.get("seed", 0),
+        )
+    except ValueError as exc:
+        raise CLIError(f"{path}: table [optimizer]: {exc}") from None
     if name != "adam":
         import optax
 
-        from .design import _has_threshold
-
-        # the same defaults as `optimize`: 30 steps decaying to 1e-2 with a
-        # PitchThreshold term (host loop), else 1000 steps decaying to 1e-4
-        host = _has_threshold(objective)
-        steps = options.get("steps", 30 if host else 1000)
         lr = options.get("learning_rate", 0.05)
         sched = optax.exponential_decay(
             lr, transition_steps=steps, decay_rate=1e-2 if host else 1e-4
@@ -256,6 +295,13 @@ def load_spec(path: str):
 def run(args) -> int:
     from . import design as d
 
+    if args.grid:
+        if args.grid < 2:
+            raise CLIError(f"--grid must be >= 2, got {args.grid}")
+        try:
+            d.check_grid_size(args.grid, args.grid)
+        except ValueError as exc:
+            raise CLIError(f"--grid {args.grid}: {exc}") from None
     problem, objective, options = load_spec(args.spec)
     res = d.optimize(problem, objective, on_infeasible="return", **options)
     out = {
@@ -266,8 +312,6 @@ def run(args) -> int:
         "porosity_bounds": list(problem.porosity_bounds),
     }
     if args.grid:
-        if args.grid < 2:
-            raise CLIError(f"--grid must be >= 2, got {args.grid}")
         gr = d.grid_search(problem, objective, args.grid)
         out["grid"] = {
             "n": args.grid,

@@ -34,6 +34,14 @@ def run(args) -> int:
         val = getattr(args, name)
         if not math.isfinite(val) or abs(val) > 180:
             raise CLIError(f"--{name} must be in [-180, 180] degrees, got {val}")
+    for name in ("p", "q"):
+        val = getattr(args, name)
+        if not math.isfinite(val):  # a NaN rate would "tumble" at t = 0
+            raise CLIError(f"--{name} must be a finite number, got {val}")
+    for name in ("rtol", "atol"):
+        val = getattr(args, name)
+        if not (math.isfinite(val) and 0 < val < 1):
+            raise CLIError(f"--{name} must be in (0, 1), got {val}")
     system = system_from_args(args)
     y0 = pj.disturb(
         system, math.radians(args.pitch), math.radians(args.lateral), p=args.p, q=args.q

@@ -12,8 +12,11 @@ The schema is documented in docs/config.md. Every error is one line,
 
     FILE:LINE: key 'table.key': message
 
-raised as `ConfigError` (a `ValueError`). `tomllib` reports no positions for
-keys, so `_KeyLines` scans the text itself to find the line of each key.
+(``FILE: message`` for an error of the whole file, which has no line),
+raised as `ConfigError` (a `ValueError`). The file must be a regular file of
+at most `MAX_INPUT_BYTES` (checked before a byte is read; see `_files`).
+`tomllib` reports no positions for keys, so `_KeyLines` scans the text
+itself to find the line of each key.
 """
 
 from __future__ import annotations
@@ -26,19 +29,36 @@ from dataclasses import dataclass
 
 import tomllib
 
+from ._files import (
+    MAX_INPUT_BYTES,
+    InputFileError,
+    check_input_file,
+    one_line,
+    parse_toml,
+    read_input_text,
+)
+
+#: Largest aero table (CSV) a config may name, checked before it is read.
+MAX_TABLE_BYTES = 16 * 1024 * 1024
+
 __all__ = ["ConfigError", "load_config", "standard_atmosphere_density", "EXAMPLE_CONFIG"]
 
 
 class ConfigError(ValueError):
-    """A bad config file. ``str(err)`` is one line: ``FILE:LINE: key 'x': message``."""
+    """A bad config file. ``str(err)`` is one line: ``FILE:LINE: key 'x': message``.
+
+    ``line`` is 0 for an error of the whole file (missing, not a regular
+    file, too large); the message then has no line number: ``FILE: message``.
+    """
 
     def __init__(self, path: str, line: int, key: str | None, message: str):
         self.path = path
         self.line = line
         self.key = key
         self.message = message
-        where = f"{path}:{line}: "
-        super().__init__(where + (f"key '{key}': " if key else "") + message)
+        where = f"{path}:{line}: " if line > 0 else f"{path}: "
+        # a quoted key or a path may hold a newline: keep the message one line
+        super().__init__(one_line(where + (f"key '{key}': " if key else "") + message))
 
 
 # ---------------------------------------------------------------------------
@@ -340,7 +360,14 @@ class _Doc:
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(full, f"expected a number, got {_tname(value)} {_show(value)}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range (~1.8e308)
+            raise self.error(
+                full,
+                f"must be in {spec.interval()}{spec.unit}, got an integer of "
+                f"{len(str(abs(value)))} digits",
+            ) from None
         if not spec.ok(value):
             raise self.error(full, f"must be in {spec.interval()}{spec.unit}, got {value:g}")
         return value
@@ -401,17 +428,12 @@ def _suggest(word: str, choices: list[str]) -> str:
 def _read(path: str | os.PathLike) -> tuple[str, str, dict]:
     path = os.fspath(path)
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as exc:
-        raise ConfigError(path, 0, None, f"cannot read config file: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        raise ConfigError(path, line, None, "not UTF-8 text") from None
-    try:
-        data = tomllib.loads(text)
+        # a regular file under the cap, checked before reading: /dev/zero, a
+        # FIFO or a huge file is refused at once instead of read into memory
+        text = read_input_text(path, what="config file", max_bytes=MAX_INPUT_BYTES)
+        data = parse_toml(text, path=path, what="config file")
+    except InputFileError as exc:
+        raise ConfigError(exc.path, exc.line, None, exc.message) from None
     except tomllib.TOMLDecodeError as exc:
         msg = str(exc)
         m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
@@ -588,7 +610,10 @@ def _load_aero(doc: _Doc):
             raise doc.error("aero.alpha_max_deg", "a table's valid range is its own alpha span")
         fpath = rel if os.path.isabs(rel) else os.path.join(os.path.dirname(doc.path), rel)
         try:
+            check_input_file(fpath, what="aero table", max_bytes=MAX_TABLE_BYTES)
             return TabulatedAero.from_csv(fpath)
+        except InputFileError as exc:
+            raise doc.error("aero.table", str(exc)) from None
         except ValueError as exc:
             raise doc.error("aero.table", str(exc).splitlines()[0]) from None
     a0 = doc.get("aero", "alpha0_deg", required=True)

@@ -236,21 +236,37 @@ def _coning_one(system: System, n_grid: int, max_roots: int):
     mask = jnp.arange(max_roots) < n_roots
     roots = jax.vmap(_root, in_axes=(None, 0, 0))(system, grid[idx], grid[idx + 1])
 
-    # Eq. 36 and Eq. 37 at every root (NaN-free by a double where).
+    # Eq. 36 and Eq. 37 at every root. Which roots are physical is a
+    # decision, not a differentiable value: it is made without gradients,
+    # because an unphysical root may give an infinite Vc*^2 (C_N = 0 there)
+    # whose zero cotangent would still multiply to NaN.
     rb = jnp.where(mask, roots, 0.5 * (lo + hi))
-    sb, cb = jnp.sin(rb), jnp.cos(rb)
-    C_N = aero.C_N(rb)
-    C_T = C_T0 + aero.delta_C_T(rb)
-    Vc2 = C_T0 * sb / (b * C_N)
-    gd2 = (1.0 + r_c) / (2.0 * k) * (C_T * Vc2 - C_T0 * cb) / sb**2
-    physical = mask & (Vc2 > 0) & (gd2 > 0) & jnp.isfinite(Vc2) & jnp.isfinite(gd2)
+
+    I2 = system.i * (1.0 + r_c) ** 2
+    D = I2 - k * system.r_ch
+    Nb = I2 + k  # > 0; Vc*^2 = C_T0 sin(beta)/(b C_N) with 1/b = D/Nb: no pole at D = 0
+
+    def eqs36_37(beta, C_N):
+        sb, cb = jnp.sin(beta), jnp.cos(beta)
+        C_T = C_T0 + aero.delta_C_T(beta)
+        Vc2 = C_T0 * sb * D / (Nb * C_N)
+        gd2 = (1.0 + r_c) / (2.0 * k) * (C_T * Vc2 - C_T0 * cb) / sb**2
+        return Vc2, gd2
+
+    Vc2_all, gd2_all = jax.lax.stop_gradient(eqs36_37(rb, aero.C_N(rb)))
+    physical = mask & (Vc2_all > 0) & (gd2_all > 0) & jnp.isfinite(Vc2_all) & jnp.isfinite(gd2_all)
     valid = jnp.any(physical)
     index = jnp.where(valid, jnp.argmax(physical), -1).astype(jnp.int32)
     j = jnp.maximum(index, 0)
 
+    # The values (and their gradients) at the chosen root only. Where no root
+    # is physical, C_N is replaced by 1 before the division and the results by
+    # placeholders, so values and gradients stay finite (the gradients are
+    # zero there; the returned fields are NaN, as documented).
     beta = rb[j]
-    Vc = jnp.sqrt(jnp.where(valid, Vc2[j], 1.0))
-    gamma_dot = jnp.sqrt(jnp.where(valid, gd2[j], 1.0))
+    Vc2, gd2 = eqs36_37(beta, jnp.where(valid, aero.C_N(beta), 1.0))
+    Vc = jnp.sqrt(jnp.where(valid, Vc2, 1.0))
+    gamma_dot = jnp.sqrt(jnp.where(valid, gd2, 1.0))
     s = 1.0 / (1.0 + r_c)
     omega = gamma_dot * jnp.cos(beta)
     sigma = jnp.arctan2(s * gamma_dot, Vc)

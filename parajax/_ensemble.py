@@ -240,12 +240,16 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
     else:
         dt = jnp.full((W,), dt0, dtype)
     # As diffrax's Event, the stopping conditions are tested at t0 too: such a
-    # member takes no step and, like in `simulate`, saves nothing.
+    # member takes no step; like in `simulate`, a save time at t0 still holds
+    # its (finite) initial state. A non-finite vector field at y0 (a zero
+    # quaternion) is divergence, as in `simulate`.
     alpha0_hit, div0_hit = _events(y0, system)
+    div0_hit = div0_hit | ~jnp.all(jnp.isfinite(f0), axis=0)
     code = jnp.where(
         div0_hit, Result.diverged, jnp.where(alpha0_hit, Result.left_alpha_range, _RUNNING)
     ).astype(jnp.int32)
-    out = out.at[0].set(jnp.where((code == _RUNNING)[None], out[0], jnp.inf))
+    y0_finite = jnp.all(jnp.isfinite(y0), axis=0)
+    out = out.at[0].set(jnp.where(((code == _RUNNING) | y0_finite)[None], out[0], jnp.inf))
     nsteps = jnp.zeros((W,), jnp.int32)
     lanes = jnp.arange(W)
 
@@ -299,6 +303,9 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
         ysafe = jnp.where(finite, y1, y)
         sc = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(ysafe))
         err = jnp.sqrt(jnp.mean((yerr / sc) ** 2, axis=0))
+        # a non-finite error (a NaN stage from a finite y1) is a rejection
+        # that shrinks the step, like a non-finite candidate
+        finite = finite & jnp.isfinite(err)
         err = jnp.where(finite, err, jnp.inf)
         keep = (err < 1.0) & run
         if _POW_EXPLOG:
@@ -407,8 +414,10 @@ def _disturbance_size(y):
     """Proxy of a member's cost: how far its attitude and rates sit from a
     vertical, rate-free glide (1 - |quat0| and |p|, |q|)."""
     q = y[:, QUAT]
-    tilt = 1.0 - np.abs(q[:, 0]) / np.linalg.norm(q, axis=1)
-    return tilt + np.abs(y[:, 3]) + np.abs(y[:, 4])
+    with np.errstate(invalid="ignore", divide="ignore"):  # a zero or NaN quaternion
+        tilt = 1.0 - np.abs(q[:, 0]) / np.linalg.norm(q, axis=1)
+    size = tilt + np.abs(y[:, 3]) + np.abs(y[:, 4])
+    return np.where(np.isfinite(size), size, np.inf)  # such members stop at t0: sort last
 
 
 def simulate_ensemble(

@@ -14,19 +14,62 @@ import stat
 
 import tomllib
 
-__all__ = ["InputFileError", "MAX_INPUT_BYTES", "read_input_text", "parse_toml"]
+__all__ = [
+    "InputFileError",
+    "MAX_INPUT_BYTES",
+    "check_input_file",
+    "one_line",
+    "read_input_text",
+    "parse_toml",
+]
 
 MAX_INPUT_BYTES = 4 * 1024 * 1024  # far above any real config; a table file has its own loader
+
+
+def one_line(text: str) -> str:
+    """`text` with line breaks and other control characters escaped (``\\n``).
+
+    A path or a quoted TOML key may hold a newline; an error message that
+    quotes it must still be one line.
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 class InputFileError(ValueError):
     """An input file that cannot be read. ``str(err)`` is one line; ``line`` is 0 if none."""
 
     def __init__(self, path: str, message: str, line: int = 0):
-        self.path = path
+        self.path = one_line(path)
         self.line = line
-        self.message = message
-        super().__init__(f"{path}: {message}")
+        self.message = one_line(message)
+        super().__init__(f"{self.path}: {self.message}")
+
+
+def check_input_file(
+    path: str | os.PathLike, *, what: str, max_bytes: int = MAX_INPUT_BYTES
+) -> os.stat_result:
+    """Refuse, from ``stat`` alone, a path that is not a regular file of at most `max_bytes`.
+
+    For files that another loader reads (an aero table named inside a
+    config): the loader then never opens a device, a FIFO or a huge file.
+    Raises `InputFileError` as `read_input_text` does; returns the stat.
+    """
+    path = os.fspath(path)
+    if path == "":
+        raise InputFileError("''", f"{what}: empty path")
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise InputFileError(path, f"cannot read {what}: {exc.strerror}") from None
+    except ValueError:  # an embedded NUL byte
+        raise InputFileError(repr(path), f"{what}: invalid path") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise InputFileError(path, f"{what} is not a regular file")
+    if st.st_size > max_bytes:
+        raise InputFileError(path, f"{what} is {st.st_size} bytes; the limit is {max_bytes} bytes")
+    return st
 
 
 def read_input_text(path: str | os.PathLike, *, what: str, max_bytes: int = MAX_INPUT_BYTES) -> str:
@@ -42,18 +85,7 @@ def read_input_text(path: str | os.PathLike, *, what: str, max_bytes: int = MAX_
     unreadable or not UTF-8.
     """
     path = os.fspath(path)
-    if path == "":
-        raise InputFileError("''", f"{what}: empty path")
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise InputFileError(path, f"cannot read {what}: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise InputFileError(path, f"{what} is not a regular file")
-    if st.st_size > max_bytes:
-        raise InputFileError(
-            path, f"{what} is {st.st_size} bytes; the limit is {max_bytes} bytes"
-        )
+    check_input_file(path, what=what, max_bytes=max_bytes)
     try:
         # O_NONBLOCK: should the path have been swapped for a FIFO since the
         # stat, opening it must not wait for a writer.
@@ -74,12 +106,19 @@ def read_input_text(path: str | os.PathLike, *, what: str, max_bytes: int = MAX_
 
 
 def parse_toml(text: str, *, path: str, what: str) -> dict:
-    """`tomllib.loads`, with nesting too deep for the parser reported as an input error.
+    """`tomllib.loads`, with the parser's other failures reported as input errors.
 
     `tomllib.TOMLDecodeError` is re-raised unchanged, so a caller can read
-    its line and column; a `RecursionError` becomes `InputFileError`.
+    its line and column. A `RecursionError` (arrays or inline tables nested
+    too deeply for the parser) and the `ValueError` of an integer literal
+    longer than Python's integer-string limit become `InputFileError`.
     """
     try:
         return tomllib.loads(text)
+    except tomllib.TOMLDecodeError:
+        raise
     except RecursionError:
         raise InputFileError(path, f"{what}: values nested too deeply") from None
+    except ValueError as exc:  # int("9" * 5000): over sys.get_int_max_str_digits()
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputFileError(path, f"{what}: a value cannot be read: {first}") from None

@@ -145,13 +145,20 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
     event = diffrax.Event((_alpha_event, _diverged_event))
 
     def one(sys, y):
+        # A state whose vector field is already non-finite (e.g. a zero
+        # quaternion) can take no step: every candidate is rejected until the
+        # budget runs out. Hand the solver a NaN state instead, so that the
+        # divergence event stops it at t0, as `simulate_ensemble` does.
+        f0 = vector_field(t0, y, sys)
+        bad0 = ~jnp.all(jnp.isfinite(f0))
+        y_in = jnp.where(bad0, jnp.nan, y)
         sol = diffrax.diffeqsolve(
             term,
             solver,
             t0,
             t1,
             dt0,
-            y,
+            y_in,
             args=sys,
             # the extra t1 save records where the member actually stopped
             saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
@@ -175,8 +182,22 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
             ),
         )
         # a non-finite state can also surface as a step-size failure
-        code = jnp.where((code == Result.failed) & div_hit, Result.diverged, code).astype(jnp.int32)
-        ys_ts, _ = sol.ys
+        code = jnp.where((code == Result.failed) & div_hit, Result.diverged, code)
+        # ... or as a budget or step-size failure at a finite state whose
+        # vector field is not finite (no step from it can be accepted): that
+        # member diverged, the code `simulate_ensemble` gives it too.
+        ys_ts, ys_end = sol.ys
+        y_last = ys_end[-1]
+        f_last = vector_field(t1, jnp.where(jnp.isfinite(y_last), y_last, 0.0), sys)
+        stuck = ~jnp.all(jnp.isfinite(y_last)) | ~jnp.all(jnp.isfinite(f_last))
+        code = jnp.where(
+            ((code == Result.max_steps) | (code == Result.failed)) & stuck, Result.diverged, code
+        ).astype(jnp.int32)
+        # A save time at t0 holds the initial state even when an event stops
+        # the member at t0 (diffrax saves nothing then): a disturbance that
+        # starts outside the aero model's alpha range is recorded, not +inf.
+        at_t0 = (ts == t0)[:, None] & jnp.all(jnp.isfinite(y))
+        ys_ts = jnp.where(at_t0, y[None, :], ys_ts)
         ys = jnp.where(jnp.isfinite(ys_ts), ys_ts, jnp.inf)
         t_end = _t_end(sol, t1)
         return ys, code, t_end, sol.stats["num_steps"]

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._system import System
+from ._validate import check_finite
 
 N_STATE = 12
 U, V, W, P, Q = 0, 1, 2, 3, 4
@@ -96,8 +97,10 @@ def quat_to_euler(quat: Float[Array, "... 4"]):
 def glide_state(system: System) -> Float[Array, "... 12"]:
     """The steady glide of Eq. 10: u = sin(alpha0), w = cos(alpha0), all else 0.
 
-    Broadcasts over the system's batch shape.
+    Broadcasts over the system's batch shape. Raises ValueError for a
+    concrete non-finite alpha0 (a traced one is data).
     """
+    check_finite("glide_state: alpha0", system.aero.alpha0)
     a0 = jnp.broadcast_to(system.aero.alpha0, system.batch_shape)
     z = jnp.zeros_like(a0)
     one = jnp.ones_like(a0)
@@ -128,9 +131,17 @@ def disturb(
     A lateral displacement phi tilts the axis out of the glide plane.
 
     Arguments broadcast against each other and against the system's batch
-    shape. Returns the (..., 12) state.
+    shape. Returns the (..., 12) state. Any angle and rate is accepted (a
+    pitch or lateral beyond the aero model's alpha range starts outside it:
+    `simulate` then stops at t* = 0 with `Result.left_alpha_range`).
+
+    Raises ValueError naming the argument for a concrete non-finite value;
+    traced values (under jit, vmap, grad) are data and are not checked.
     """
     pitch, lateral, p, q, psi = (jnp.asarray(a, dtype=float) for a in (pitch, lateral, p, q, psi))
+    for name, x in (("pitch", pitch), ("lateral", lateral), ("p", p), ("q", q), ("psi", psi)):
+        check_finite(f"disturb: {name}", x)
+    check_finite("disturb: alpha0", system.aero.alpha0)
     shape = jnp.broadcast_shapes(
         system.batch_shape, pitch.shape, lateral.shape, p.shape, q.shape, psi.shape
     )

@@ -775,7 +775,7 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
                 if k in opts:
                     try:
                         opts[k] = float(opts[k])
-                    except (TypeError, ValueError):
+                    except (TypeError, ValueError, OverflowError):
                         raise ValueError(
                             f"objective 'pitch_threshold': {k} must be a number, got {opts[k]!r}"
                         ) from None
@@ -783,7 +783,7 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
             w = w.get("weight", 1.0)
             try:
                 w = float(w)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 raise ValueError(
                     f"objective weight for {name!r} must be a number, got {w!r}"
                 ) from None
@@ -795,7 +795,7 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
             raise ValueError(f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}")
         try:
             w = float(w)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ValueError(f"objective weight for {name!r} must be a number, got {w!r}") from None
         if not math.isfinite(w):
             raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
@@ -811,6 +811,50 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
 
 class InfeasibleDesignError(ValueError):
     """No design in the box meets the constraints; the message names them."""
+
+
+# Size caps, checked before anything is allocated (docs/design.md, "Limits").
+# The optimiser records every start's path, (starts, steps + 1) points of a
+# few float64 each, and vmaps all starts at once; a grid search evaluates
+# n_x * n_porosity points. The caps are far above any useful study and keep
+# a mistyped spec (starts = 100000000) from exhausting the machine.
+MAX_STARTS = 4096
+MAX_STEPS = 100_000
+MAX_OPTIMIZER_POINTS = 2_000_000  # starts * (steps + 1)
+MAX_GRID_POINTS = 4_000_000  # n_x * n_porosity
+MAX_SEED = 2**32 - 1
+
+
+def check_optimizer_size(starts: int, steps: int, outer: int = 1, seed: int = 0) -> None:
+    """Raise ValueError naming the first of starts, steps, outer, seed over its cap.
+
+    Arguments are plain integers (the number of starts, not the array).
+    """
+    for name, v, lo, hi in (
+        ("starts", starts, 1, MAX_STARTS),
+        ("steps", steps, 1, MAX_STEPS),
+        ("outer", outer, 1, MAX_STEPS),
+        ("seed", seed, 0, MAX_SEED),
+    ):
+        if not lo <= v <= hi:
+            shown = v if abs(v) < 10**20 else f"an integer of {len(str(abs(v)))} digits"
+            raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {shown}")
+    if starts * (steps + 1) > MAX_OPTIMIZER_POINTS:
+        raise ValueError(
+            f"starts * (steps + 1) = {starts * (steps + 1)} optimiser points is over the "
+            f"limit of {MAX_OPTIMIZER_POINTS}: use fewer starts or steps"
+        )
+
+
+def check_grid_size(nx: int, nl: int) -> None:
+    """Raise ValueError if an n_x by n_porosity grid is too small or over the cap."""
+    if nx < 2 or nl < 2:
+        raise ValueError(f"grid_search: n must be >= 2 per axis, got {(nx, nl)}")
+    if nx * nl > MAX_GRID_POINTS:
+        raise ValueError(
+            f"grid_search: n_x * n_porosity = {nx * nl} points is over the limit of "
+            f"{MAX_GRID_POINTS}"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -1273,6 +1317,11 @@ def optimize(
         raise ValueError(f"on_infeasible must be 'raise' or 'return', got {on_infeasible!r}")
     if int(steps) < 1 or int(outer) < 1:
         raise ValueError(f"steps and outer must be >= 1, got steps={steps}, outer={outer}")
+    if isinstance(starts, int | np.integer):
+        n_starts = int(starts)
+    else:  # an (n, 2) array; its shape is checked by _starts_unit
+        n_starts = int(np.shape(starts)[0]) if np.ndim(starts) == 2 else 1
+    check_optimizer_size(max(n_starts, 1), int(steps), int(outer), int(seed))
     if optimizer is None:
         optimizer = _default_optimizer(int(steps), float(learning_rate), 1e-2 if host else 1e-4)
     u0 = _starts_unit(problem, starts, seed)
@@ -1500,8 +1549,7 @@ def grid_search(
     """
     objective = objective_from_spec(objective)
     nx, nl = (n, n) if isinstance(n, int | np.integer) else (int(n[0]), int(n[1]))
-    if nx < 2 or nl < 2:
-        raise ValueError(f"grid_search: n must be >= 2 per axis, got {(nx, nl)}")
+    check_grid_size(nx, nl)
     xs = np.linspace(*problem.x_bounds, nx)
     ls = np.linspace(*problem.porosity_bounds, nl)
     X, LAM = np.meshgrid(xs, ls, indexing="ij")

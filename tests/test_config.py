@@ -124,7 +124,7 @@ def test_missing_aero_and_empty_file(tmp_path):
         load_config(_write(tmp_path, BASE.split("[aero]")[0]))
     with pytest.raises(ConfigError, match=r"e\.toml:1: key 'aero'"):
         load_config(_write(tmp_path, "", "e.toml"))
-    with pytest.raises(ConfigError, match=r"n\.toml:0: cannot read config file"):
+    with pytest.raises(ConfigError, match=r"n\.toml: cannot read config file"):
         load_config(str(tmp_path / "n.toml"))
 
 
