@@ -62,6 +62,11 @@ JSON_KEYS = {
         (["--pitch", "200"], r"--pitch must be in \[-180, 180\] degrees, got 200"),
         (["--lateral", "inf"], r"--lateral must be in \[-180, 180\] degrees, got inf"),
         (["--t1", "-5"], r"--t1 must be a positive number of time units, got -5"),
+        (["--p", "nan"], r"--p must be a finite number, got nan"),
+        (["--q=-inf"], r"--q must be a finite number, got -inf"),
+        (["--rtol", "nan"], r"--rtol must be in \(0, 1\), got nan"),
+        (["--atol", "2"], r"--atol must be in \(0, 1\), got 2"),
+        (["--config", ""], r"'': config file: empty path"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(capsys, args, message):

@@ -142,8 +142,10 @@ def test_stopping_events_match_simulate():
     np.testing.assert_array_equal(out.result, ref.result)
     assert int(pj.Result.left_alpha_range) in np.asarray(out.result).tolist()
     assert int(pj.Result.success) in np.asarray(out.result).tolist()
-    # a member outside the range at t0 takes no step and saves nothing
+    # a member outside the range at t0 takes no step; it saves its initial state only
     assert int(out.num_steps[1]) == 0 and float(out.t_end[1]) == 0.0
+    np.testing.assert_array_equal(out.state[1, 0], y0[1])
+    assert np.all(np.isinf(np.asarray(out.state[1, 1:])))
     np.testing.assert_allclose(out.t_end, ref.t_end)
     np.testing.assert_array_equal(np.isinf(out.state), np.isinf(ref.state))
     # step budget
@@ -151,6 +153,43 @@ def test_stopping_events_match_simulate():
     expect = np.where(np.arange(4) == 1, int(pj.Result.left_alpha_range), int(pj.Result.max_steps))
     np.testing.assert_array_equal(out.result, expect)
     np.testing.assert_array_equal(out.num_steps, np.where(np.arange(4) == 1, 0, 30))
+
+
+def _non_finite_members(basic):
+    """A glide, a zero quaternion (finite state, NaN vector field), a NaN
+    rate, an infinite position, a NaN system parameter (set past the
+    constructor's check, as a traced value would be) and a +-179 deg pitch
+    (outside the aero model's alpha range at t0)."""
+    import equinox as eqx
+
+    pitch = np.radians([0.0, -20.0, -20.0, -20.0, -20.0, 179.0, -179.0])
+    y0 = np.array(pj.disturb(basic, pitch, 0.0))
+    y0[1, 5:9] = 0.0
+    y0[2, 3] = np.nan
+    y0[3, 9] = np.inf
+    k = np.full(7, float(basic.k))
+    k[4] = np.nan
+    system = eqx.tree_at(lambda s: s.k, basic, jnp.asarray(k))
+    return system, jnp.asarray(y0)
+
+
+def test_non_finite_members_get_the_same_code_on_both_paths(basic):
+    """A non-finite state or vector field is `diverged` (classified
+    `tumbling`) on both paths, at t0, without spending the step budget."""
+    system, y0 = _non_finite_members(basic)
+    ts = jnp.linspace(0.0, 20.0, 41)
+    R, M = pj.Result, pj.Motion
+    expect_r = [R.success] + [R.diverged] * 4 + [R.left_alpha_range] * 2
+    expect_m = [M.glide] + [M.tumbling] * 6
+    runs = [f(system, y0, 20.0, ts=ts, max_steps=500) for f in (pj.simulate, pj.simulate_ensemble)]
+    for traj in runs:
+        assert [R(int(c)) for c in traj.result] == expect_r
+        assert [M(int(m)) for m in pj.classify(traj).motion] == expect_m
+        np.testing.assert_array_equal(traj.num_steps[1:], 0)
+        np.testing.assert_array_equal(traj.t_end[1:], 0.0)
+    a, b = runs
+    np.testing.assert_array_equal(np.isinf(a.state), np.isinf(b.state))
+    np.testing.assert_array_equal(a.valid, b.valid)
 
 
 def test_float32_error_bounded(basic):

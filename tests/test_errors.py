@@ -242,3 +242,42 @@ def test_bad_members_are_flagged_not_raised():
     assert np.all(np.isfinite(np.asarray(traj.state[1])[valid]))
     assert np.all(np.isinf(np.asarray(traj.state[1])[~valid]))
     assert int(traj.num_steps[1]) == 300
+
+
+@pytest.mark.parametrize("arg", ["pitch", "lateral", "p", "q", "psi"])
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_disturb_non_finite_is_a_value_error(arg, value):
+    system = pj.presets.white_wolf()
+    kwargs = {"pitch": 0.1, "lateral": 0.0, "p": 0.0, "q": 0.0, "psi": 0.0, arg: value}
+    pitch, lateral = kwargs.pop("pitch"), kwargs.pop("lateral")
+    with pytest.raises(ValueError, match=rf"^disturb: {arg} must be finite, got (nan|inf)"):
+        pj.disturb(system, pitch, lateral, **kwargs)
+    # a batch names the bad member's value
+    with pytest.raises(ValueError, match=rf"disturb: {arg} must be finite"):
+        batch = {k: jnp.array([0.0, v, 0.0]) if k == arg else v for k, v in kwargs.items()}
+        pj.disturb(
+            system,
+            jnp.array([0.0, pitch, 0.0]) if arg == "pitch" else pitch,
+            jnp.array([0.0, lateral, 0.0]) if arg == "lateral" else lateral,
+            **batch,
+        )
+
+
+def test_disturb_traced_non_finite_is_data():
+    """Under jit the inputs are tracers: no check, the NaN flows into the
+    state, and `simulate` flags that member `diverged`."""
+    import jax
+
+    system = pj.presets.white_wolf()
+    y0 = jax.jit(lambda q: pj.disturb(system, 0.0, 0.0, q=q))(jnp.array([0.0, jnp.nan]))
+    assert np.isnan(float(y0[1, 4])) and np.all(np.isfinite(np.asarray(y0[0])))
+    traj = pj.simulate(system, y0, 2.0)
+    assert [pj.Result(int(c)) for c in traj.result] == [pj.Result.success, pj.Result.diverged]
+
+
+def test_glide_state_non_finite_alpha0_is_a_value_error():
+    import equinox as eqx
+
+    system = eqx.tree_at(lambda s: s.aero.alpha0, pj.presets.white_wolf(), jnp.asarray(jnp.nan))
+    with pytest.raises(ValueError, match=r"glide_state: alpha0 must be finite, got nan"):
+        pj.glide_state(system)

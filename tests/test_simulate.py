@@ -283,3 +283,28 @@ def test_gradients_match_finite_differences(case):
     if case == "vertical":
         assert g[0] == 0.0  # never leaves the axis: C_Na cannot matter
         assert np.all(np.abs(g[1:]) > 1.0)  # but the unstable axis amplifies tilts
+
+
+@pytest.mark.parametrize(
+    "pitch, lateral", [(179.0, 0.0), (-179.0, 0.0), (0.0, 179.0), (0.0, -179.0)]
+)
+def test_disturbance_outside_alpha_range_keeps_its_initial_state(pitch, lateral):
+    """A +-179 deg disturbance starts outside the aero model's alpha range:
+    the member stops at t* = 0 as `left_alpha_range`, and its t* = 0 entry
+    (marked valid) is the finite initial state, not +inf."""
+    system = pj.presets.white_wolf()
+    y0 = pj.disturb(system, math.radians(pitch), math.radians(lateral))
+    assert np.all(np.isfinite(np.asarray(y0)))
+    # the disturbance itself: unit speed, unit quaternion, the requested attitude
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(y0[:3])), 1.0, rtol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(np.asarray(y0[5:9])), 1.0, rtol=1e-14)
+    traj = pj.simulate(system, y0, 5.0)
+    assert pj.Result(int(traj.result)) == pj.Result.left_alpha_range
+    assert float(traj.t_end) == 0.0
+    valid = np.asarray(traj.valid)
+    assert valid[0] and not valid[1:].any()
+    np.testing.assert_array_equal(np.asarray(traj.state[0]), np.asarray(y0))
+    assert np.all(np.isinf(np.asarray(traj.state[1:])))
+    # alpha at t0 from the stored state is beyond the range (120 deg)
+    assert float(traj.alpha[0]) > system.aero.alpha_range[1]
+    assert pj.Motion(int(pj.classify(traj).motion)) == pj.Motion.tumbling
