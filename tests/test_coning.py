@@ -549,3 +549,57 @@ def test_fig11_png(tmp_path):
     path = _coning.plot_fig11(str(tmp_path / "fig11.png"))
     with open(path, "rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+# ---------------------------------------------------------------------------
+# gradients where no coning solution exists
+# ---------------------------------------------------------------------------
+
+_FIELDS = ("beta", "Vc", "gamma_dot", "omega", "sigma", "u0", "p0")
+
+
+def _no_solution_systems():
+    ww = pj.presets.white_wolf()
+    D0 = float(ww.i * (1 + ww.r_c) ** 2 / ww.r_ch)  # i (1 + r_c)^2 = k r_ch: b = inf
+    return {
+        "b_infinite": ww.replace(k=D0),
+        "C_Na_tiny": ww.replace(C_Na=1e-300),  # Vc*^2 overflows
+        "b_negative": ww.replace(k=5.0, i=0.5, r_ch=0.2),
+    }
+
+
+@pytest.mark.parametrize("case", ["b_infinite", "C_Na_tiny", "b_negative"])
+def test_gradients_are_zero_where_no_solution(case):
+    system = _no_solution_systems()[case]
+    assert not bool(coning(system).valid)
+    for name in _FIELDS:
+        g = jax.grad(lambda s, name=name: getattr(coning(s), name))(system)
+        leaves = np.array([float(x) for x in jax.tree_util.tree_leaves(g)])
+        assert np.all(leaves == 0.0), (name, leaves)
+
+
+def test_gradient_of_a_batch_with_an_invalid_member_matches_finite_differences():
+    """d gamma_dot / d(k, C_Na) of a batch whose middle member has no
+    solution: the invalid member contributes zero and does not spoil the
+    others, which match central differences."""
+    ww = pj.presets.white_wolf()
+    D0 = float(ww.i * (1 + ww.r_c) ** 2 / ww.r_ch)
+    k = jnp.array([float(ww.k), D0, 1.7])
+    C_Na = jnp.array([0.552, 0.552, 0.8])
+
+    def f(k, C_Na):
+        sol = coning(ww.replace(k=k, C_Na=C_Na))
+        return jnp.where(sol.valid, sol.gamma_dot, 0.0)
+
+    assert np.asarray(coning(ww.replace(k=k, C_Na=C_Na)).valid).tolist() == [True, False, True]
+    jk, jc = jax.jacrev(f, argnums=(0, 1))(k, C_Na)
+    jk, jc = np.diag(np.asarray(jk)), np.diag(np.asarray(jc))
+    assert np.all(np.isfinite(jk)) and np.all(np.isfinite(jc))
+    assert jk[1] == 0.0 and jc[1] == 0.0
+    h = 1e-6
+    for j in (0, 2):
+        e = h * (np.arange(3) == j)
+        fd_k = (float(f(k + e, C_Na)[j]) - float(f(k - e, C_Na)[j])) / (2 * h)
+        fd_c = (float(f(k, C_Na + e)[j]) - float(f(k, C_Na - e)[j])) / (2 * h)
+        np.testing.assert_allclose(jk[j], fd_k, rtol=1e-6)
+        np.testing.assert_allclose(jc[j], fd_c, rtol=1e-6)
