@@ -52,12 +52,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name, modname in COMMANDS.items():
         importlib.import_module(modname).register(sub)
+    parser.commands = sub.choices  # command name -> its parser
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # reported by the command's own parser, which names the command
+        parser.commands[args.command].error(
+            f"unrecognized arguments: {' '.join(extra)}"
+        )
     enable_compilation_cache()  # no-op when parajax/__init__ already did it
     try:
         code = args.func(args)

@@ -6,6 +6,11 @@ import math
 
 from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
 
+# Caps on the scan of Eq. 35 (one residual per grid point, one bisection per
+# root kept): far above what any aero curve needs, far below what exhausts memory.
+MAX_N_GRID = 100_000
+MAX_ROOTS = 64
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -24,10 +29,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from ._coning import coning, plot_fig11
 
-    if args.n_grid < 8:
-        raise CLIError(f"--n-grid must be an integer >= 8, got {args.n_grid}")
-    if args.max_roots < 1:
-        raise CLIError(f"--max-roots must be an integer >= 1, got {args.max_roots}")
+    if not 8 <= args.n_grid <= MAX_N_GRID:
+        raise CLIError(f"--n-grid must be an integer in [8, {MAX_N_GRID}], got {args.n_grid}")
+    if not 1 <= args.max_roots <= MAX_ROOTS:
+        raise CLIError(f"--max-roots must be an integer in [1, {MAX_ROOTS}], got {args.max_roots}")
     system = system_from_args(args)
     if system.batch_shape != ():
         raise CLIError("coning on the command line takes one system, not a batch")
