@@ -744,6 +744,14 @@ def pitch_threshold_available() -> bool:
     return True
 
 
+def _short(v) -> str:
+    """repr of a value for a one-line message, at most 40 characters."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**20:
+        return f"an integer of {len(str(abs(v)))} digits"
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
+
+
 def objective_from_spec(spec: Any) -> AbstractObjective:
     """A `Weighted` objective from a name ("margin"), a mapping
     {name: weight}, or an `AbstractObjective` (a single one is wrapped with
@@ -777,15 +785,19 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
                         opts[k] = float(opts[k])
                     except (TypeError, ValueError, OverflowError):
                         raise ValueError(
-                            f"objective 'pitch_threshold': {k} must be a number, got {opts[k]!r}"
+                            f"objective 'pitch_threshold': {k} must be a number, "
+                            f"got {_short(opts[k])}"
                         ) from None
-            terms.append(PitchThreshold(**opts))
+            try:
+                terms.append(PitchThreshold(**opts))
+            except (TypeError, OverflowError) as exc:  # e.g. a 400-digit direction component
+                raise ValueError(f"objective 'pitch_threshold': {exc}") from None
             w = w.get("weight", 1.0)
             try:
                 w = float(w)
             except (TypeError, ValueError, OverflowError):
                 raise ValueError(
-                    f"objective weight for {name!r} must be a number, got {w!r}"
+                    f"objective weight for {name!r} must be a number, got {_short(w)}"
                 ) from None
             if not math.isfinite(w):
                 raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
@@ -796,7 +808,9 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
         try:
             w = float(w)
         except (TypeError, ValueError, OverflowError):
-            raise ValueError(f"objective weight for {name!r} must be a number, got {w!r}") from None
+            raise ValueError(
+                f"objective weight for {name!r} must be a number, got {_short(w)}"
+            ) from None
         if not math.isfinite(w):
             raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
         terms.append(OBJECTIVES[name]())

@@ -265,3 +265,29 @@ def test_design_api_caps():
         d.optimize(problem, steps=10**6)
     with pytest.raises(ValueError, match=r"grid_search: n_x \* n_porosity = 10000000000 points"):
         d.grid_search(problem, n=100_000)
+
+
+@pytest.mark.parametrize(
+    "objective, message",
+    [
+        (
+            "margin = " + "9" * 400,
+            r"objective weight for 'margin' must be a number, got an integer",
+        ),
+        (
+            "pitch_threshold = { t1 = " + "9" * 400 + " }",
+            r"'pitch_threshold': t1 must be a number, got an integer of 400 digits",
+        ),
+        (
+            "pitch_threshold = { direction = [" + "9" * 400 + ", 0, 0, 0] }",
+            r"'pitch_threshold': int too large to convert to float",
+        ),
+    ],
+    ids=["weight", "t1", "direction"],
+)
+def test_design_objective_huge_integer_is_one_line(tmp_path, capsys, objective, message):
+    spec = tmp_path / "s.toml"
+    spec.write_text(SPEC + "\n[objective]\n" + objective + "\n")
+    assert main(["design", str(spec)]) == 2
+    line = _one_line(capsys.readouterr().err, "design")
+    assert "table [objective]" in line and re.search(message, line), line
