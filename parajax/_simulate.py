@@ -39,7 +39,9 @@ class Trajectory(eqx.Module):
     Fields:
         ts: save times, shape (n,) (shared by the batch).
         state: raw states, shape (..., n, 12) (see `parajax._state`). Entries
-            after a member stopped early are +inf.
+            after a member stopped early are +inf; a save time at t0 holds the
+            initial state even for a member stopped there by an event (when
+            that state is finite).
         result: `Result` code per member, shape (...).
         t_end: time each member reached, shape (...).
         num_steps: accepted + rejected solver steps per member.
