@@ -60,9 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:  # reported by the command's own parser, which names the command
-        parser.commands[args.command].error(
-            f"unrecognized arguments: {' '.join(extra)}"
-        )
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     enable_compilation_cache()  # no-op when parajax/__init__ already did it
     try:
         code = args.func(args)
