@@ -61,12 +61,16 @@ def get(name: str) -> System:
 # SAND sampler (Table 1 and the "Comparison with Coning Data" section)
 # ---------------------------------------------------------------------------
 
-#: Table 1: altitude (ft) -> (k, i, r_c, r_ch).
-SAND_TABLE1 = {
-    180600: (198.0, 11.0, 0.051, 0.0006),
-    143300: (49.8, 2.76, 0.052, 0.0023),
-    121800: (20.0, 1.11, 0.057, 0.0066),
+#: Table 1 exactly as printed: altitude (ft) -> (k, i, r_c, r_ch). The one
+#: copy of these numbers; the reproduction report lists them from here.
+TABLE1_AS_PRINTED = {
+    180600: ("198", "11.0", "0.051", "0.0006"),
+    143300: ("49.8", "2.76", "0.052", "0.0023"),
+    121800: ("20.0", "1.11", "0.057", "0.0066"),
 }
+
+#: Table 1: altitude (ft) -> (k, i, r_c, r_ch).
+SAND_TABLE1 = {alt: tuple(float(x) for x in row) for alt, row in TABLE1_AS_PRINTED.items()}
 
 #: ASSUMPTION: the paper does not give C_Ta, nor the curve shape it used for
 #: SAND. The default is the Eq. 32 polynomial with C_Ta = -0.1, the value of

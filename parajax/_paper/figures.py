@@ -11,12 +11,12 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from . import presets
-from ._classify import Motion, classify
-from ._figures import COLORS, LABELS, PAPER_STYLE, mark_value, place_legend, save_figure, style
-from ._simulate import simulate
-from ._state import disturb
-from ._verdict import report_row
+from .. import presets
+from .._classify import Motion, classify
+from .._figures import COLORS, LABELS, PAPER_STYLE, mark_value, place_legend, save_figure, style
+from .._simulate import simulate
+from .._state import disturb
+from .verdict import report_row
 
 SECTION = "large disturbances (Figs. 6-9)"
 
@@ -287,8 +287,8 @@ def large_figures(names, traj, summ, rows) -> dict:
     """
     from matplotlib.lines import Line2D
 
-    from ._coning import paper_comparison as coning_rows
-    from ._linear import paper_comparison as linear_rows
+    from .coning import paper_comparison as coning_rows
+    from .stability import paper_comparison as linear_rows
 
     plt = _plt()
     ts = np.asarray(traj.ts)

@@ -1,10 +1,11 @@
 """`parajax reproduce`: regenerate the paper's figures and tables, and a report.
 
-Each step writes its files and returns report rows (`parajax._verdict.report_row`:
+Each step writes its files and returns report rows (`verdict.report_row`:
 section, name, paper as printed, parajax, unit, rel_diff, printed_formula,
 verdict, link, note), each graded by the one verdict function there. After
 every step `report.json` is rewritten, so an interrupted run keeps what it
 finished; `report.md` is written at the end from the same rows.
+`python -m parajax._paper.reproduce --docs` regenerates docs/reproduction.md.
 """
 
 from __future__ import annotations
@@ -15,28 +16,26 @@ import os
 import time
 from collections.abc import Callable
 
-from ._figures import caption
-from ._verdict import COMPARED, LISTED, MEANINGS, UNEXPLAINED, VERDICTS, report_row
-from ._version import __version__
-
-CONING_DOC = "docs/coning.md#table-2-with-the-printed-a-and-b"
+from .._figures import caption
+from .._version import __version__
+from .verdict import COMPARED, LISTED, MEANINGS, UNEXPLAINED, VERDICTS, report_row
 
 
 def _step_fig2(out):
-    from ._paperfigs import fig2
+    from .figures import fig2
 
     return [fig2(os.path.join(out, "fig2.png"))], []
 
 
 def _step_large(out):
-    from ._paperfigs import figs_6_to_9
+    from .figures import figs_6_to_9
 
     return figs_6_to_9(out)
 
 
 def _step_charts(out):
-    from ._charts import write_charts
-    from ._linear import paper_comparison
+    from .charts import write_charts
+    from .stability import paper_comparison
 
     return write_charts(out), paper_comparison()
 
@@ -55,182 +54,24 @@ def _write_table(path_base, header, rows):
     return [path_base + ".csv", path_base + ".md"]
 
 
-#: Table 1 of the paper exactly as printed: altitude (ft) -> k, i, r_c, r_ch
-TABLE1_PRINTED = {
-    180600: ("198", "11.0", "0.051", "0.0006"),
-    143300: ("49.8", "2.76", "0.052", "0.0023"),
-    121800: ("20.0", "1.11", "0.057", "0.0066"),
-}
-TABLE1_NAMES = {
-    "k": "mass parameter k",
-    "i": "inertia parameter i",
-    "r_c": "canopy-mass ratio r_c",
-    "r_ch": "hydrodynamic-mass ratio r_ch",
-}
-#: Table 2 exactly as printed: altitude -> beta deg, gamma-dot, theoretical rps, observed rps
-TABLE2_PRINTED = {
-    180600: ("39.3", "0.0352", "0.105", "0.10"),
-    143300: ("39.0", "0.0702", "0.110", "0.12"),
-    121800: ("38.5", "0.114", "0.115", "0.22"),
-}
-
-
 def _step_coning(out):
-    from . import presets
-    from ._coning import paper_comparison, plot_fig11, sand_table2
+    from .coning import paper_comparison, plot_fig11
+    from .sand import table1, table2
 
     files = [plot_fig11(os.path.join(out, "fig11.png"))]
     rows = paper_comparison()
-
-    # Table 1: the SAND input data, as used by the presets.
-    t1 = []
-    sec1 = "SAND Table 1 (input data)"
-    for alt in (180600, 143300, 121800):
-        s = presets.get(f"sand-{alt}")
-        t1.append([alt, float(s.k), float(s.i), float(s.r_c), float(s.r_ch)])
-        for key, printed in zip(("k", "i", "r_c", "r_ch"), TABLE1_PRINTED[alt]):
-            used = float(getattr(s, key))
-            rows.append(
-                report_row(
-                    sec1,
-                    f"{TABLE1_NAMES[key]}, {alt:,} ft",
-                    printed,
-                    None,
-                    "1",
-                    f"used as given by the preset sand-{alt} ({used:g}); recomputing it needs the "
-                    "canopy mass, apparent mass and line length, which the paper does not give",
-                    source="input",
-                )
-            )
-    files += _write_table(os.path.join(out, "table1"), ["altitude_ft", "k", "i", "r_c", "r_ch"], t1)
-
-    # Table 2: SAND coning, derived coning theory beside the paper.
-    t2 = []
-    sec2 = "SAND Table 2 (coning)"
-    assume = (
-        "C_Tα = −0.1 is parajax's assumption (the paper gives no SAND C_T curve; presets.SAND_C_TA)"
-    )
-    beta_printed_04 = {r["altitude_ft"]: r["beta_printed_deg"] for r in sand_table2(C_Ta=-0.4)}
-    for r in sand_table2():
-        alt = r["altitude_ft"]
-        pb, pg, prps, pobs = TABLE2_PRINTED[alt]
-        t2.append(
-            [
-                alt,
-                r["beta_deg"],
-                r["paper_beta_deg"],
-                r["beta_printed_deg"],
-                r["gamma_dot"],
-                r["paper_gamma_dot"],
-                r["gamma_dot_at_paper_beta_printed"],
-                r["rps"],
-                r["paper_rps"],
-                r["rps_at_paper_beta_printed"],
-                r["observed_rps"],
-                r["V0_over_L"],
-            ]
-        )
-        coeffs = (
-            f"derived a = {r['a']:.3g}, b = {r['b']:.3g}; printed a = {r['a_printed']:.3g}, "
-            f"b = {r['b_printed']:.3g}"
-        )
-        rows.append(
-            report_row(
-                sec2,
-                f"coning angle β, {alt:,} ft",
-                pb,
-                r["beta_deg"],
-                "deg",
-                f"root of Eq. 35 with the {coeffs}; {assume}. Tried: the printed a, b give "
-                f"{r['beta_printed_deg']:.1f}° (printed-formula column), "
-                f"{beta_printed_04[alt]:.1f}° with C_Tα = −0.4; neither the derived nor the "
-                "printed coefficients give the paper's β with any curve we could build from "
-                "the paper's data",
-                otherwise=UNEXPLAINED,
-                link=CONING_DOC,
-                printed_formula=r["beta_printed_deg"],
-            )
-        )
-        rows.append(
-            report_row(
-                sec2,
-                f"coning rate γ̇, {alt:,} ft",
-                pg,
-                r["gamma_dot"],
-                "1",
-                f"Eq. 37 at parajax's β ({coeffs}); {assume}. The printed-formula column is "
-                "Eq. 37 with the printed a/b at the paper's own β, which needs no aerodynamic "
-                f"curve; the derived a/b there give {r['gamma_dot_at_paper_beta_derived']:.4f}",
-                otherwise="misprint",
-                link=CONING_DOC,
-                printed_formula=r["gamma_dot_at_paper_beta_printed"],
-            )
-        )
-        rows.append(
-            report_row(
-                sec2,
-                f"theoretical coning rate, {alt:,} ft",
-                prps,
-                r["rps"],
-                "rev/s",
-                f"γ̇ V0/L/2π with V0/L = {r['V0_over_L']:.3g} 1/s derived from the paper's data "
-                "(docs/coning.md); the printed-formula column is the printed a/b at the "
-                f"paper's β with the same V0/L; {assume}",
-                otherwise="misprint",
-                link=CONING_DOC,
-                printed_formula=r["rps_at_paper_beta_printed"],
-            )
-        )
-        rows.append(
-            report_row(
-                sec2,
-                f"observed coning rate (flight) against the model, {alt:,} ft",
-                pobs,
-                r["rps"],
-                "rev/s",
-                f"flight data against parajax's theoretical rate; {assume}",
-                source="experiment",
-            )
-        )
-        # "coned continuously at an angle beta ~ 40 deg throughout the altitude range"
-        rows.append(
-            report_row(
-                sec2,
-                f"observed coning angle ~40° (flight) against the model, {alt:,} ft",
-                "40",
-                r["beta_deg"],
-                "deg",
-                "the flight observation quoted in the text, one value for the whole altitude "
-                f"range; {assume}",
-                source="experiment",
-            )
-        )
-    files += _write_table(
-        os.path.join(out, "table2"),
-        [
-            "altitude_ft",
-            "beta_deg",
-            "paper_beta_deg",
-            "printed_ab_beta_deg",
-            "gamma_dot",
-            "paper_gamma_dot",
-            "printed_ab_gamma_dot_at_paper_beta",
-            "rps",
-            "paper_rps",
-            "printed_ab_rps_at_paper_beta",
-            "observed_rps",
-            "V0_over_L_per_s",
-        ],
-        t2,
-    )
+    for name, table in (("table1", table1), ("table2", table2)):
+        header, data, table_rows = table()
+        files += _write_table(os.path.join(out, name), header, data)
+        rows += table_rows
     return files, rows
 
 
 def _step_threshold(out):
     import math
 
-    from . import presets
-    from ._threshold import find_threshold
+    from .. import presets
+    from .._threshold import find_threshold
 
     system = presets.white_wolf()
     half = math.degrees(float(system.alpha0)) / 2.0
@@ -271,8 +112,9 @@ def _step_inputs(out):
     """Printed numbers that are data, not results: how parajax uses each."""
     import math
 
-    from . import presets
-    from ._system import apparent_mass
+    from .. import presets
+    from .._system import apparent_mass
+    from .sand import D0_FT, PAYLOAD_LB
 
     rows = []
     sec = "input data (apparent-mass anchors, wind-tunnel and flight data)"
@@ -356,11 +198,16 @@ def _step_inputs(out):
     for name, printed, unit, note in (
         (
             "SAND parachute nominal diameter",
-            "50.5",
+            D0_FT,
             "ft",
             "flight-test datum; feeds the rev/s conversion of Table 2",
         ),
-        ("SAND payload", "700", "lb", "flight-test datum; feeds the rev/s conversion of Table 2"),
+        (
+            "SAND payload",
+            PAYLOAD_LB,
+            "lb",
+            "flight-test datum; feeds the rev/s conversion of Table 2",
+        ),
         (
             "SAND parachute type: extended-skirt size (a 14.3 % full extended skirt)",
             "14.3",
@@ -436,7 +283,8 @@ def _cell(text: str) -> str:
     return str(text).replace("|", "\\|")
 
 
-_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: the repository root (for docs-relative links)
+_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def _link(target: str, from_dir: str) -> str:
@@ -567,5 +415,5 @@ if __name__ == "__main__":
     import sys
 
     if sys.argv[1:] != ["--docs"]:
-        raise SystemExit("usage: python -m parajax._reproduce --docs")
+        raise SystemExit("usage: python -m parajax._paper.reproduce --docs")
     print(write_docs_page())

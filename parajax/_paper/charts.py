@@ -27,10 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._aero import PolynomialAero
-from ._figures import LABELS, coincident, place_legend, save_figure, style
-from ._linear import cna_min, cna_min_conservative
-from ._system import System, apparent_mass
+from .._aero import PolynomialAero
+from .._figures import LABELS, coincident, place_legend, save_figure, style
+from .._linear import cna_min, cna_min_conservative
+from .._system import System, apparent_mass
 
 __all__ = [
     "fig3_data",
