@@ -12,6 +12,9 @@ from scipy.optimize import brentq
 import parajax as pj
 from parajax import _coning
 from parajax._coning import coning, coning_state
+from parajax._paper import coning as paper_coning
+from parajax._paper import sand as paper_sand
+from parajax._paper import verdict as V
 from parajax._state import canopy_kinematics, quat_to_dcm, quat_to_euler
 
 
@@ -148,10 +151,10 @@ def test_eq35_eq36_eq37_against_scipy_reference():
 
 def test_printed_coefficients_equal_derived_only_when_k_equals_i():
     s = pj.presets.white_wolf()
-    np.testing.assert_allclose(_coning.printed_coefficients(s), _coning.coning_coefficients(s))
+    np.testing.assert_allclose(paper_coning.printed_coefficients(s), _coning.coning_coefficients(s))
     s2 = s.replace(k=3.0, i=0.7)
     a, b = _coning.coning_coefficients(s2)
-    pa, pb = _coning.printed_coefficients(s2)
+    pa, pb = paper_coning.printed_coefficients(s2)
     assert abs(float(pa) - float(a)) > 0.1 and abs(float(pb) - float(b)) > 0.1
     # only the derived pair gives an exact orbit
     sol = coning(s2)
@@ -495,7 +498,7 @@ def test_errors():
     with pytest.raises(ValueError, match="altitude_ft"):
         pj.presets.sand(100000)
     with pytest.raises(ValueError, match="altitude"):
-        _coning.standard_atmosphere_density(-5.0)
+        paper_sand.standard_atmosphere_density(-5.0)
 
 
 # ---------------------------------------------------------------------------
@@ -517,7 +520,7 @@ def test_standard_atmosphere_against_1976_tables():
         (70000.0, 8.2829e-5),
     )
     for z, rho in table:
-        np.testing.assert_allclose(_coning.standard_atmosphere_density(z), rho, rtol=2e-3)
+        np.testing.assert_allclose(paper_sand.standard_atmosphere_density(z), rho, rtol=2e-3)
 
 
 def test_sand_presets_and_table2():
@@ -525,7 +528,7 @@ def test_sand_presets_and_table2():
         s = pj.presets.get(f"sand-{alt}")
         assert float(s.C_T0) == 0.8 and abs(float(s.alpha0) - math.radians(19)) < 1e-15
         assert float(s.aero.C_Ta) == pj.presets.SAND_C_TA
-    rows = _coning.sand_table2()
+    rows = paper_sand.sand_table2()
     assert [r["altitude_ft"] for r in rows] == [180600, 143300, 121800]
     for r in rows:
         assert r["valid"]
@@ -533,13 +536,11 @@ def test_sand_presets_and_table2():
         assert 45.0 < r["L_ft"] < 56.0
         np.testing.assert_allclose(r["rps"], r["gamma_dot"] * r["V0_over_L"] / (2 * math.pi))
     # C_Ta is a visible, working knob
-    assert _coning.sand_table2(C_Ta=-0.4)[0]["beta_deg"] != rows[0]["beta_deg"]
+    assert paper_sand.sand_table2(C_Ta=-0.4)[0]["beta_deg"] != rows[0]["beta_deg"]
 
 
 def test_paper_comparison_rows():
-    from parajax import _verdict as V
-
-    rows = _coning.paper_comparison()
+    rows = paper_coning.paper_comparison()
     names = [r["name"] for r in rows]
     assert "coning angle β, C_Nα = 0.552" in names and len(rows) == 7
     assert len(set(names)) == len(names)  # a and b listed once
@@ -555,7 +556,7 @@ def test_sand_table2_printed_coefficient_columns():
     """The printed a/b at the paper's beta (no curve needed) are closer to
     the paper's gamma-dot than the derived ones; the printed a, b with the
     presets' curves give a root of Eq. 35 (checked here)."""
-    for r in _coning.sand_table2():
+    for r in paper_sand.sand_table2():
         paper = r["paper_gamma_dot"]
         assert abs(r["gamma_dot_at_paper_beta_printed"] - paper) < 0.1 * paper
         assert abs(r["gamma_dot_at_paper_beta_derived"] - paper) > 0.25 * paper
@@ -571,6 +572,6 @@ def test_sand_table2_printed_coefficient_columns():
 
 
 def test_fig11_png(tmp_path):
-    path = _coning.plot_fig11(str(tmp_path / "fig11.png"))
+    path = paper_coning.plot_fig11(str(tmp_path / "fig11.png"))
     with open(path, "rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"

@@ -25,8 +25,11 @@ from matplotlib.contour import ContourSet  # noqa: E402
 from PIL import Image  # noqa: E402
 
 import parajax as pj  # noqa: E402
-from parajax import _animate, _charts, _coning, _figures, _paperfigs  # noqa: E402
+from parajax import _animate, _coning, _figures  # noqa: E402
 from parajax._classify import Motion  # noqa: E402
+from parajax._paper import charts as _charts  # noqa: E402
+from parajax._paper import coning as _paper_coning  # noqa: E402
+from parajax._paper import figures as _paperfigs  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(__file__))
 
@@ -268,10 +271,10 @@ def test_figs_6_to_9(tmp_path, checked, large):
 
 
 def test_fig11_marks_printed_roots(tmp_path, checked):
-    path = _coning.plot_fig11(str(tmp_path / "fig11.png"), n=120)
+    path = _paper_coning.plot_fig11(str(tmp_path / "fig11.png"), n=120)
     _assert_twins([path])
     with _figures.style():
-        fig = _coning.fig11_figure(n=120)
+        fig = _paper_coning.fig11_figure(n=120)
     ax = fig.axes[0]
     vertical = [
         ln.get_xdata()[0]

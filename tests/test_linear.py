@@ -9,6 +9,8 @@ import pytest
 
 import parajax as pj
 from parajax import _linear as L
+from parajax._paper import stability as paper_stability
+from parajax._paper import verdict as V
 from parajax.presets import white_wolf
 
 
@@ -160,7 +162,7 @@ def test_cna_min_basic_and_printed_forms():
     assert float(pj.cna_min(s)) == pytest.approx(0.35295, abs=1e-5)
     assert float(pj.cna_min_conservative(s)) == pytest.approx(0.7 * 1.11 / 2.21, rel=1e-14)
     # The printed E3/K2 put the boundary far from the paper's own 0.352.
-    _, _, printed = L._paper_quartic_printed(s)
+    _, _, printed = paper_stability.printed_quartic(s)
     assert float(printed) > 0.5
 
 
@@ -309,9 +311,7 @@ def test_sensitivities_batched():
 
 
 def test_paper_comparison_rows():
-    from parajax import _verdict as V
-
-    rows = L.paper_comparison()
+    rows = paper_stability.paper_comparison()
     assert len(rows) == 10
     for r in rows:
         assert r["verdict"] in V.VERDICTS and r["unit"]

@@ -1,7 +1,7 @@
 """The reproduction report: one verdict per row, each with one meaning.
 
 `parajax reproduce` runs once (module fixture); every row of report.json and
-report.md is then checked against the definitions of `parajax._verdict`,
+report.md is then checked against the definitions of `parajax._paper.verdict`,
 with an independent rounding check (decimal arithmetic on the printed
 string) and the errata pages the misprint rows link to.
 """
@@ -15,14 +15,14 @@ from pathlib import Path
 
 import pytest
 
-from parajax import _verdict as V
+from parajax._paper import verdict as V
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
-    from parajax._reproduce import reproduce
+    from parajax._paper.reproduce import reproduce
 
     out = tmp_path_factory.mktemp("reproduce")
     data = reproduce(str(out), progress=False)
@@ -200,10 +200,34 @@ def test_table2_rows_show_the_printed_coefficients_and_the_C_Ta_assumption(repor
 
 def test_committed_reproduction_page_is_the_report(report):
     """docs/reproduction.md is the generated report (regenerate it with
-    `python -m parajax._reproduce --docs`)."""
+    `python -m parajax._paper.reproduce --docs`)."""
     rows = report[2]["rows"]
     page = (ROOT / "docs" / "reproduction.md").read_text()
     assert report[2]["summary"] in page
     for r in rows:
         line = next(ln for ln in page.splitlines() if ln.startswith(f"| {r['name']} |"))
         assert f"| {r['verdict']} |" in line or f"[{r['verdict']}](" in line, r["name"]
+
+
+def test_the_library_never_imports_the_paper_package():
+    """The reproduction depends on the library, never the reverse: no module
+    outside parajax/_paper and the command line imports parajax._paper, at the
+    top or inside a function."""
+    import ast
+
+    pkg = ROOT / "parajax"
+    offenders = []
+    for path in sorted(pkg.rglob("*.py")):
+        rel = path.relative_to(pkg)
+        if rel.parts[0] == "_paper" or rel.parts[0].startswith("_cli"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""] + [a.name for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            if any(n == "_paper" or "._paper" in n or n.startswith("_paper") for n in names):
+                offenders.append(f"{rel}:{node.lineno}")
+    assert not offenders, offenders
