@@ -1,7 +1,8 @@
 """Figures 2 and 6-9 of the paper, and the large-disturbance comparison rows.
 
 Every number here is computed by simulation; the paper's printed values are
-only used as the comparison column of the report.
+only used as the comparison column of the report. See docs/large-disturbance.md
+(how a final motion is classified) and docs/reproduction.md (the rows).
 """
 
 from __future__ import annotations
