@@ -27,7 +27,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._coning import coning, plot_fig11
+    from ._coning import coning
+    from ._paper.coning import plot_fig11
 
     if not 8 <= args.n_grid <= MAX_N_GRID:
         raise CLIError(f"--n-grid must be an integer in [8, {MAX_N_GRID}], got {args.n_grid}")

@@ -100,7 +100,7 @@ def run(args) -> int:
 
 
 def run_charts(args) -> int:
-    from ._charts import write_charts
+    from ._paper.charts import write_charts
 
     try:
         files = write_charts(args.out)

@@ -79,7 +79,7 @@ def test_charts(tmp_path, capsys):
 
 def test_chart_trends():
     """The paper's qualitative statements about Figs. 3-5."""
-    from parajax import _charts as C
+    from parajax._paper import charts as C
 
     mr, c3 = C.fig3_data()
     # heavier payload (small m_c/m_p) is more stable; negative C_Ta stabilises at finite alpha0
