@@ -27,6 +27,8 @@ import pytest
 import parajax as pj
 from parajax import design as d
 from parajax._threshold import find_threshold, threshold_value_and_grad
+from parajax.design._host import systems_of, systems_vjp
+from parajax.design._objectives import has_threshold, split_objective
 
 XTOL = 1e-5  # deg, for the finite-difference checks
 
@@ -83,11 +85,11 @@ def test_design_gradient_through_problem_evaluate_matches_finite_difference():
     p = threshold_problem()
     x0, l0 = 3.5, 0.25
     u = p.to_unit(jnp.array([x0]), jnp.array([l0]))
-    systems = d._systems_of(p, u)
+    systems = systems_of(p, u)
     r = threshold_value_and_grad(systems, "-pitch", "pitch", xtol_deg=XTOL)
     assert r.verified[0] and 20.0 < float(r.threshold_deg[0]) < 30.0
     cot = eqx.partition(r.grad, eqx.is_inexact_array)[0]
-    du = np.asarray(d._systems_vjp(p, u, cot))[0]
+    du = np.asarray(systems_vjp(p, u, cot))[0]
     grad = du / np.array([5.0 - 3.0, 0.3 - 0.2])  # unit coordinates -> (L, porosity)
     h = np.array([1e-3 * x0, 1e-3 * l0])
     pts = np.array([[x0 + h[0], l0], [x0 - h[0], l0], [x0, l0 + h[1]], [x0, l0 - h[1]]])
@@ -134,12 +136,11 @@ def test_host_optimisation_raises_threshold_within_box_and_V0():
 
 
 def test_threshold_objective_spec_and_error_paths():
-    assert d.pitch_threshold_available()
     obj = d.objective_from_spec({"pitch_threshold": 1.0, "margin": 2.0})
     assert isinstance(obj.terms[0], d.PitchThreshold)
     combined = d.PitchThreshold() + 0.5 * d.Margin()
-    assert d._has_threshold(combined) and not d._has_threshold(d.Margin())
-    smooth, thr = d._split_objective(combined)
+    assert has_threshold(combined) and not has_threshold(d.Margin())
+    smooth, thr = split_objective(combined)
     assert [t.name for t in smooth.terms] == ["margin"] and thr[0][2] == 1.0
     with pytest.raises(ValueError, match="max_deg must be a positive number"):
         d.PitchThreshold(max_deg=-1.0)
@@ -161,17 +162,17 @@ def test_threshold_objective_spec_and_error_paths():
 
 
 def test_example_spec_requests_the_threshold():
-    from parajax._cli_design import load_spec
+    from parajax.design import load_spec
 
     problem, objective, options = load_spec("examples/design_threshold.toml")
-    assert d._has_threshold(objective)
+    assert has_threshold(objective)
     assert options["steps"] <= 50
 
 
 def test_cli_non_adam_schedule_follows_the_step_count(tmp_path):
     """A named optax optimiser's step decays over the steps that will run:
     30 by default with a threshold term (to 1e-2), 1000 otherwise (to 1e-4)."""
-    from parajax._cli_design import load_spec
+    from parajax.design import load_spec
 
     text = open("examples/design_threshold.toml").read()
     text = text.replace("steps = 20\n", "").replace(
@@ -180,7 +181,7 @@ def test_cli_non_adam_schedule_follows_the_step_count(tmp_path):
     f = tmp_path / "sgd_threshold.toml"
     f.write_text(text)
     _, objective, options = load_spec(str(f))
-    assert d._has_threshold(objective) and "steps" not in options
+    assert has_threshold(objective) and "steps" not in options
     state = options["optimizer"].init(jnp.zeros(2))
     grads = jnp.ones(2)
     for _ in range(30):

@@ -1,0 +1,338 @@
+"""Design objectives: the abstract base, each objective, and spec -> objective.
+
+An objective maps an `Evaluation` to a value with a sense ("max" or "min");
+objectives combine linearly in their scores into a `Weighted` sum. To add an
+objective, subclass `AbstractObjective` here and list it in `OBJECTIVES`.
+See docs/design.md, "Objectives".
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._validate import is_concrete
+from ._common import as_float, show_value
+from ._problem import Evaluation
+
+
+class AbstractObjective(eqx.Module):
+    """A design objective: `value(evaluation)` and a sense ("max" or "min").
+
+    The optimiser maximises `score = value` for "max" objectives and
+    `score = -value` for "min" objectives. Objectives combine linearly *in
+    their scores*, so a positive weight always means "more of this goodness":
+    ``Margin() + 0.01 * DescentSpeed()`` scores margin - 0.01 V0, the same as
+    ``Weighted((Margin(), DescentSpeed()), (1.0, 0.01))``.
+    """
+
+    name: eqx.AbstractClassVar[str]
+    sense: eqx.AbstractClassVar[str]
+    unit: eqx.AbstractClassVar[str]
+
+    @abc.abstractmethod
+    def value(self, ev: Evaluation) -> Array:
+        """The objective's value at the design point `ev` (in `unit`)."""
+
+    def score(self, ev: Evaluation) -> Array:
+        """`value` for "max" objectives, `-value` for "min" ones: larger is better."""
+        v = self.value(ev)
+        return v if self.sense == "max" else -v
+
+    # -- combination ------------------------------------------------------
+    def __mul__(self, w):
+        if isinstance(w, AbstractObjective):
+            return NotImplemented
+        ww = as_weighted(self)
+        return Weighted(ww.terms, ww.weights * w)
+
+    __rmul__ = __mul__
+
+    def __neg__(self):
+        return self * -1.0
+
+    def __add__(self, other):
+        if not isinstance(other, AbstractObjective):
+            return NotImplemented
+        a, b = as_weighted(self), as_weighted(other)
+        return Weighted(a.terms + b.terms, jnp.concatenate([a.weights, b.weights]))
+
+    def __sub__(self, other):
+        if not isinstance(other, AbstractObjective):
+            return NotImplemented
+        return self + (-other)
+
+
+class Margin(AbstractObjective):
+    """Glide-stability margin C_Na - C_Na(min) (Eq. 24), larger is better."""
+
+    name: ClassVar[str] = "margin"
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = ""
+
+    def value(self, ev):
+        from .._linear import cna_min
+
+        return ev.system.aero.C_Na - cna_min(ev.system)
+
+
+class ConservativeMargin(AbstractObjective):
+    """Conservative margin C_Na - C_Na(min) with C_Ta = 0 (Eq. 29), larger is better."""
+
+    name: ClassVar[str] = "conservative_margin"
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = ""
+
+    def value(self, ev):
+        from .._linear import cna_min_conservative
+
+        return ev.system.aero.C_Na - cna_min_conservative(ev.system)
+
+
+class ConingAngle(AbstractObjective):
+    """Steady coning angle beta in degrees (Eqs. 33-35), smaller is better.
+
+    Uses `parajax.coning`. Where Eq. 35 has no valid root the value is NaN;
+    the optimiser treats such points as infeasible.
+    """
+
+    name: ClassVar[str] = "coning_angle"
+    sense: ClassVar[str] = "min"
+    unit: ClassVar[str] = "deg"
+
+    def value(self, ev):
+        from .._coning import coning
+
+        sol = coning(ev.system)
+        return jnp.where(sol.valid, jnp.degrees(sol.beta), jnp.nan)
+
+
+class DescentSpeed(AbstractObjective):
+    """Descent speed V0 in m/s, smaller is better (a softer landing)."""
+
+    name: ClassVar[str] = "descent_speed"
+    sense: ClassVar[str] = "min"
+    unit: ClassVar[str] = "m/s"
+
+    def value(self, ev):
+        return ev.V0
+
+
+class Weighted(AbstractObjective):
+    """A weighted sum of objectives: score = sum_k w_k score_k.
+
+    Each term contributes its *score* (value for "max" terms, -value for "min"
+    terms), so positive weights always mean "better". `weights` is an array
+    leaf: vmap over it to trace a Pareto front.
+    """
+
+    terms: tuple[AbstractObjective, ...]
+    weights: Float[Array, " n"]
+    name: ClassVar[str] = "weighted"
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = ""
+
+    def __init__(self, terms, weights):
+        terms = tuple(terms)
+        for t in terms:
+            if not isinstance(t, AbstractObjective) or isinstance(t, Weighted):
+                raise ValueError(f"Weighted: terms must be plain objectives, got {t!r}")
+        if not terms:
+            raise ValueError("Weighted: need at least one objective term")
+        self.terms = terms
+        self.weights = as_float(weights)
+        if self.weights.shape[-1:] != (len(terms),):
+            raise ValueError(
+                f"Weighted: need one weight per term ({len(terms)}), got shape {self.weights.shape}"
+            )
+
+    def value(self, ev):
+        return jnp.sum(self.weights * jnp.stack([t.score(ev) for t in self.terms]))
+
+    def describe(self) -> str:
+        """The score as text, e.g. "1*margin + 0.01*(-descent_speed)"."""
+        w = np.asarray(self.weights)
+        return " + ".join(
+            f"{wi:g}*" + (f"(-{t.name})" if t.sense == "min" else t.name)
+            for wi, t in zip(w, self.terms)
+        )
+
+
+class PitchThreshold(AbstractObjective):
+    """The pitch-oscillation threshold, in degrees, larger is better.
+
+    The smallest planar disturbance along `direction` (default "-pitch":
+    the canopy pitched nose-down, alpha above alpha0) after which the
+    motion ends in a pitching oscillation instead of the glide
+    (`parajax.find_threshold`, mode "pitch"). Where no such disturbance
+    exists up to `max_deg` the value is `max_deg` (saturated, zero
+    gradient): "no oscillation up to max_deg" counts as max_deg.
+
+    This objective is a host-level computation (a bracket scan and a Newton
+    iteration on trajectory solves), not a jax expression: `optimize`
+    switches to its host-level loop for objectives that contain it, with
+    the gradient from the implicit function theorem
+    (`parajax._threshold.threshold_value_and_grad`). Calling `value` on a
+    concrete `Evaluation` runs `find_threshold`; under `jax.jit`/`vmap` it
+    raises. See docs/design.md, "Pitch-oscillation threshold".
+
+    Arguments:
+        direction: "-pitch" (default) or "pitch", or any direction accepted
+            by `find_threshold`.
+        max_deg: largest disturbance considered (degrees, default 60).
+        xtol_deg: tolerance of the threshold (default 0.01 deg).
+        t1: horizon of the final-motion classification (default 600).
+    """
+
+    direction: str = eqx.field(static=True, default="-pitch")
+    max_deg: float = eqx.field(static=True, default=60.0)
+    xtol_deg: float = eqx.field(static=True, default=0.01)
+    t1: float = eqx.field(static=True, default=600.0)
+    name: ClassVar[str] = "pitch_threshold"
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = "deg"
+
+    def __check_init__(self):
+        from .._threshold import parse_direction
+
+        parse_direction(self.direction)
+        for key in ("max_deg", "xtol_deg", "t1"):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PitchThreshold: {key} must be a positive number, got {v!r}")
+        if self.max_deg > 180:
+            raise ValueError(f"PitchThreshold: max_deg must be <= 180, got {self.max_deg}")
+
+    def threshold_options(self) -> dict[str, Any]:
+        """The keyword options of `find_threshold` for this objective."""
+        return {
+            "max_deg": float(self.max_deg),
+            "xtol_deg": float(self.xtol_deg),
+            "t1": float(self.t1),
+        }
+
+    def value(self, ev):
+        if not is_concrete(ev.system.k):
+            raise ValueError(
+                "PitchThreshold cannot be evaluated under jax.jit/vmap/grad (it is a host-level "
+                "threshold search); use design.optimize, which runs a host-level loop for it, or "
+                "parajax._threshold.threshold_value_and_grad for its gradient"
+            )
+        from .._threshold import find_threshold
+
+        r = find_threshold(ev.system, self.direction, "pitch", **self.threshold_options())
+        thr = np.asarray(r.threshold_deg, dtype=float)
+        return jnp.asarray(np.where(np.isfinite(thr), thr, float(self.max_deg)))
+
+
+def as_weighted(objective: AbstractObjective) -> Weighted:
+    """`objective` itself if it is a `Weighted` sum, else the sum of it alone with weight 1."""
+    if isinstance(objective, Weighted):
+        return objective
+    return Weighted((objective,), (1.0,))
+
+
+def has_threshold(objective: AbstractObjective) -> bool:
+    """Whether `objective` has a `PitchThreshold` term (it then needs the host-level loop)."""
+    return any(isinstance(t, PitchThreshold) for t in as_weighted(objective).terms)
+
+
+def split_objective(
+    objective: AbstractObjective,
+) -> tuple[Weighted, list[tuple[int, PitchThreshold, float]]]:
+    """(smooth Weighted, [(term index, PitchThreshold, weight)]). The smooth
+    part is a zero-weight DescentSpeed when every term is a threshold."""
+    w = as_weighted(objective)
+    weights = np.asarray(w.weights, dtype=float)
+    thr = [
+        (k, t, float(weights[k])) for k, t in enumerate(w.terms) if isinstance(t, PitchThreshold)
+    ]
+    idx = [k for k, t in enumerate(w.terms) if not isinstance(t, PitchThreshold)]
+    if idx:
+        smooth = Weighted(tuple(w.terms[k] for k in idx), weights[idx])
+    else:
+        smooth = Weighted((DescentSpeed(),), (0.0,))
+    return smooth, thr
+
+
+#: spec name -> objective class.
+OBJECTIVES: dict[str, type[AbstractObjective]] = {
+    "margin": Margin,
+    "conservative_margin": ConservativeMargin,
+    "coning_angle": ConingAngle,
+    "descent_speed": DescentSpeed,
+    "pitch_threshold": PitchThreshold,
+}
+
+
+def objective_from_spec(spec: Any) -> AbstractObjective:
+    """A `Weighted` objective from a name ("margin"), a mapping
+    {name: weight}, or an `AbstractObjective` (a single one is wrapped with
+    weight 1, so equal problems share one compilation whichever form is used).
+    For "pitch_threshold" the weight may be a mapping {"weight", "direction",
+    "max_deg", "xtol_deg", "t1"} (the `PitchThreshold` options)."""
+    if isinstance(spec, AbstractObjective):
+        return as_weighted(spec)
+    if isinstance(spec, str):
+        spec = {spec: 1.0}
+    if not isinstance(spec, Mapping) or not spec:
+        raise ValueError(
+            "objective must be a name, a non-empty mapping {name: weight} or an objective; "
+            f"got {spec!r}"
+        )
+    terms, weights = [], []
+    for name, w in spec.items():
+        if name == "pitch_threshold" and isinstance(w, Mapping):
+            # {"weight": 1.0, "direction": "-pitch", "max_deg": 60, "xtol_deg": 0.01}
+            allowed = {"weight", "direction", "max_deg", "xtol_deg", "t1"}
+            bad = sorted(set(w) - allowed)
+            if bad:
+                raise ValueError(
+                    f"objective 'pitch_threshold': unknown option {bad[0]!r}; allowed: "
+                    + ", ".join(sorted(allowed))
+                )
+            opts = {k: v for k, v in w.items() if k != "weight"}
+            for k in ("max_deg", "xtol_deg", "t1"):
+                if k in opts:
+                    try:
+                        opts[k] = float(opts[k])
+                    except (TypeError, ValueError, OverflowError):
+                        raise ValueError(
+                            f"objective 'pitch_threshold': {k} must be a number, "
+                            f"got {show_value(opts[k])}"
+                        ) from None
+            try:
+                terms.append(PitchThreshold(**opts))
+            except (TypeError, OverflowError) as exc:  # e.g. a 400-digit direction component
+                raise ValueError(f"objective 'pitch_threshold': {exc}") from None
+            w = w.get("weight", 1.0)
+            try:
+                w = float(w)
+            except (TypeError, ValueError, OverflowError):
+                raise ValueError(
+                    f"objective weight for {name!r} must be a number, got {show_value(w)}"
+                ) from None
+            if not math.isfinite(w):
+                raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
+            weights.append(w)
+            continue
+        if name not in OBJECTIVES:
+            raise ValueError(f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}")
+        try:
+            w = float(w)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(
+                f"objective weight for {name!r} must be a number, got {show_value(w)}"
+            ) from None
+        if not math.isfinite(w):
+            raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
+        terms.append(OBJECTIVES[name]())
+        weights.append(w)
+    return Weighted(tuple(terms), weights)

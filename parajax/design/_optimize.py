@@ -1,0 +1,328 @@
+"""`optimize` and its `DesignResult`: the best feasible design from several starts.
+
+Smooth objectives run in the jitted scan of `_solve`; objectives with a
+`PitchThreshold` term in the host-level loop of `_host`. See docs/design.md,
+"Constraints: projection for the box, augmented Lagrangian for V0".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import jax.numpy as jnp
+import numpy as np
+import optax
+from jaxtyping import ArrayLike
+
+from ._host import optimize_host
+from ._limits import check_optimizer_size
+from ._objectives import as_weighted, has_threshold, objective_from_spec
+from ._problem import Evaluation, Problem
+from ._solve import default_optimizer, solve_batch, unit_starts
+
+
+class InfeasibleDesignError(ValueError):
+    """No design in the box meets the constraints; the message names them."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignResult:
+    """Result of `optimize`.
+
+    Attributes:
+        feasible: whether the returned point meets every constraint (to ctol).
+        violated: names of the violated constraints ("V0_max", ...) when not.
+        message: one line saying what happened.
+        L, porosity, slenderness, V0: the optimum (best feasible start).
+        objective: its objective value (the maximised score).
+        values: per-objective-term values at the optimum {name: value}.
+        constraints: {name: {"value", "bound", "satisfied", "text"}}.
+        converged: projected-gradient and constraint tolerances met.
+        history: {"L", "porosity", "objective", "violation"} along the best
+            start's path (step 0 = the start).
+        starts: per-start arrays {"L0", "porosity0", "L", "porosity",
+            "objective", "violation", "converged", "feasible"}.
+        best: index of the chosen start; steps: optimiser steps per start.
+        evaluation: the `Evaluation` at the optimum.
+    """
+
+    feasible: bool
+    violated: tuple[str, ...]
+    message: str
+    L: float
+    porosity: float
+    slenderness: float
+    V0: float
+    objective: float
+    values: dict[str, float]
+    constraints: dict[str, dict[str, Any]]
+    converged: bool
+    history: dict[str, np.ndarray]
+    starts: dict[str, np.ndarray]
+    best: int
+    steps: int
+    projected_gradient: float
+    evaluation: Evaluation = dataclasses.field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (no history arrays)."""
+        return {
+            "feasible": self.feasible,
+            "violated": list(self.violated),
+            "message": self.message,
+            "L": self.L,
+            "porosity": self.porosity,
+            "slenderness": self.slenderness,
+            "objective": self.objective,
+            "values": self.values,
+            "V0": self.V0,
+            "constraints": self.constraints,
+            "converged": self.converged,
+            "projected_gradient": self.projected_gradient,
+            "starts": int(len(self.starts["L"])),
+            "starts_converged": int(np.sum(self.starts["converged"])),
+            "steps": self.steps,
+        }
+
+
+def optimize(
+    problem: Problem,
+    objective: Any = "margin",
+    *,
+    starts: int | ArrayLike | None = None,
+    seed: int = 0,
+    steps: int | None = None,
+    learning_rate: float = 0.05,
+    optimizer: optax.GradientTransformation | None = None,
+    penalty: float = 100.0,
+    outer: int = 10,
+    gtol: float = 1e-4,
+    ctol: float = 1e-6,
+    on_infeasible: str = "raise",
+    progress: bool = True,
+) -> DesignResult:
+    """Maximise an objective over (L or D0/L, porosity) within the constraints.
+
+    Arguments:
+        problem: the `Problem`.
+        objective: an `AbstractObjective`, a name ("margin",
+            "conservative_margin", "coning_angle", "descent_speed") or a
+            mapping {name: weight}. "min" objectives are negated, so the
+            combined score is always maximised.
+        starts: number of starting points (a Latin-hypercube sample of the
+            box drawn from `seed`; 1 = the box centre), or an (n, 2) array of
+            (x, porosity) points. All starts run in one vmapped call; the best
+            feasible end point is returned. Default 8 (4 with a
+            `PitchThreshold` term).
+        steps: optimiser steps per start. Default 1000 (30 with a
+            `PitchThreshold` term).
+        learning_rate: initial step of the default optimiser (unit
+            coordinates), ignored when `optimizer` is given.
+        optimizer: any optax `GradientTransformation` (it minimises the
+            augmented Lagrangian in unit coordinates). Default: Adam with a
+            geometric decay from `learning_rate` to 1e-4 of it over `steps`.
+        penalty: augmented-Lagrangian parameter rho for the V0 constraints.
+        outer: number of multiplier updates spread over the steps.
+        gtol: convergence tolerance on the infinity norm of the projected
+            gradient of the augmented Lagrangian (score units per unit box).
+        ctol: feasibility tolerance on the normalised constraints
+            (relative violation of a V0 bound).
+        on_infeasible: "raise" (default) raises `InfeasibleDesignError`
+            naming the violated constraint; "return" returns a result with
+            ``feasible=False`` and ``violated`` set (L, porosity are then the
+            least-violating point found, not an optimum).
+        progress: show a tqdm progress bar (host-level loop only).
+
+    Returns:
+        `DesignResult`.
+
+    Constraints: the box by projection, V0 bounds by augmented Lagrangian
+    (docs/design.md, "Constraints").
+
+    Objectives with a `PitchThreshold` term cannot run inside the jitted,
+    vmapped scan: `optimize` then runs a host-level loop (`optimize_host`)
+    with the same projection, augmented Lagrangian and optax optimiser.
+    Each step computes the thresholds of all starts in one batched,
+    warm-started threshold search (typically 15-20 trajectory solves of
+    t1 = 600 per start, a full 40-60 solve scan on the first step or when
+    the warm bracket fails) plus one forward-mode solve for the implicit-
+    function gradient, and chains it to (L, porosity) by `jax.vjp` through
+    `Problem.evaluate`. Each start returns its best feasible iterate (not
+    necessarily the last: the threshold is only piecewise smooth and the
+    multipliers have few steps to settle). On a 2-core CPU that is about 2 s
+    per step for
+    one start (the default 30 steps x 4 starts: a few minutes), against
+    milliseconds for the smooth objectives. The default optimiser there
+    decays the step to 1e-2 (not 1e-4) of `learning_rate` over the fewer
+    steps.
+    """
+    if not (penalty > 0 and math.isfinite(penalty)):
+        raise ValueError(f"penalty must be a positive number, got {penalty}")
+    objective = objective_from_spec(objective)
+    host = has_threshold(objective)
+    if steps is None:
+        steps = 30 if host else 1000
+    if starts is None:
+        starts = 4 if host else 8
+    if on_infeasible not in ("raise", "return"):
+        raise ValueError(f"on_infeasible must be 'raise' or 'return', got {on_infeasible!r}")
+    if int(steps) < 1 or int(outer) < 1:
+        raise ValueError(f"steps and outer must be >= 1, got steps={steps}, outer={outer}")
+    if isinstance(starts, int | np.integer):
+        n_starts = int(starts)
+    else:  # an (n, 2) array; its shape is checked by unit_starts
+        n_starts = int(np.shape(starts)[0]) if np.ndim(starts) == 2 else 1
+    check_optimizer_size(max(n_starts, 1), int(steps), int(outer), int(seed))
+    if optimizer is None:
+        optimizer = default_optimizer(int(steps), float(learning_rate), 1e-2 if host else 1e-4)
+    u0 = unit_starts(problem, starts, seed)
+    known: dict[str, np.ndarray] = {}
+    if host:
+        u, score, g, viol, pgn, path, scores, viols, known = optimize_host(
+            problem,
+            objective,
+            u0,
+            optimizer,
+            int(steps),
+            int(outer),
+            float(penalty),
+            float(ctol),
+            progress,
+        )
+    else:
+        u, score, g, viol, pgn, path, scores, viols = solve_batch(
+            problem, objective, u0, optimizer, int(steps), int(outer), float(penalty)
+        )
+    u, score, g, viol, pgn = (np.asarray(a) for a in (u, score, g, viol, pgn))
+    path, scores, viols = np.asarray(path), np.asarray(scores), np.asarray(viols)
+    finite = np.isfinite(score) & np.all(np.isfinite(u), axis=-1)
+    feas = finite & (viol <= ctol)
+    conv = feas & (pgn <= gtol)
+    x_all, lam_all = (np.asarray(a) for a in problem.from_unit(jnp.asarray(u)))
+    L_all = np.asarray(problem.line_length(x_all))
+    x0, lam0 = (np.asarray(a) for a in problem.from_unit(u0))
+    px, plam = (np.asarray(a) for a in problem.from_unit(jnp.asarray(path)))
+    starts_info = {
+        "L0": np.asarray(problem.line_length(x0)),
+        "porosity0": lam0,
+        "L": L_all,
+        "porosity": lam_all,
+        "objective": score,
+        "violation": viol,
+        "projected_gradient": pgn,
+        "converged": conv,
+        "feasible": feas,
+        "path_L": np.asarray(problem.line_length(px)),
+        "path_porosity": plam,
+    }
+    names = problem.constraint_names
+    if feas.any():
+        best = int(np.argmax(np.where(feas, score, -np.inf)))
+        violated: tuple[str, ...] = ()
+    elif finite.any():
+        best = int(np.argmin(np.where(finite, viol, np.inf)))
+        violated = tuple(n for n, gv in zip(names, g[best]) if not gv <= ctol)
+    else:  # no start ended where the objective is defined (e.g. no coning solution)
+        best = 0
+        violated = ("objective_defined",)
+    ev = problem.evaluate(x_all[best], lam_all[best])
+    xs, lams = problem.from_unit(jnp.asarray(path[best]))
+    history = {
+        "L": np.asarray(problem.line_length(xs)),
+        "porosity": np.asarray(lams),
+        "objective": scores[best],
+        "violation": viols[best],
+    }
+    constraints = _constraint_report(problem, ev, ctol)
+    values = _term_values(objective, ev, {k: float(v[best]) for k, v in known.items()})
+    if violated:
+        parts = [_violation_text(problem, n, ev) for n in violated]
+        message = (
+            "infeasible: no (L, porosity) in the box meets "
+            + "; ".join(parts)
+            + f" (closest point found: L = {float(ev.L):.4g} m, porosity = "
+            f"{float(ev.porosity):.4g}, V0 = {float(ev.V0):.4g} m/s)"
+        )
+        if host:
+            message += (
+                f" [host-level loop, {int(steps)} steps: the V0 multipliers may not have "
+                "settled; try more steps or a feasible start]"
+            )
+        if on_infeasible == "raise":
+            raise InfeasibleDesignError(message)
+        objective_value = float("nan")
+    else:
+        objective_value = float(score[best])
+        message = (
+            "converged"
+            if conv[best]
+            else f"not converged: projected gradient {pgn[best]:.2e} > gtol {gtol:g}"
+        )
+    return DesignResult(
+        feasible=not violated,
+        violated=violated,
+        message=message,
+        L=float(ev.L),
+        porosity=float(ev.porosity),
+        slenderness=float(ev.slenderness),
+        V0=float(ev.V0),
+        objective=objective_value,
+        values=values,
+        constraints=constraints,
+        converged=bool(conv[best]),
+        history=history,
+        starts=starts_info,
+        best=best,
+        steps=int(steps),
+        projected_gradient=float(pgn[best]),
+        evaluation=ev,
+    )
+
+
+def _violation_text(problem, name, ev):
+    if name == "objective_defined":
+        return "the objective's own validity (it is undefined, e.g. no coning solution)"
+    return f"{problem.constraint_text(name)} (constraint {name!r})"
+
+
+def _constraint_report(problem, ev, ctol):
+    out: dict[str, dict[str, Any]] = {}
+    g = np.asarray(problem.constraints(ev))
+    V0 = float(ev.V0)
+    for name, gv in zip(problem.constraint_names, g):
+        bound = problem.V0_bounds[0] if name == "V0_min" else problem.V0_bounds[1]
+        out[name] = {
+            "value": V0,
+            "bound": bound,
+            "satisfied": bool(gv <= ctol),
+            "text": problem.constraint_text(name),
+        }
+    for name, val, (lo, hi) in (
+        (problem.variable, _xval(problem, ev), problem.x_bounds),
+        ("porosity", float(ev.porosity), problem.porosity_bounds),
+    ):
+        out[name] = {
+            "value": val,
+            "bound": [lo, hi],
+            "satisfied": bool(lo - 1e-12 <= val <= hi + 1e-12),
+            "text": f"{lo:g} <= {name} <= {hi:g}",
+        }
+    return out
+
+
+def _xval(problem, ev):
+    return float(ev.L) if problem.variable == "line_length" else float(ev.slenderness)
+
+
+def _term_values(objective, ev, known=None) -> dict[str, float]:
+    """Per-term values at `ev`; `known` maps term keys to values already
+    computed (the thresholds of the host loop, so they are not searched again)."""
+    w = as_weighted(objective)
+    known = known or {}
+    out = {}
+    for k, t in enumerate(w.terms):
+        out[t.name] = known[k] if k in known else float(t.value(ev))
+    out.setdefault("descent_speed", float(ev.V0))
+    return out

@@ -1,0 +1,152 @@
+"""`plot_contour`: the objective over (L, porosity) with constraints and optimiser paths.
+
+See docs/design.md, "Worked example" for the figure.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ._explore import GridResult, grid_search
+from ._objectives import Weighted, objective_from_spec
+from ._optimize import DesignResult
+from ._problem import Problem
+
+
+def plot_contour(
+    problem: Problem,
+    objective: Any = "margin",
+    result: DesignResult | None = None,
+    *,
+    grid: GridResult | None = None,
+    n: int = 121,
+    ax=None,
+    levels: int = 20,
+    all_paths: bool = True,
+):
+    """Contour plot of the objective over (L, porosity).
+
+    Shows filled contours of the score, the infeasible region hatched, each
+    V0 constraint boundary as a labelled line, the optimiser paths of every
+    start (thin) and of the best start (thick), the optimum (star) and the
+    best grid point (cross).
+
+    Arguments:
+        problem, objective: as for `optimize`.
+        result: a `DesignResult` whose paths to draw (optional).
+        grid: a precomputed `GridResult` (otherwise `grid_search(..., n)`).
+        ax: matplotlib axes (default: a new figure).
+
+    The legend sits under the axes (the filled contours leave no free place
+    inside, and the colour bar takes the right); save the figure with
+    `parajax._figures.save_figure` (or ``bbox_inches="tight"``) to keep it.
+
+    Returns:
+        the matplotlib Axes.
+    """
+    import matplotlib.pyplot as plt
+
+    from .._figures import LABELS, place_legend
+
+    objective = objective_from_spec(objective)
+    if grid is None:
+        grid = grid_search(problem, objective, n)
+    own = ax is None
+    if own:
+        _, ax = plt.subplots(figsize=(6.4, 4.6))
+    xs = grid.L
+    X, LAM = np.meshgrid(xs, grid.porosity, indexing="ij")
+    Z = np.ma.masked_invalid(grid.objective)
+    cs = ax.contourf(X, LAM, Z, levels=levels, cmap="viridis")
+    ax.figure.colorbar(cs, ax=ax, label=_objective_label(objective))
+    if not grid.feasible_mask.all():
+        ax.contourf(
+            X,
+            LAM,
+            (~grid.feasible_mask).astype(float),
+            levels=[0.5, 1.5],
+            colors="none",
+            hatches=["///"],
+        )
+    for name, gj in zip(grid.constraint_names, grid.constraints):
+        if np.nanmin(gj) < 0 < np.nanmax(gj):
+            c = ax.contour(X, LAM, gj, levels=[0.0], colors="red", linewidths=1.5)
+            ax.clabel(c, fmt={0.0: problem.constraint_text(name)}, fontsize=8)
+    if result is not None:
+        h = result.history
+        if all_paths:
+            for k in range(result.starts["path_L"].shape[0]):
+                if k != result.best:
+                    ax.plot(
+                        result.starts["path_L"][k],
+                        result.starts["path_porosity"][k],
+                        color="white",
+                        lw=0.7,
+                        alpha=0.6,
+                    )
+        ax.plot(h["L"], h["porosity"], color="white", lw=2.0, label="optimiser path")
+        ax.plot(h["L"][0], h["porosity"][0], "o", color="white", ms=6)
+        if all_paths:
+            ax.plot(
+                result.starts["L0"],
+                result.starts["porosity0"],
+                "o",
+                color="white",
+                ms=3,
+                alpha=0.7,
+                label="starts",
+            )
+            ax.plot(
+                result.starts["L"],
+                result.starts["porosity"],
+                ".",
+                color="orange",
+                ms=5,
+                label="start end points",
+            )
+        if result.feasible:
+            ax.plot(
+                result.L,
+                result.porosity,
+                "*",
+                color="gold",
+                mec="k",
+                ms=16,
+                label=f"optimum ({result.objective:.4g})",
+            )
+    if grid.feasible:
+        ax.plot(
+            grid.best_L,
+            grid.best_porosity,
+            "x",
+            color="red",
+            ms=10,
+            mew=2,
+            label=f"grid best ({grid.best_objective:.4g})",
+        )
+    ax.grid(False)
+    ax.set_xlabel(LABELS["L"])
+    ax.set_ylabel(LABELS["porosity"])
+    ax.set_xlim(xs.min(), xs.max())
+    ax.set_ylim(grid.porosity.min(), grid.porosity.max())
+    title = f"Design objective over line length and porosity: {_objective_label(objective)}"
+    if not grid.feasible_mask.all():
+        title += "\nhatched: infeasible; red lines: constraint boundaries"
+    ax.set_title(title, fontsize=9)
+    if own:
+        ax.figure.tight_layout()
+    # the paths and starts are drawn white (to show on the colour map): a dark
+    # legend frame keeps their keys visible
+    place_legend(ax, outside="below", fontsize=8, facecolor="0.4", labelcolor="white")
+    return ax
+
+
+def _objective_label(objective) -> str:
+    if isinstance(objective, Weighted):
+        if len(objective.terms) == 1 and float(objective.weights[0]) == 1.0:
+            t = objective.terms[0]
+            return ("-" if t.sense == "min" else "") + t.name + (f" ({t.unit})" if t.unit else "")
+        return "score = " + objective.describe()
+    return objective.name
