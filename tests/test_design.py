@@ -315,6 +315,52 @@ def test_plot_contour_draws_paths_and_constraint(tmp_path):
 
 
 # ---------------------------------------------------------------------------
+# Compilation: one compiled call where the docs say so
+# ---------------------------------------------------------------------------
+
+
+def test_grid_search_compiles_once_for_any_grid_size(monkeypatch):
+    """Fixed-size chunks: every grid size and every chunk share one trace."""
+    from parajax.design import _explore
+
+    counted = eqx.filter_jit(
+        eqx.debug.assert_max_traces(_explore._grid_eval.__wrapped__, max_traces=1)
+    )
+    monkeypatch.setattr(_explore, "_grid_eval", counted)
+    p = table_problem()
+    small = d.grid_search(p, "margin", n=3)
+    d.grid_search(p, "margin", n=(7, 5))
+    big = d.grid_search(p, "margin", n=95)  # 9025 points: two chunks
+    # (a second trace would have raised) and the chunks are stitched in order
+    np.testing.assert_allclose(big.objective[::47, ::47], small.objective, rtol=1e-12)
+
+
+def test_optimize_compiles_once_for_problems_that_differ_in_numbers(monkeypatch):
+    """Bounds, masses and weights are array leaves, and every form of one
+    objective is the same `Weighted`: one trace of the optimiser for all."""
+    from parajax.design import _optimize, _solve
+
+    jitted = eqx.filter_jit(eqx.debug.assert_max_traces(_solve.solve_starts, max_traces=1))
+    calls = []
+
+    def counted(*args):
+        calls.append(args[0])
+        return jitted(*args)
+
+    monkeypatch.setattr(_optimize, "solve_batch", counted)
+    runs = [
+        (table_problem(), "margin"),
+        (table_problem(line_length=(3.0, 20.0), V0_max=8.5, payload_mass=60.0), d.Margin()),
+        (table_problem(porosity=(0.1, 0.3), canopy_mass=3.0), {"margin": 2.0}),
+    ]
+    # a second trace would raise RuntimeError
+    results = [d.optimize(p, obj, starts=2, steps=20) for p, obj in runs]
+    # every run went through the counted call
+    assert len(calls) == 3 and all(c is p for c, (p, _) in zip(calls, runs))
+    assert results[1].L >= 3.0 and 0.1 <= results[2].porosity <= 0.3
+
+
+# ---------------------------------------------------------------------------
 # CLI
 # ---------------------------------------------------------------------------
 
