@@ -360,6 +360,29 @@ def test_optimize_compiles_once_for_problems_that_differ_in_numbers(monkeypatch)
     assert results[1].L >= 3.0 and 0.1 <= results[2].porosity <= 0.3
 
 
+def test_optimizer_scan_holds_one_copy_of_the_physics(monkeypatch):
+    """The scan records the final point with one extra step (its update is
+    discarded) instead of a second evaluation after the loop: tracing the
+    optimiser runs `Problem.evaluate` once for the gradient scales at the
+    starts and once for the scan's step, never more."""
+    from parajax.design import _solve
+
+    calls = []
+    original = d.Problem.evaluate
+
+    def counting(self, x, porosity):
+        calls.append(None)
+        return original(self, x, porosity)
+
+    monkeypatch.setattr(d.Problem, "evaluate", counting)
+    p = table_problem()
+    u0 = _solve.unit_starts(p, 2, 0)
+    optimizer = _solve.default_optimizer(20, 0.05)
+    objective = d.objective_from_spec("margin")
+    eqx.filter_make_jaxpr(_solve.solve_starts)(p, objective, u0, optimizer, 20, 2, 100.0)
+    assert len(calls) == 2
+
+
 # ---------------------------------------------------------------------------
 # CLI
 # ---------------------------------------------------------------------------
