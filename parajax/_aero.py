@@ -223,7 +223,7 @@ def _check_alpha_range(rng):
 # ---------------------------------------------------------------------------
 
 
-def _spline_second_derivs(x: Array, y: Array) -> Array:
+def spline_second_derivs(x: Array, y: Array) -> Array:
     """Second derivatives of the natural cubic spline through (x, y).
 
     Solved as a small dense linear system in JAX so that the spline, and so
@@ -243,7 +243,7 @@ def _spline_second_derivs(x: Array, y: Array) -> Array:
     return jnp.linalg.solve(A, rhs)
 
 
-def _spline_eval(x, y, m, xq, deriv=0):
+def spline_eval(x, y, m, xq, deriv=0):
     """Evaluate the natural cubic spline (or its first derivative) at xq.
 
     Outside the table the end cubic is extrapolated; trajectories never rely
@@ -305,8 +305,8 @@ class TabulatedAero(AbstractAero):
         self.alpha_table = alpha
         self.C_N_table = C_N
         self.C_T_table = C_T
-        self.m_N = _spline_second_derivs(alpha, C_N)
-        self.m_T = _spline_second_derivs(alpha, C_T)
+        self.m_N = spline_second_derivs(alpha, C_N)
+        self.m_T = spline_second_derivs(alpha, C_T)
         self.alpha0_ = self._find_alpha0()
 
     @classmethod
@@ -352,8 +352,8 @@ class TabulatedAero(AbstractAero):
         # Safeguarded Newton on the spline, fixed iteration count (traceable).
         def body(_, state):
             lo, hi, a = state
-            f = _spline_eval(x, y, m, a)
-            df = _spline_eval(x, y, m, a, deriv=1)
+            f = spline_eval(x, y, m, a)
+            df = spline_eval(x, y, m, a, deriv=1)
             lo = jnp.where(f < 0, a, lo)
             hi = jnp.where(f < 0, hi, a)
             newton = a - f / jnp.where(df == 0, 1.0, df)
@@ -369,11 +369,11 @@ class TabulatedAero(AbstractAero):
 
     @property
     def C_Na(self):
-        return _spline_eval(self.alpha_table, self.C_N_table, self.m_N, self.alpha0_, deriv=1)
+        return spline_eval(self.alpha_table, self.C_N_table, self.m_N, self.alpha0_, deriv=1)
 
     @property
     def C_Ta(self):
-        return _spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_, deriv=1)
+        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_, deriv=1)
 
     def _core_ndims(self):
         # The table columns carry one trailing (row) axis; alpha0 is per member.
@@ -384,14 +384,14 @@ class TabulatedAero(AbstractAero):
     @property
     def C_T0_table(self) -> Array:
         """The table's own C_T at its glide point (use it as the System's C_T0)."""
-        return _spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_)
+        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_)
 
     def C_N(self, alpha):
-        return _spline_eval(self.alpha_table, self.C_N_table, self.m_N, alpha)
+        return spline_eval(self.alpha_table, self.C_N_table, self.m_N, alpha)
 
     def delta_C_T(self, alpha):
         x, y, m = self.alpha_table, self.C_T_table, self.m_T
-        return _spline_eval(x, y, m, alpha) - _spline_eval(x, y, m, self.alpha0_)
+        return spline_eval(x, y, m, alpha) - spline_eval(x, y, m, self.alpha0_)
 
 
 def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from .._aero import AbstractAero, PolynomialAero, _spline_eval, _spline_second_derivs
+from .._aero import AbstractAero, PolynomialAero, spline_eval, spline_second_derivs
 from .._validate import check_range, is_concrete
 from ._common import as_float
 
@@ -138,13 +138,13 @@ class PorosityTable(AbstractPorosityModel):
         self.C_Ta_table = cols["C_Ta"]
         self.second_derivs = jnp.stack(
             [
-                _spline_second_derivs(self.porosity, c)
+                spline_second_derivs(self.porosity, c)
                 for c in (self.C_T0_table, self.alpha0_table, self.C_Na_table, self.C_Ta_table)
             ]
         )
 
     def _interp(self, j: int, table: Array, lam: Array) -> Array:
-        return _spline_eval(self.porosity, table, self.second_derivs[j], lam)
+        return spline_eval(self.porosity, table, self.second_derivs[j], lam)
 
     def columns(self, porosity: ArrayLike) -> dict[str, Array]:
         """Interpolated C_T0, alpha0, C_Na, C_Ta at `porosity`."""
