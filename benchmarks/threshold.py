@@ -20,6 +20,7 @@ hits exactly rather than interpolates). Not part of the tests.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -41,24 +42,22 @@ from parajax import _threshold as T  # noqa: E402
 
 def run(system, dirs, fast):
     """(first-call s, warm s, classify s of the warm call, result)."""
-    T._FAST_CLASSIFY = fast
-    T._SOLVERS = None
-    classify_flat, functional_jvp = T._solvers()
+    solvers = T.make_solvers(fast)
     spent = {"classify": 0.0}
 
     def timed_classify(*a):
         t = time.perf_counter()
-        out = jax.block_until_ready(classify_flat(*a))
+        out = jax.block_until_ready(solvers.classify(*a))
         spent["classify"] += time.perf_counter() - t
         return out
 
-    T._SOLVERS = (timed_classify, functional_jvp)
+    timed = dataclasses.replace(solvers, classify=timed_classify)
     t = time.perf_counter()
-    pj.find_threshold(system, dirs, mode="coning")
+    pj.find_threshold(system, dirs, mode="coning", solvers=timed)
     first = time.perf_counter() - t
     spent["classify"] = 0.0
     t = time.perf_counter()
-    res = pj.find_threshold(system, dirs, mode="coning")
+    res = pj.find_threshold(system, dirs, mode="coning", solvers=timed)
     warm = time.perf_counter() - t
     return first, warm, spent["classify"], res
 
@@ -85,7 +84,6 @@ def main(argv=None):
             "solves": int(np.sum(res.solves)),
         }
         results[name] = res
-    T._FAST_CLASSIFY, T._SOLVERS = True, None
     a = np.asarray(results["diffrax"].threshold_deg)
     b = np.asarray(results["fast"].threshold_deg)
     both = np.isfinite(a) & np.isfinite(b)

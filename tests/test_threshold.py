@@ -193,21 +193,17 @@ def test_fast_classification_solves_match_diffrax(basic):
     """The search's classification solves run on `simulate_ensemble`; they
     give the same final motions as the vmapped diffrax path, including
     magnitudes 0.05 deg either side of the -pitch threshold (19.17 deg)."""
-    from parajax import _threshold as T
+    from parajax._threshold import make_solvers
+    from parajax._threshold.functional import flat_system
 
     s = np.radians([5.0, 15.0, 19.12, 19.22, 25.0, 40.0, 10.0, 30.0])
     d = np.tile([-1.0, 0.0, 0.0, 0.0], (8, 1))
     d[6:] = [0.0, 1.0, 0.0, 0.0]  # lateral: glide / coning
-    sys8 = T._broadcast_system(basic, 8)
+    sys8 = flat_system(basic, 8)
     args = (400.0, 61, 1e-8, 1e-10, 200_000)
-    saved = T._FAST_CLASSIFY, T._SOLVERS
-    try:
-        codes = {}
-        for fast in (False, True):
-            T._FAST_CLASSIFY, T._SOLVERS = fast, None
-            codes[fast] = np.asarray(T._solvers()[0](sys8, s, d, *args))
-    finally:
-        T._FAST_CLASSIFY, T._SOLVERS = saved
+    codes = {
+        fast: np.asarray(make_solvers(fast).classify(sys8, s, d, *args)) for fast in (False, True)
+    }
     np.testing.assert_array_equal(codes[True], codes[False])
     # the set spans both sides of each boundary, so the test can fail
     assert {int(c) for c in codes[True]} >= {int(pj.Motion.glide), int(pj.Motion.coning)}
