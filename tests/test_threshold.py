@@ -242,3 +242,39 @@ def test_threshold_not_found_says_so_and_has_no_bracket(basic, capsys):
     assert "bracket" not in text and "no pitch transition found up to 15 deg" in text
     assert main(["threshold", "--mode", "pitch", "--t1", "600", "--max-t1", "300"]) == 2
     assert "--max-t1" in capsys.readouterr().err
+
+
+def test_minimal_seed_gradient_uses_the_thresholds_horizon_and_window(basic):
+    """The minimal seed's gradient ds/dtheta is that of the threshold solved
+    with the seed's own settings: at the horizon where that threshold
+    verified (here 200, after failing at the first horizon 50) and with its
+    late window (n_late = 5). Checked against central differences of the
+    threshold along the direction, solved with the same settings; the
+    gradient at the first horizon with the default window (61) is 1e-3 off."""
+    from parajax._threshold.checks import search_opts
+    from parajax._threshold.functional import default_solvers
+    from parajax._threshold.seed import sphere_direction, threshold_gradient
+
+    kw = dict(horizon=50.0, n_late=5, xtol_deg=1e-4, max_deg=15.0, n_scan=6)
+    res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=8, steps=1, **kw)
+    (theta0,), s0 = res.history[0]
+    g = res.gradients[0][0]
+    # the threshold at the start, with the same settings, and where it verified
+    r = find_threshold(basic, sphere_direction(theta0, [0, 1])[0], "coning", **kw)
+    assert r.verified and abs(float(r.threshold_deg) - s0) < 1e-9
+    assert float(r.horizon) > kw["horizon"]  # the first horizon did not verify
+    h = 0.005
+    fd = [
+        float(
+            find_threshold(
+                basic, sphere_direction(theta0 + e, [0, 1])[0], "coning", **kw
+            ).threshold_deg
+        )
+        for e in (h, -h)
+    ]
+    fd = (fd[0] - fd[1]) / (2 * h)
+    assert abs(g - fd) < 5e-4 * abs(fd), (g, fd)
+    # the old settings (first horizon, 61 save times) give a different gradient
+    old = search_opts(600.0, 15.0, 50.0, 1e-4, 6, 61, 1e-8, 1e-10, 200_000)
+    g_old = threshold_gradient(default_solvers(), basic, s0, theta0, [0, 1], 50.0, 2, old)[0]
+    assert abs(g_old - fd) > 5e-4 * abs(fd), (g_old, fd)
