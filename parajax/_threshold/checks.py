@@ -1,6 +1,6 @@
 """Argument checks shared by the threshold search, its gradient and the
 minimal seed: directions, modes, components and the search options
-(docs/large-disturbance.md)."""
+(docs/sweeps.md)."""
 
 from __future__ import annotations
 

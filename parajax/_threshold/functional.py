@@ -1,7 +1,7 @@
 """The smooth transition functional F_T(s) and the compiled solves of the
 threshold search: final-motion classification, F_T with its forward-mode
 derivatives, and the padding of batches to power-of-two size classes
-(docs/large-disturbance.md)."""
+(docs/sweeps.md, "Threshold search")."""
 
 from __future__ import annotations
 

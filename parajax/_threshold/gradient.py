@@ -1,7 +1,7 @@
 """The implicit-function gradient of a threshold: one step shared by the
 threshold's gradient with respect to the System and the minimal seed's with
 respect to the direction (docs/design.md, "Pitch-oscillation threshold";
-docs/large-disturbance.md)."""
+docs/sweeps.md, "Minimal seed")."""
 
 from __future__ import annotations
 

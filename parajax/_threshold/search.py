@@ -1,6 +1,6 @@
 """The threshold search: a bracket scan on the final motion class, then a
 safeguarded Newton iteration on the smooth functional F_T, verified at t1
-(method in `find_threshold`; docs/large-disturbance.md, docs/sweeps.md)."""
+(docs/sweeps.md, "Threshold search"; the settle option: docs/large-disturbance.md)."""
 
 from __future__ import annotations
 
@@ -331,7 +331,7 @@ def find_threshold(
     ``s >= 0`` its magnitude, reported converted by 180/pi (for angle-only
     directions: the Euclidean norm of the angles in degrees).
 
-    Method (docs/large-disturbance.md):
+    Method (docs/sweeps.md, "Threshold search"):
 
     1. *Bracket*: one batch of ``n_scan`` magnitudes along ``d``, integrated
        to ``t1`` and classified; the first magnitude in the target motion and

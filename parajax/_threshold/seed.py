@@ -1,6 +1,6 @@
 """The minimal seed: the smallest disturbance over several components that
 ends in a given motion, by gradient descent on the threshold over the
-direction (docs/large-disturbance.md)."""
+direction (docs/sweeps.md, "Minimal seed")."""
 
 from __future__ import annotations
 
