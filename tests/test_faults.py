@@ -385,7 +385,7 @@ def test_old_store_format_is_named(finished, tmp_path):
             "chunk_size",
         ),
         ("chunk_size = = 3\n", "not valid TOML"),
-        ("seed = " + "7" * 5000 + "\n", "not valid TOML"),
+        ("seed = " + "7" * 5000 + "\n", "a value cannot be read"),
     ],
 )
 def test_bad_spec_text_is_one_line(tmp_path, text, match):
