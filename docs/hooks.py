@@ -4,7 +4,7 @@
   site as pages (rendered by mkdocs-jupyter) that docs pages and the nav name
   `../notebooks/NAME.ipynb`, their path in the repository.
 - A docs page may link a repository file outside `docs/` by its relative path
-  (`../examples/basin.toml`, `../benchmarks/README.md`), so the link also works
+  (`../parajax/examples/basin.toml`, `../benchmarks/README.md`), so the link also works
   on the repository itself; such files are copied into the site under `repo/`.
 - Every public name of `parajax` must have a `::: parajax.NAME` block in
   `docs/reference/`, exactly once.

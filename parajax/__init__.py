@@ -1,80 +1,135 @@
-"""parajax: JAX-differentiable, batched parachute dynamic stability (White & Wolf 1968)."""
+"""parajax: JAX-differentiable, batched parachute dynamic stability (White & Wolf 1968).
 
-import os as _os
-import sys as _sys
+The public names are loaded on first use (PEP 562), so `import parajax` is
+cheap and has no side effects beyond this: touching any public name first turns
+on JAX's 64-bit mode (README, "Float64 by default"), before any computation.
+"""
 
-# In the `parajax` command only: equinox's runtime checks compile to host
-# callbacks, and JAX never writes a computation with host callbacks to its
-# persistent compilation cache, so every CLI call would recompile the solve.
-# With EQX_ON_ERROR=nan the checks become NaN-fills instead; the solves run
-# with throw=False and report failures as per-member result codes, so nothing
-# is lost. Library users keep equinox's default (raise).
-# "-m": argv[0] while `python -m parajax._cli` imports this package
-_CLI = _os.path.basename(_sys.argv[0] if _sys.argv else "") in ("parajax", "_cli.py", "-m")
-if _CLI:
-    _os.environ.setdefault("EQX_ON_ERROR", "nan")
+import importlib as _importlib
+import typing as _typing
 
-import jax as _jax  # noqa: E402
+from ._version import __version__ as __version__
 
-# Float64 physics by default: a user in a fresh session gets the accurate
-# answer without touching JAX's configuration.
-_jax.config.update("jax_enable_x64", True)
+if _typing.TYPE_CHECKING:  # what type checkers and the docs see
+    from . import design as design
+    from . import presets as presets
+    from ._aero import AbstractAero as AbstractAero
+    from ._aero import LinearAero as LinearAero
+    from ._aero import PolynomialAero as PolynomialAero
+    from ._aero import TabulatedAero as TabulatedAero
+    from ._animate import animate as animate
+    from ._animate import render_frame as render_frame
+    from ._basin import class_fractions as class_fractions
+    from ._basin import plot_basin as plot_basin
+    from ._classify import Motion as Motion
+    from ._classify import SettledRun as SettledRun
+    from ._classify import classify as classify
+    from ._classify import simulate_until_settled as simulate_until_settled
+    from ._config import ConfigError as ConfigError
+    from ._config import load_config as load_config
+    from ._coning import ConingSolution as ConingSolution
+    from ._coning import ConingStability as ConingStability
+    from ._coning import coning as coning
+    from ._coning import coning_stability as coning_stability
+    from ._coning import coning_state as coning_state
+    from ._dynamics import vector_field as vector_field
+    from ._ensemble import simulate_ensemble as simulate_ensemble
+    from ._linear import Linearization as Linearization
+    from ._linear import cna_min as cna_min
+    from ._linear import cna_min_conservative as cna_min_conservative
+    from ._linear import cubic_coefficients as cubic_coefficients
+    from ._linear import cubic_roots as cubic_roots
+    from ._linear import lateral_period as lateral_period
+    from ._linear import linearize as linearize
+    from ._linear import quartic_coefficients as quartic_coefficients
+    from ._linear import quartic_roots as quartic_roots
+    from ._linear import routh_margin as routh_margin
+    from ._linear import sensitivities as cna_min_sensitivities  # noqa: F401
+    from ._simulate import Result as Result
+    from ._simulate import Trajectory as Trajectory
+    from ._simulate import simulate as simulate
+    from ._state import disturb as disturb
+    from ._state import euler_to_quat as euler_to_quat
+    from ._state import glide_state as glide_state
+    from ._state import quat_to_euler as quat_to_euler
+    from ._sweep import SweepError as SweepError
+    from ._sweep import open_sweep as open_sweep
+    from ._sweep import sweep as sweep
+    from ._sweep import verify_sweep as verify_sweep
+    from ._system import System as System
+    from ._system import apparent_mass as apparent_mass
+    from ._threshold import find_threshold as find_threshold
+    from ._threshold import minimal_seed as minimal_seed
+    from ._threshold import threshold_value_and_grad as threshold_value_and_grad
 
-if _CLI:
-    # The persistent compilation cache must be configured before JAX compiles
-    # anything at all, so it is set here rather than in the command's main().
-    from ._cli_cache import enable_compilation_cache as _enable_cache  # noqa: E402
+# public name -> (module, attribute in it); None: the name is the submodule itself
+_LAZY: dict[str, tuple[str, str | None]] = {
+    "design": ("design", None),
+    "presets": ("presets", None),
+    "AbstractAero": ("_aero", "AbstractAero"),
+    "LinearAero": ("_aero", "LinearAero"),
+    "PolynomialAero": ("_aero", "PolynomialAero"),
+    "TabulatedAero": ("_aero", "TabulatedAero"),
+    "animate": ("_animate", "animate"),
+    "render_frame": ("_animate", "render_frame"),
+    "class_fractions": ("_basin", "class_fractions"),
+    "plot_basin": ("_basin", "plot_basin"),
+    "Motion": ("_classify", "Motion"),
+    "SettledRun": ("_classify", "SettledRun"),
+    "classify": ("_classify", "classify"),
+    "simulate_until_settled": ("_classify", "simulate_until_settled"),
+    "ConfigError": ("_config", "ConfigError"),
+    "load_config": ("_config", "load_config"),
+    "ConingSolution": ("_coning", "ConingSolution"),
+    "ConingStability": ("_coning", "ConingStability"),
+    "coning": ("_coning", "coning"),
+    "coning_stability": ("_coning", "coning_stability"),
+    "coning_state": ("_coning", "coning_state"),
+    "vector_field": ("_dynamics", "vector_field"),
+    "simulate_ensemble": ("_ensemble", "simulate_ensemble"),
+    "Linearization": ("_linear", "Linearization"),
+    "cna_min": ("_linear", "cna_min"),
+    "cna_min_conservative": ("_linear", "cna_min_conservative"),
+    "cubic_coefficients": ("_linear", "cubic_coefficients"),
+    "cubic_roots": ("_linear", "cubic_roots"),
+    "lateral_period": ("_linear", "lateral_period"),
+    "linearize": ("_linear", "linearize"),
+    "quartic_coefficients": ("_linear", "quartic_coefficients"),
+    "quartic_roots": ("_linear", "quartic_roots"),
+    "routh_margin": ("_linear", "routh_margin"),
+    "cna_min_sensitivities": ("_linear", "sensitivities"),
+    "Result": ("_simulate", "Result"),
+    "Trajectory": ("_simulate", "Trajectory"),
+    "simulate": ("_simulate", "simulate"),
+    "disturb": ("_state", "disturb"),
+    "euler_to_quat": ("_state", "euler_to_quat"),
+    "glide_state": ("_state", "glide_state"),
+    "quat_to_euler": ("_state", "quat_to_euler"),
+    "SweepError": ("_sweep", "SweepError"),
+    "open_sweep": ("_sweep", "open_sweep"),
+    "sweep": ("_sweep", "sweep"),
+    "verify_sweep": ("_sweep", "verify_sweep"),
+    "System": ("_system", "System"),
+    "apparent_mass": ("_system", "apparent_mass"),
+    "find_threshold": ("_threshold", "find_threshold"),
+    "minimal_seed": ("_threshold", "minimal_seed"),
+    "threshold_value_and_grad": ("_threshold", "threshold_value_and_grad"),
+}
 
-    _enable_cache()
 
-from . import design as design  # noqa: E402
-from . import presets as presets  # noqa: E402
-from ._aero import AbstractAero as AbstractAero  # noqa: E402
-from ._aero import LinearAero as LinearAero  # noqa: E402
-from ._aero import PolynomialAero as PolynomialAero  # noqa: E402
-from ._aero import TabulatedAero as TabulatedAero  # noqa: E402
-from ._animate import animate as animate  # noqa: E402
-from ._animate import render_frame as render_frame  # noqa: E402
-from ._basin import class_fractions as class_fractions  # noqa: E402
-from ._basin import plot_basin as plot_basin  # noqa: E402
-from ._classify import Motion as Motion  # noqa: E402
-from ._classify import SettledRun as SettledRun  # noqa: E402
-from ._classify import classify as classify  # noqa: E402
-from ._classify import simulate_until_settled as simulate_until_settled  # noqa: E402
-from ._config import ConfigError as ConfigError  # noqa: E402
-from ._config import load_config as load_config  # noqa: E402
-from ._coning import ConingSolution as ConingSolution  # noqa: E402
-from ._coning import ConingStability as ConingStability  # noqa: E402
-from ._coning import coning as coning  # noqa: E402
-from ._coning import coning_stability as coning_stability  # noqa: E402
-from ._coning import coning_state as coning_state  # noqa: E402
-from ._dynamics import vector_field as vector_field  # noqa: E402
-from ._ensemble import simulate_ensemble as simulate_ensemble  # noqa: E402
-from ._linear import Linearization as Linearization  # noqa: E402
-from ._linear import cna_min as cna_min  # noqa: E402
-from ._linear import cna_min_conservative as cna_min_conservative  # noqa: E402
-from ._linear import cubic_coefficients as cubic_coefficients  # noqa: E402
-from ._linear import cubic_roots as cubic_roots  # noqa: E402
-from ._linear import lateral_period as lateral_period  # noqa: E402
-from ._linear import linearize as linearize  # noqa: E402
-from ._linear import quartic_coefficients as quartic_coefficients  # noqa: E402
-from ._linear import quartic_roots as quartic_roots  # noqa: E402
-from ._linear import routh_margin as routh_margin  # noqa: E402
-from ._linear import sensitivities as cna_min_sensitivities  # noqa: E402, F401
-from ._simulate import Result as Result  # noqa: E402
-from ._simulate import Trajectory as Trajectory  # noqa: E402
-from ._simulate import simulate as simulate  # noqa: E402
-from ._state import disturb as disturb  # noqa: E402
-from ._state import euler_to_quat as euler_to_quat  # noqa: E402
-from ._state import glide_state as glide_state  # noqa: E402
-from ._state import quat_to_euler as quat_to_euler  # noqa: E402
-from ._sweep import SweepError as SweepError  # noqa: E402
-from ._sweep import open_sweep as open_sweep  # noqa: E402
-from ._sweep import sweep as sweep  # noqa: E402
-from ._sweep import verify_sweep as verify_sweep  # noqa: E402
-from ._system import System as System  # noqa: E402
-from ._system import apparent_mass as apparent_mass  # noqa: E402
-from ._threshold import find_threshold as find_threshold  # noqa: E402
-from ._threshold import minimal_seed as minimal_seed  # noqa: E402
-from ._threshold import threshold_value_and_grad as threshold_value_and_grad  # noqa: E402
-from ._version import __version__ as __version__  # noqa: E402
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'parajax' has no attribute {name!r}") from None
+    from ._x64 import enable_x64
+
+    enable_x64()  # before the module builds any array
+    mod = _importlib.import_module(f"{__name__}.{module}")
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value  # later lookups skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})

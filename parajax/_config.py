@@ -476,7 +476,7 @@ def load_config(path: str | os.PathLike):
             value of the wrong type, an out-of-range value or conflicting keys.
 
     Example:
-        >>> system = parajax.load_config("examples/personnel.toml")
+        >>> system = parajax.load_config("parajax/examples/personnel.toml")
     """
     from ._system import System, apparent_mass
 

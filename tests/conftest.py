@@ -5,4 +5,4 @@ import matplotlib
 matplotlib.use("Agg")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import parajax  # noqa: E402,F401  (enables float64 before any test builds arrays)
+from parajax import System  # noqa: E402,F401  (a public name turns on float64 first)

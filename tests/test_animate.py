@@ -15,7 +15,7 @@ T1 = 200.0
 # Same t1, save grid and batch shape as the `parajax animate --t1 200` run in
 # test_cli_animate, so all three solves share one compilation.
 TS = np.linspace(0.0, T1, 2001)
-EXAMPLES = os.path.join(os.path.dirname(__file__), os.pardir, "examples")
+EXAMPLES = os.path.join(os.path.dirname(__file__), os.pardir, "parajax", "examples")
 
 
 @pytest.fixture(scope="module")

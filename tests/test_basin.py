@@ -1,4 +1,4 @@
-"""Basin figure of the basic system's pitch x lateral plane (examples/basin.toml
+"""Basin figure of the basic system's pitch x lateral plane (parajax/examples/basin.toml
 at reduced resolution) and class fractions with Wilson intervals."""
 
 import os
@@ -16,7 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(__file__))
 
 @pytest.fixture(scope="module")
 def basin(tmp_path_factory):
-    with open(os.path.join(ROOT, "examples", "basin.toml"), "rb") as f:
+    with open(os.path.join(ROOT, "parajax", "examples", "basin.toml"), "rb") as f:
         spec = tomllib.load(f)
     assert spec["grid"]["pitch_deg"]["num"] * spec["grid"]["lateral_deg"]["num"] == 10_000
     # reduced resolution: 12 x 8 instead of 100 x 100, same plane and settings

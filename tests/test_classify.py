@@ -235,7 +235,7 @@ def test_unsettled_code_is_appended():
 
 
 def test_random_disturbances_example_has_no_small_pitching_oscillation(tmp_path):
-    """examples/random_disturbances.toml (2000 cases, t* = 600): no case whose
+    """parajax/examples/random_disturbances.toml (2000 cases, t* = 600): no case whose
     late pitch amplitude is under 2 deg is a pitching oscillation (three
     decaying glides used to be); those cases are unsettled, and settle into
     a glide."""
@@ -243,7 +243,8 @@ def test_random_disturbances_example_has_no_small_pitching_oscillation(tmp_path)
 
     from parajax._classify import simulate_until_settled
 
-    example = Path(__file__).resolve().parents[1] / "examples" / "random_disturbances.toml"
+    examples = Path(__file__).resolve().parents[1] / "parajax" / "examples"
+    example = examples / "random_disturbances.toml"
     ds = pj.sweep(str(example), str(tmp_path / "mc.zarr"), progress=False)
     motion = np.asarray(ds["motion"])
     amp = np.asarray(ds["pitch_amplitude_deg"])

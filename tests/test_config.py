@@ -10,12 +10,12 @@ import tomllib
 
 import parajax as pj
 from parajax._cli import main
-from parajax._cli_common import add_system_args, system_from_args
+from parajax._cli.common import add_system_args, system_from_args
 from parajax._config import ConfigError, _KeyLines, load_config, standard_atmosphere_density
 
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "data")
-EXAMPLES = os.path.join(HERE, os.pardir, "examples")
+EXAMPLES = os.path.join(HERE, os.pardir, "parajax", "examples")
 
 
 def _err(name):

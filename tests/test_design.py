@@ -22,9 +22,9 @@ from parajax import design as d
 from parajax._cli import main as cli_main
 
 HERE = os.path.dirname(__file__)
-EXAMPLES = os.path.join(HERE, "..", "examples")
+EXAMPLES = os.path.join(HERE, "..", "parajax", "examples")
 
-# Illustrative porosity table (the one in examples/design_margin.toml).
+# Illustrative porosity table (the one in parajax/examples/design_margin.toml).
 TABLE = dict(
     porosity=[0.0, 0.1, 0.2, 0.3, 0.4],
     C_T0=[0.85, 0.78, 0.70, 0.62, 0.55],

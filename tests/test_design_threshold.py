@@ -161,9 +161,9 @@ def test_threshold_objective_spec_and_error_paths():
 
 
 def test_example_spec_requests_the_threshold():
-    from parajax._cli_design import load_spec
+    from parajax._cli.design import load_spec
 
-    problem, objective, options = load_spec("examples/design_threshold.toml")
+    problem, objective, options = load_spec("parajax/examples/design_threshold.toml")
     assert d._has_threshold(objective)
     assert options["steps"] <= 50
 
@@ -171,9 +171,9 @@ def test_example_spec_requests_the_threshold():
 def test_cli_non_adam_schedule_follows_the_step_count(tmp_path):
     """A named optax optimiser's step decays over the steps that will run:
     30 by default with a threshold term (to 1e-2), 1000 otherwise (to 1e-4)."""
-    from parajax._cli_design import load_spec
+    from parajax._cli.design import load_spec
 
-    text = open("examples/design_threshold.toml").read()
+    text = open("parajax/examples/design_threshold.toml").read()
     text = text.replace("steps = 20\n", "").replace(
         "learning_rate = 0.1", 'name = "sgd"\nlearning_rate = 0.1'
     )

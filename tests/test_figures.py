@@ -289,7 +289,7 @@ def test_fig11_marks_printed_roots(tmp_path, checked):
 
 
 def test_history_and_frame(tmp_path, checked, large, monkeypatch):
-    from parajax._cli_simulate import write_history
+    from parajax._history import write_history
 
     names, traj, summ = large
     j = names.index("stable_lateral_40")

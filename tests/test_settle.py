@@ -16,7 +16,7 @@ import pytest
 import parajax as pj
 from parajax._classify import simulate_until_settled
 
-# A glide still decaying at t* = 600 (case 1308 of examples/random_disturbances.toml):
+# A glide still decaying at t* = 600 (case 1308 of parajax/examples/random_disturbances.toml):
 # beta peaks above 2 deg while alpha stays within 0.13 deg of alpha0.
 C_NA = 0.46766347980836454
 PITCH, LATERAL, Q = 17.392507230532537, 11.466535121483547, 0.012548640578285392

@@ -14,7 +14,7 @@ import parajax as pj
 from parajax._cli import main
 from parajax._sweep import SweepSpec, sweep
 
-# A glide still decaying at t* = 600 (case 1308 of examples/random_disturbances.toml),
+# A glide still decaying at t* = 600 (case 1308 of parajax/examples/random_disturbances.toml),
 # and a small pitch of the same system that glides well before t* = 600.
 C_NA = 0.46766347980836454
 PITCH, LATERAL, Q = 17.392507230532537, 11.466535121483547, 0.012548640578285392

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ._cli_common import CLIError, emit_json
+from .common import CLIError, emit_json
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
@@ -98,7 +98,7 @@ def _check_plottable(spec) -> None:
 
 
 def _verify(args) -> int:
-    from ._sweep import verify_sweep
+    from .._sweep import verify_sweep
 
     if args.spec is not None or args.out is not None or args.resume or args.plot:
         raise CLIError("--verify STORE takes no SPEC.toml, --out, --resume or --plot")
@@ -119,8 +119,8 @@ def _verify(args) -> int:
 
 
 def run(args) -> int:
-    from ._basin import class_fractions, plot_basin
-    from ._sweep import SweepError, load_spec, sweep
+    from .._basin import class_fractions, plot_basin
+    from .._sweep import SweepError, load_spec, sweep
 
     if args.dask_workers is not None and args.dask_workers < 1:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
@@ -161,7 +161,7 @@ def run(args) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from ._figures import save_figure, style
+        from .._figures import save_figure, style
 
         try:
             with style():

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import PITCH_HELP, CLIError, add_system_args, emit_json, system_from_args
 
 
 def register(sub) -> None:
@@ -18,7 +18,7 @@ def register(sub) -> None:
         "suspension lines and payload in 3-D, with the camera following the system centroid.",
     )
     add_system_args(p)
-    p.add_argument("--pitch", type=float, default=0.0, help="pitch displacement theta, deg")
+    p.add_argument("--pitch", type=float, default=0.0, help=PITCH_HELP)
     p.add_argument("--lateral", type=float, default=0.0, help="lateral displacement phi, deg")
     p.add_argument("--p", type=float, default=0.0, help="initial roll rate p (dimensionless)")
     p.add_argument("--q", type=float, default=0.0, help="initial pitch rate q (dimensionless)")

@@ -13,7 +13,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._reproduce import reproduce
+    from .._reproduce import reproduce
 
     data = reproduce(args.out, progress=not args.no_progress)
     print(

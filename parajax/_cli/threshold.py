@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, system_from_args
 
 
 def register(sub) -> None:
@@ -60,7 +60,7 @@ def _direction(text):
 
 
 def run(args) -> int:
-    from ._threshold import find_threshold, minimal_seed, parse_direction
+    from .._threshold import find_threshold, minimal_seed, parse_direction
 
     for name in ("t1", "max_deg", "xtol_deg"):
         v = getattr(args, name)

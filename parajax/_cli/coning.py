@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, system_from_args
 
 # Caps on the scan of Eq. 35 (one residual per grid point, one bisection per
 # root kept): far above what any aero curve needs, far below what exhausts memory.
@@ -27,7 +27,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._coning import coning, plot_fig11
+    from .._coning import coning, plot_fig11
 
     if not 8 <= args.n_grid <= MAX_N_GRID:
         raise CLIError(f"--n-grid must be an integer in [8, {MAX_N_GRID}], got {args.n_grid}")

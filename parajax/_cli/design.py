@@ -31,8 +31,8 @@ import sys
 
 import tomllib
 
-from ._cli_common import CLIError, emit_json
-from ._files import InputFileError, parse_toml, read_input_text
+from .._files import InputFileError, parse_toml, read_input_text
+from .common import CLIError, emit_json
 
 _TABLES = {
     "canopy": {"mass", "diameter"},
@@ -115,8 +115,8 @@ def load_spec(path: str):
     """Parse a design spec into (Problem, objective, optimizer options)."""
     import numpy as np
 
-    from . import design as d
-    from ._aero import PolynomialAero
+    from .. import design as d
+    from .._aero import PolynomialAero
 
     try:
         # a regular file under the size cap, checked before reading
@@ -293,7 +293,7 @@ def load_spec(path: str):
 
 
 def run(args) -> int:
-    from . import design as d
+    from .. import design as d
 
     if args.grid:
         if args.grid < 2:

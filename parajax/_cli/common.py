@@ -7,11 +7,38 @@ import json
 import math
 import sys
 
-import numpy as np
-
 
 class CLIError(Exception):
     """A user error on the command line: printed as one line, exit code 2."""
+
+
+#: the names `--preset` accepts, for `--help` without loading JAX; a test checks
+#: them against `parajax.presets.PRESETS`.
+PRESET_NAMES = (
+    "white-wolf",
+    "white-wolf-unstable",
+    "sand-121800",
+    "sand-143300",
+    "sand-180600",
+)
+
+#: the sign convention of --pitch, stated in every command's help
+PITCH_HELP = (
+    "pitch displacement theta from the glide point, deg; the velocity stays the glide "
+    "velocity, so alpha = alpha0 - pitch at t* = 0"
+)
+
+
+def note(message: str, *, show: bool | None = None) -> None:
+    """A line on stderr saying what a long step is doing.
+
+    Shown when stderr is a terminal, or when `show` is True (progress asked
+    for); never in pipes and logs unless asked.
+    """
+    if show is None:
+        show = sys.stderr.isatty()
+    if show:
+        print(message, file=sys.stderr, flush=True)
 
 
 #: --set keys and how they map onto System.replace (degrees converted).
@@ -31,7 +58,8 @@ def add_system_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--preset",
         default="white-wolf",
-        help="named system (default: white-wolf); see `parajax.presets.PRESETS`",
+        metavar="NAME",
+        help="named system: " + ", ".join(PRESET_NAMES),
     )
     parser.add_argument(
         "--config",
@@ -71,11 +99,11 @@ def parse_sets(items: list[str]) -> dict[str, float]:
 
 def system_from_args(args):
     """The System chosen by --config (else --preset), then modified by --set."""
-    from . import presets
+    from .. import presets
 
     config = getattr(args, "config", None)
     if config is not None:  # `--config ''` is an error, not "no config"
-        from ._config import load_config
+        from .._config import load_config
 
         try:
             system = load_config(config)
@@ -97,7 +125,9 @@ def _jsonable(x):
         return {k: _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [_jsonable(v) for v in x]
-    if hasattr(x, "shape") or isinstance(x, (np.generic,)):
+    if hasattr(x, "shape") or type(x).__module__ == "numpy":
+        import numpy as np
+
         arr = np.asarray(x)
         if arr.ndim == 0:
             v = arr.item()

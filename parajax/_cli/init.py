@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from ._cli_common import CLIError, emit_json
+from .common import CLIError, emit_json
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._config import EXAMPLE_CONFIG, load_config
+    from .._config import EXAMPLE_CONFIG, load_config
 
     path = args.path
     if os.path.isdir(path):

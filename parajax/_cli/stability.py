@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, system_from_args
 
 
 def register(sub) -> None:
@@ -42,7 +42,7 @@ def stability_report(system) -> dict:
     """The numbers `parajax stability` prints, for one (unbatched) System."""
     import numpy as np
 
-    from . import _linear as L
+    from .. import _linear as L
 
     if system.batch_shape != ():
         raise CLIError("stability expects a single system, not a batch")
@@ -100,7 +100,7 @@ def run(args) -> int:
 
 
 def run_charts(args) -> int:
-    from ._charts import write_charts
+    from .._charts import write_charts
 
     try:
         files = write_charts(args.out)

@@ -1,0 +1,122 @@
+"""`parajax examples [NAME]`: list the example specs and configs, or copy one here."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import tomllib
+
+from .common import CLIError, emit_json
+
+#: where the examples live: inside the installed package
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "examples",
+        help="list the example sweep specs, design specs and system configs, or copy one",
+        description="Without NAME, list the examples that ship with parajax. With NAME "
+        "(e.g. basin), copy NAME.toml, and any table it references, into --to; an "
+        "existing file is never overwritten.",
+    )
+    p.add_argument("name", nargs="?", default=None, metavar="NAME", help="example to copy")
+    p.add_argument("--to", default=".", metavar="DIR", help="directory to copy into")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _summary(path: Path) -> str:
+    """An example's `name`, else the first line of its header comment."""
+    text = path.read_text(encoding="utf-8")
+    try:
+        name = tomllib.loads(text).get("name")
+    except tomllib.TOMLDecodeError:
+        name = None
+    if isinstance(name, str) and name:
+        return name
+    for line in text.splitlines():
+        if line.strip().startswith("#") and line.strip("# "):
+            return line.strip().lstrip("# ")
+    return ""
+
+
+def _tables(path: Path) -> list[Path]:
+    """The example files (CSV tables) an example references by a relative name."""
+    found: list[Path] = []
+
+    def walk(node):
+        if isinstance(node, dict):
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+        elif isinstance(node, str) and node.endswith(".csv"):
+            target = EXAMPLES / node
+            if target.is_file() and target not in found:
+                found.append(target)
+
+    walk(tomllib.loads(path.read_text(encoding="utf-8")))
+    return found
+
+
+def list_examples() -> list[dict]:
+    out = []
+    for path in sorted(EXAMPLES.glob("*.toml")):
+        out.append(
+            {
+                "name": path.stem,
+                "file": path.name,
+                "tables": [t.name for t in _tables(path)],
+                "summary": _summary(path),
+            }
+        )
+    return out
+
+
+def run(args) -> int:
+    if args.name is None:
+        items = list_examples()
+        if args.json:
+            emit_json({"examples": items, "tables": sorted(p.name for p in EXAMPLES.glob("*.csv"))})
+            return 0
+        width = max(len(i["name"]) for i in items)
+        for i in items:
+            extra = f" (with {', '.join(i['tables'])})" if i["tables"] else ""
+            print(f"{i['name']:<{width}}  {i['summary']}{extra}")
+        print("copy one here with: parajax examples NAME")
+        return 0
+    names = {p.stem: p for p in EXAMPLES.glob("*.toml")}
+    key = args.name[:-5] if args.name.endswith(".toml") else args.name
+    if key not in names:
+        raise CLIError(f"no example {args.name!r}; choose one of: {', '.join(sorted(names))}")
+    if not os.path.isdir(args.to):
+        raise CLIError(f"--to: directory {args.to!r} does not exist")
+    src = [names[key], *_tables(names[key])]
+    dest = [os.path.join(args.to, s.name) for s in src]
+    for d in dest:  # refuse before anything is written
+        if os.path.lexists(d):
+            raise CLIError(f"{d} exists; remove it or copy into another directory with --to")
+    for s, d in zip(src, dest):
+        shutil.copyfile(s, d)
+    if args.json:
+        emit_json({"example": key, "files": dest})
+    else:
+        for d in dest:
+            print(f"wrote {d}")
+        cmd = _usage_line(names[key])
+        if cmd:
+            print(f"  try: {cmd}")
+    return 0
+
+
+def _usage_line(path: Path) -> str:
+    """The `parajax ...` command an example's header comment suggests, if any."""
+    for line in path.read_text(encoding="utf-8").splitlines():
+        line = line.strip().lstrip("#").strip()
+        if line.startswith("parajax ") and path.name in line:
+            return line
+    return ""
