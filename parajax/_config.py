@@ -662,8 +662,9 @@ V0 = 6.0            # steady glide (descent) speed, m/s
 [aero]
 # Exactly one of: a preset's curves, the Eq. 32 polynomial, or a CSV table.
 alpha0_deg = 25.0   # stable glide angle of attack, deg
-C_Na = 0.552        # dC_N/dalpha at the glide point, per radian
-C_Ta = -0.1         # dC_T/dalpha at the glide point, per radian
+C_Na = 0.25         # dC_N/dalpha at the glide point, per radian; measured
+                    #   canopies give 0 to 0.4 (White & Wolf 1968, Ref. 2)
+C_Ta = -0.1         # dC_T/dalpha at the glide point, per radian (0 to -0.4)
 # preset = "white-wolf"
 # table = "table_aero.csv"   # columns alpha_deg, C_N, C_T; path relative to this file
 """

@@ -37,9 +37,14 @@ def test_stability_json(capsys):
         float(pj.cna_min_conservative(s)), rel=1e-12
     )
     assert out["stable"] is True and out["stable_jacobian"] is True
-    lam = np.array(out["longitudinal_eigenvalues"])
-    assert lam.shape == (4, 2) and np.all(lam[:, 0] < 0)
-    assert np.array(out["lateral_eigenvalues"]).shape == (3, 2)
+    assert all(set(z) == {"re", "im"} for z in out["longitudinal_eigenvalues"])
+    lam = np.array([z["re"] + 1j * z["im"] for z in out["longitudinal_eigenvalues"]])
+    assert lam.shape == (4,) and np.all(lam.real < 0)
+    lin = pj.linearize(s)
+    np.testing.assert_allclose(
+        np.sort_complex(lam), np.sort_complex(np.asarray(lin.longitudinal_eigenvalues)), rtol=1e-10
+    )
+    assert len(out["lateral_eigenvalues"]) == 3
     assert out["lateral_period"] == pytest.approx(35.22, abs=0.01)
     assert set(out["sensitivities"]) == {"k", "i", "r_c", "r_ch", "C_T0", "alpha0", "C_Ta"}
 
@@ -97,3 +102,20 @@ def test_chart_trends():
         1.0, 1.0, mr[50], 0.7, B_m, B_i, pj.PolynomialAero(np.radians(10.0), 1.0, -0.4)
     )
     assert c3[10.0][50] == pytest.approx(float(pj.cna_min(s)), rel=1e-12)
+
+
+def test_stability_json_has_no_negative_zero(capsys):
+    """Real eigenvalues (the lateral ones include zeros) print 0.0, never -0.0."""
+    assert main(["stability", "--json"]) == 0
+    text = capsys.readouterr().out
+    assert "-0.0," not in text and "-0.0}" not in text and "-0.0]" not in text
+    out = json.loads(text)
+    ims = [z["im"] for z in out["lateral_eigenvalues"] + out["longitudinal_eigenvalues"]]
+    assert 0.0 in ims  # the case the rule is about does occur
+
+
+def test_emit_json_turns_negative_zero_into_zero(capsys):
+    from parajax._cli.common import emit_json
+
+    emit_json({"a": -0.0, "b": [np.float64(-0.0), float("nan")], "c": np.array([-0.0, 1.5])})
+    assert capsys.readouterr().out == '{"a": 0.0, "b": [0.0, null], "c": [0.0, 1.5]}\n'

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 
-import numpy as np
-
-from .common import PITCH_HELP, CLIError, add_system_args, emit_json, system_from_args
+from .common import PITCH_HELP, CLIError, add_system_args, emit_json, note, system_from_args
 
 
 def register(sub) -> None:
@@ -22,18 +21,16 @@ def register(sub) -> None:
     p.add_argument("--lateral", type=float, default=0.0, help="lateral displacement phi, deg")
     p.add_argument("--p", type=float, default=0.0, help="initial roll rate p (dimensionless)")
     p.add_argument("--q", type=float, default=0.0, help="initial pitch rate q (dimensionless)")
-    p.add_argument("--t1", type=float, default=100.0, help="final time t* (default 100)")
+    p.add_argument("--t1", type=float, default=100.0, help="final time t*")
+    p.add_argument("--start", type=float, default=0.0, help="t* where the animation starts")
+    p.add_argument("--frames", type=int, default=120, help="number of frames")
+    p.add_argument("--fps", type=int, default=15, help="frames per second")
     p.add_argument(
-        "--start", type=float, default=0.0, help="t* where the animation starts (default 0)"
+        "--dpi", type=int, default=80, help="resolution in dots per inch (80: 400x400 px)"
     )
-    p.add_argument("--frames", type=int, default=120, help="number of frames (default 120)")
-    p.add_argument("--fps", type=int, default=15, help="frames per second (default 15)")
-    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80: 400x400 px)")
     p.add_argument("--elev", type=float, default=18.0, help="camera elevation, deg")
     p.add_argument("--azim", type=float, default=-60.0, help="camera azimuth, deg")
-    p.add_argument(
-        "--out", default="motion.gif", help="output .gif (or .mp4 with ffmpeg); default motion.gif"
-    )
+    p.add_argument("--out", default="motion.gif", help="output .gif (or .mp4 with ffmpeg)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -58,6 +55,8 @@ def run(args) -> int:
     ext = os.path.splitext(args.out)[1].lower()
     if ext not in (".gif", ".mp4"):
         raise CLIError(f"--out must end in .gif or .mp4, got {args.out!r}")
+    if ext == ".mp4" and shutil.which("ffmpeg") is None:  # before the simulation runs
+        raise CLIError(f"--out {args.out!r}: writing .mp4 needs ffmpeg on PATH; write a .gif")
     parent = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(parent):
         raise CLIError(f"--out: directory {parent} does not exist")
@@ -69,6 +68,9 @@ def run(args) -> int:
     # Save at least 4 points per frame in the window (and every 0.1 t*), so
     # the linear interpolation between saves is smooth.
     n = int(min(max(10 * args.t1, 4 * args.frames * args.t1 / (args.t1 - args.start)), 20000))
+    import numpy as np
+
+    note("parajax animate: solving (the first run compiles the solver, later runs reuse it)")
     traj = pj.simulate(system, y0, args.t1, ts=np.linspace(0.0, args.t1, n + 1))
     t_end = float(traj.t_end)
     if t_end <= args.start:

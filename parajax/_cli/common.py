@@ -131,12 +131,11 @@ def _jsonable(x):
         arr = np.asarray(x)
         if arr.ndim == 0:
             v = arr.item()
-            if isinstance(v, float) and not math.isfinite(v):
-                return None
-            return v
+            return _jsonable(v)
         return _jsonable(arr.tolist())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
+    if isinstance(x, float):
+        # non-finite: null; -0.0 (a rounding artefact, never a result): 0.0
+        return x + 0.0 if math.isfinite(x) else None
     return x
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 
 from .common import CLIError, emit_json
 
@@ -14,9 +15,7 @@ def register(sub) -> None:
         description="Write a commented example config in physical units (schema: "
         "docs/config.md). Use it with `--config PATH` on any command.",
     )
-    p.add_argument(
-        "path", nargs="?", default="parachute.toml", help="file to write (default parachute.toml)"
-    )
+    p.add_argument("path", nargs="?", default="parachute.toml", help="file to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -30,6 +29,9 @@ def run(args) -> int:
         raise CLIError(f"{path} is a directory; give a file name such as {path}/parachute.toml")
     if os.path.exists(path) and not args.force:
         raise CLIError(f"{path} exists; use --force to overwrite it")
+    if os.path.exists(path) and not stat.S_ISREG(os.stat(path).st_mode):
+        # a FIFO would block the write forever, a device would swallow it
+        raise CLIError(f"{path} exists and is not a regular file; --force overwrites files only")
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise CLIError(f"directory {parent} does not exist")

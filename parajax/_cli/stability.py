@@ -32,10 +32,11 @@ def _register_charts(sub) -> None:
 
 
 def _pairs(z):
+    """Complex values as {"re": ..., "im": ...}; a signed zero prints as 0.0."""
     import numpy as np
 
     z = np.asarray(z)
-    return [[float(v.real), float(v.imag)] for v in z]
+    return [{"re": float(v.real) + 0.0, "im": float(v.imag) + 0.0} for v in z]
 
 
 def stability_report(system) -> dict:
@@ -87,7 +88,7 @@ def run(args) -> int:
     print(f"{'stable':>22}: {out['stable']} (Jacobian: {out['stable_jacobian']})")
     print(f"{'Routh margin Eq. 22':>22}: {out['routh_margin']:.6g}")
     for name in ("longitudinal_eigenvalues", "lateral_eigenvalues"):
-        txt = ", ".join(f"{re:+.5g}{im:+.5g}j" for re, im in out[name])
+        txt = ", ".join(f"{z['re']:+.5g}{z['im']:+.5g}j" for z in out[name])
         print(f"{name.replace('_', ' '):>22}: {txt}")
     period = out["dominant_period"]
     print(f"{'dominant period T*':>22}: " + (f"{period:.6g}" if math.isfinite(period) else "inf"))
