@@ -42,7 +42,10 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+        default = action.default
+        if default is None or default is False or default == [] or default is argparse.SUPPRESS:
+            return text
+        if "default" in text:
             return text
         if not action.option_strings and action.nargs not in (argparse.OPTIONAL, "*"):
             return text

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from .common import CLIError
+from .common import CLIError, note
 
 
 def register(sub) -> None:
@@ -32,6 +32,10 @@ def check_out_dir(out: str) -> None:
 
 def run(args) -> int:
     check_out_dir(args.out)
+    note(
+        "parajax reproduce: loading the solvers; each step compiles its solve once",
+        show=None if not args.no_progress else False,
+    )
     from .._reproduce import reproduce
 
     data = reproduce(args.out, progress=not args.no_progress)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import CLIError, emit_json
+from .common import CLIError, emit_json, note
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
@@ -138,6 +138,10 @@ def run(args) -> int:
         spec = load_spec(args.spec)
         if args.plot is not None:
             _check_plottable(spec)
+        note(
+            "parajax sweep: compiling the solver for the first chunk (later runs reuse it)",
+            show=None if not args.no_progress else False,
+        )
         ds = sweep(
             spec,
             args.out,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, note, system_from_args
 
 
 def register(sub) -> None:
@@ -71,6 +71,7 @@ def run(args) -> int:
     if args.steps < 0 or args.directions < 2:
         raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
+    note("parajax threshold: bisecting (the first run compiles the solver, later runs reuse it)")
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
         try:
