@@ -5,6 +5,7 @@ and bad batch members (flagged by their result code, never raised)."""
 from __future__ import annotations
 
 import math
+import sys
 
 import jax.numpy as jnp
 import numpy as np
@@ -281,3 +282,51 @@ def test_glide_state_non_finite_alpha0_is_a_value_error():
     system = eqx.tree_at(lambda s: s.aero.alpha0, pj.presets.white_wolf(), jnp.asarray(jnp.nan))
     with pytest.raises(ValueError, match=r"glide_state: alpha0 must be finite, got nan"):
         pj.glide_state(system)
+
+
+# -- command-line errors that are refused before any work ----------------------
+
+
+def test_cli_reproduce_unwritable_out_is_one_line_before_any_work(monkeypatch, capsys):
+    import types
+
+    from parajax._cli.main import main
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("reproduce ran")
+
+    stub = types.ModuleType("parajax._reproduce")
+    stub.reproduce = must_not_run
+    monkeypatch.setitem(sys.modules, "parajax._reproduce", stub)
+    assert main(["reproduce", "--out", "/proc/nope", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("parajax reproduce: error: --out '/proc/nope': cannot create it")
+
+
+def test_cli_reproduce_out_that_is_a_file(tmp_path, capsys):
+    from parajax._cli.main import main
+
+    f = tmp_path / "f"
+    f.write_text("x")
+    assert main(["reproduce", "--out", str(f)]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_cli_animate_mp4_without_ffmpeg_before_the_simulation(monkeypatch, capsys):
+    import shutil
+
+    from parajax._cli.main import main
+
+    real_which = shutil.which
+    monkeypatch.setattr(
+        shutil, "which", lambda name, *a, **k: None if name == "ffmpeg" else real_which(name)
+    )
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("simulated")
+
+    monkeypatch.setattr(pj, "simulate", must_not_run)
+    assert main(["animate", "--out", "x.mp4"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "needs ffmpeg on PATH" in err

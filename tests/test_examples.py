@@ -1,0 +1,99 @@
+"""`parajax examples`: the example specs ship inside the package and copy out."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import parajax as pj
+from parajax._cli.examples import EXAMPLES
+from parajax._cli.main import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_examples_live_inside_the_package():
+    assert EXAMPLES == Path(pj.__file__).resolve().parent / "examples"
+    assert (EXAMPLES / "basin.toml").is_file() and (EXAMPLES / "table_aero.csv").is_file()
+    assert not (ROOT / "examples").exists()  # one copy only
+
+
+def test_list(capsys):
+    assert main(["examples", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    names = {e["name"] for e in out["examples"]}
+    assert names == {p.stem for p in EXAMPLES.glob("*.toml")}
+    cargo = next(e for e in out["examples"] if e["name"] == "cargo_table")
+    assert cargo["tables"] == ["table_aero.csv"]
+    assert out["tables"] == ["table_aero.csv"]
+    assert main(["examples"]) == 0
+    text = capsys.readouterr().out
+    assert "basin" in text and "basic system, pitch x lateral basin" in text
+
+
+def test_copy_refuses_to_overwrite(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["examples", "basin"]) == 0
+    assert "parajax sweep basin.toml" in capsys.readouterr().out
+    copied = tmp_path / "basin.toml"
+    assert copied.read_bytes() == (EXAMPLES / "basin.toml").read_bytes()
+    copied.write_text("mine\n")
+    assert main(["examples", "basin.toml"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "basin.toml exists" in err
+    assert copied.read_text() == "mine\n"
+
+
+def test_copy_brings_the_table_and_loads(tmp_path, capsys):
+    assert main(["examples", "cargo_table", "--to", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert sorted(os.path.basename(f) for f in out["files"]) == [
+        "cargo_table.toml",
+        "table_aero.csv",
+    ]
+    system = pj.load_config(str(tmp_path / "cargo_table.toml"))
+    assert isinstance(system.aero, pj.TabulatedAero)
+
+
+def test_copy_refuses_when_the_table_exists(tmp_path, capsys):
+    (tmp_path / "table_aero.csv").write_text("mine\n")
+    assert main(["examples", "cargo_table", "--to", str(tmp_path)]) == 2
+    assert "table_aero.csv exists" in capsys.readouterr().err
+    assert not (tmp_path / "cargo_table.toml").exists()  # nothing copied
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["examples", "nope"], "no example 'nope'; choose one of: basin,"),
+        (["examples", "basin", "--to", "/nonexistent/dir"], "--to: directory"),
+    ],
+)
+def test_bad_name_or_directory(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+
+
+def test_copy_and_sweep_from_an_empty_directory(tmp_path):
+    """Outside the clone: copy the basin example, shrink it, sweep and plot it."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cli = [sys.executable, "-m", "parajax._cli"]
+    run = dict(cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run([*cli, "examples", "basin"], **run)
+    assert r.returncode == 0, r.stderr
+    spec = tmp_path / "basin.toml"
+    text = spec.read_text().replace("num = 100", "num = 3").replace("t1 = 600.0", "t1 = 60.0")
+    spec.write_text(text)
+    r = subprocess.run(
+        [*cli, "sweep", "basin.toml", "--out", "b.zarr", "--plot", "b.png", "--workers", "1"],
+        **run,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "9 cases" in r.stdout
+    assert (tmp_path / "b.png").stat().st_size > 1000 and (tmp_path / "b.zarr").is_dir()
