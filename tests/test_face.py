@@ -143,6 +143,14 @@ def test_simulate_help_names_presets_tolerances_and_the_pitch_sign(capsys):
     assert " ".join(PITCH_HELP.split()) in text and "alpha = alpha0 - pitch at t* = 0" in text
 
 
+def test_top_level_help_names_presets_and_the_pitch_sign(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(p in text for p in PRESET_NAMES) and "alpha = alpha0 - pitch at t* = 0" in text
+    assert "examples" in text and "simulate" in text
+
+
 def test_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])

@@ -16,7 +16,7 @@ import sys
 
 from .._files import one_line
 from .._version import __version__
-from .common import CLIError
+from .common import PRESET_NAMES, CLIError
 
 # command name -> module implementing it (one line per command).
 COMMANDS = {
@@ -68,11 +68,15 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
-DESCRIPTION = """\
+DESCRIPTION = f"""\
 Parachute dynamic stability (White & Wolf 1968) in JAX.
 
 Start with `parajax examples` (example specs and configs to copy) or
-`parajax init` (a commented system config). Every command takes --help."""
+`parajax init` (a commented system config). Every command takes --help.
+Systems: --config FILE, or --preset NAME, one of
+  {", ".join(PRESET_NAMES)}.
+Pitch sign: the velocity stays the glide velocity, so alpha = alpha0 - pitch
+at t* = 0 (a negative pitch raises the angle of attack)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
