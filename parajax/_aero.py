@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from . import _x64  # noqa: F401  (float64 before the physics builds any array)
 from ._validate import check_finite, check_range, is_concrete
 
 __all__ = ["AbstractAero", "PolynomialAero", "LinearAero", "TabulatedAero"]

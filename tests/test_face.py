@@ -67,6 +67,13 @@ def test_float64_whichever_public_name_comes_first(first):
     assert _python(code) == "True float64"
 
 
+@pytest.mark.parametrize("module", ["parajax._system", "parajax._simulate", "parajax.design"])
+def test_float64_through_a_private_module(module):
+    """A sweep worker imports the private modules directly: float64 there too."""
+    code = f"import {module}\nimport jax.numpy as jnp\nprint(jnp.asarray(1.0).dtype)\n"
+    assert _python(code) == "float64"
+
+
 def test_cli_entry_and_help_load_no_jax():
     code = (
         "import sys\n"
