@@ -34,7 +34,7 @@ def run(args) -> int:
     check_out_dir(args.out)
     note(
         "parajax reproduce: loading the solvers; each step compiles its solve once",
-        show=None if not args.no_progress else False,
+        show=False if args.no_progress else None,
     )
     from .._reproduce import reproduce
 

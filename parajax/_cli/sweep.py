@@ -4,20 +4,11 @@
 from __future__ import annotations
 
 import os
-import sys
 
 from .common import CLIError, emit_json, note
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
-
-
-def _one_line_error(parser):
-    def error(message):
-        print(f"{parser.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-    return error
 
 
 def register(sub) -> None:
@@ -29,7 +20,6 @@ def register(sub) -> None:
         "finished store is left as it is. --verify STORE checks every finished chunk "
         "of a store against its digest and recomputes the damaged ones.",
     )
-    p.error = _one_line_error(p)
     p.add_argument("spec", nargs="?", metavar="SPEC.toml", help="sweep spec (TOML)")
     p.add_argument("--out", default=None, metavar="STORE", help="Zarr store directory")
     p.add_argument(
@@ -140,7 +130,7 @@ def run(args) -> int:
             _check_plottable(spec)
         note(
             "parajax sweep: compiling the solver for the first chunk (later runs reuse it)",
-            show=None if not args.no_progress else False,
+            show=False if args.no_progress else None,
         )
         ds = sweep(
             spec,

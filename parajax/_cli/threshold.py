@@ -25,9 +25,7 @@ def register(sub) -> None:
         "--minimal-seed", action="store_true", help="smallest-norm seed over --components"
     )
     p.add_argument("--components", default="pitch,lateral", help="components of the minimal seed")
-    p.add_argument(
-        "--t1", type=float, default=600.0, help="classification horizon t* (default 600)"
-    )
+    p.add_argument("--t1", type=float, default=600.0, help="classification horizon t*")
     p.add_argument(
         "--max-t1",
         type=float,
@@ -38,9 +36,7 @@ def register(sub) -> None:
     p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
     p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
     p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
-    p.add_argument(
-        "--directions", type=int, default=16, help="start directions of --minimal-seed (default 16)"
-    )
+    p.add_argument("--directions", type=int, default=16, help="start directions of --minimal-seed")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
