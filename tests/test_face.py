@@ -191,3 +191,15 @@ def test_python_dash_m_runs_the_command():
         check=True,
     )
     assert out.stdout.strip() == f"parajax {parajax.__version__}"
+
+
+def test_progress_notes_go_to_a_terminal_only(capsys, monkeypatch):
+    from parajax._cli.common import note
+
+    note("compiling the solver")  # stderr is captured, not a terminal: silent
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
+    note("compiling the solver")
+    assert capsys.readouterr().err == "compiling the solver\n"
+    note("compiling the solver", show=False)
+    assert capsys.readouterr().err == ""
