@@ -16,7 +16,7 @@ from parajax import design as d
 from parajax._cli import main as cli_main
 from parajax.design._spec import DesignSpecError
 
-EXAMPLES = os.path.join(os.path.dirname(__file__), "..", "examples")
+EXAMPLES = os.path.join(os.path.dirname(__file__), "..", "parajax", "examples")
 SPECS = sorted(glob.glob(os.path.join(EXAMPLES, "design_*.toml")))
 
 

@@ -164,7 +164,7 @@ def test_threshold_objective_spec_and_error_paths():
 def test_example_spec_requests_the_threshold():
     from parajax.design import load_spec
 
-    problem, objective, options = load_spec("examples/design_threshold.toml")
+    problem, objective, options = load_spec("parajax/examples/design_threshold.toml")
     assert has_threshold(objective)
     assert options["steps"] <= 50
 
@@ -174,7 +174,7 @@ def test_cli_non_adam_schedule_follows_the_step_count(tmp_path):
     30 by default with a threshold term (to 1e-2), 1000 otherwise (to 1e-4)."""
     from parajax.design import load_spec
 
-    text = open("examples/design_threshold.toml").read()
+    text = open("parajax/examples/design_threshold.toml").read()
     text = text.replace("steps = 20\n", "").replace(
         "learning_rate = 0.1", 'name = "sgd"\nlearning_rate = 0.1'
     )

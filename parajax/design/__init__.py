@@ -49,6 +49,7 @@ from ._porosity import FixedCoefficients as FixedCoefficients
 from ._porosity import PorosityTable as PorosityTable
 from ._problem import Evaluation as Evaluation
 from ._problem import Problem as Problem
+from ._spec import DesignSpecError as DesignSpecError
 from ._spec import load_spec as load_spec
 
 __all__ = [
@@ -75,4 +76,5 @@ __all__ = [
     "pareto_front",
     "plot_contour",
     "load_spec",
+    "DesignSpecError",
 ]

@@ -86,7 +86,7 @@ class PorosityTable(AbstractPorosityModel):
 
     The table is only used inside its porosity span; `Problem` refuses
     porosity bounds outside it. The paper gives no such data (Ref. 2 has it
-    for ten canopies); the example specs in `examples/` use an *illustrative*
+    for ten canopies); the example specs in `parajax/examples/` use an *illustrative*
     table that is labelled as such.
     """
 

@@ -77,7 +77,7 @@ def load_spec(path: str | os.PathLike) -> tuple[Problem, Weighted, dict[str, Any
     """Read a design spec (TOML) into a problem, an objective and optimiser options.
 
     The tables and keys are those of `parajax design SPEC.toml`
-    (docs/design.md, "The spec file"); see `examples/design_*.toml`.
+    (docs/design.md, "The spec file"); see `parajax/examples/design_*.toml`.
 
     Arguments:
         path: the spec file: a regular file of at most 4 MiB (checked before
@@ -95,7 +95,7 @@ def load_spec(path: str | os.PathLike) -> tuple[Problem, Weighted, dict[str, Any
             with the path and names the table or key and its allowed values.
 
     Example:
-        >>> problem, objective, options = load_spec("examples/design_margin.toml")
+        >>> problem, objective, options = load_spec("parajax/examples/design_margin.toml")
         >>> result = optimize(problem, objective, **options)
     """
     path = os.fspath(path)

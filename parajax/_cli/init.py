@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import os
+import stat
 
-from ._cli_common import CLIError, emit_json
+from .common import CLIError, emit_json
 
 
 def register(sub) -> None:
@@ -14,22 +15,23 @@ def register(sub) -> None:
         description="Write a commented example config in physical units (schema: "
         "docs/config.md). Use it with `--config PATH` on any command.",
     )
-    p.add_argument(
-        "path", nargs="?", default="parachute.toml", help="file to write (default parachute.toml)"
-    )
+    p.add_argument("path", nargs="?", default="parachute.toml", help="file to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ._config import EXAMPLE_CONFIG, load_config
+    from .._config import EXAMPLE_CONFIG, load_config
 
     path = args.path
     if os.path.isdir(path):
         raise CLIError(f"{path} is a directory; give a file name such as {path}/parachute.toml")
     if os.path.exists(path) and not args.force:
         raise CLIError(f"{path} exists; use --force to overwrite it")
+    if os.path.exists(path) and not stat.S_ISREG(os.stat(path).st_mode):
+        # a FIFO would block the write forever, a device would swallow it
+        raise CLIError(f"{path} exists and is not a regular file; --force overwrites files only")
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise CLIError(f"directory {parent} does not exist")

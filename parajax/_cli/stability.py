@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, system_from_args
 
 
 def register(sub) -> None:
@@ -32,17 +32,18 @@ def _register_charts(sub) -> None:
 
 
 def _pairs(z):
+    """Complex values as {"re": ..., "im": ...}; a signed zero prints as 0.0."""
     import numpy as np
 
     z = np.asarray(z)
-    return [[float(v.real), float(v.imag)] for v in z]
+    return [{"re": float(v.real) + 0.0, "im": float(v.imag) + 0.0} for v in z]
 
 
 def stability_report(system) -> dict:
     """The numbers `parajax stability` prints, for one (unbatched) System."""
     import numpy as np
 
-    from . import _linear as L
+    from .. import _linear as L
 
     if system.batch_shape != ():
         raise CLIError("stability expects a single system, not a batch")
@@ -87,7 +88,7 @@ def run(args) -> int:
     print(f"{'stable':>22}: {out['stable']} (Jacobian: {out['stable_jacobian']})")
     print(f"{'Routh margin Eq. 22':>22}: {out['routh_margin']:.6g}")
     for name in ("longitudinal_eigenvalues", "lateral_eigenvalues"):
-        txt = ", ".join(f"{re:+.5g}{im:+.5g}j" for re, im in out[name])
+        txt = ", ".join(f"{z['re']:+.5g}{z['im']:+.5g}j" for z in out[name])
         print(f"{name.replace('_', ' '):>22}: {txt}")
     period = out["dominant_period"]
     print(f"{'dominant period T*':>22}: " + (f"{period:.6g}" if math.isfinite(period) else "inf"))
@@ -100,7 +101,7 @@ def run(args) -> int:
 
 
 def run_charts(args) -> int:
-    from ._paper.charts import write_charts
+    from .._paper.charts import write_charts
 
     try:
         files = write_charts(args.out)

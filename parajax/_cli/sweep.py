@@ -4,20 +4,11 @@
 from __future__ import annotations
 
 import os
-import sys
 
-from ._cli_common import CLIError, emit_json
+from .common import CLIError, emit_json, note
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
-
-
-def _one_line_error(parser):
-    def error(message):
-        print(f"{parser.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
-
-    return error
 
 
 def register(sub) -> None:
@@ -29,7 +20,6 @@ def register(sub) -> None:
         "finished store is left as it is. --verify STORE checks every finished chunk "
         "of a store against its digest and recomputes the damaged ones.",
     )
-    p.error = _one_line_error(p)
     p.add_argument("spec", nargs="?", metavar="SPEC.toml", help="sweep spec (TOML)")
     p.add_argument("--out", default=None, metavar="STORE", help="Zarr store directory")
     p.add_argument(
@@ -98,7 +88,7 @@ def _check_plottable(spec) -> None:
 
 
 def _verify(args) -> int:
-    from ._sweep import verify_sweep
+    from .._sweep import verify_sweep
 
     if args.spec is not None or args.out is not None or args.resume or args.plot:
         raise CLIError("--verify STORE takes no SPEC.toml, --out, --resume or --plot")
@@ -119,8 +109,8 @@ def _verify(args) -> int:
 
 
 def run(args) -> int:
-    from ._basin import class_fractions, plot_basin
-    from ._sweep import SweepError, load_spec, sweep
+    from .._basin import class_fractions, plot_basin
+    from .._sweep import SweepError, load_spec, sweep
 
     if args.dask_workers is not None and args.dask_workers < 1:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
@@ -138,6 +128,10 @@ def run(args) -> int:
         spec = load_spec(args.spec)
         if args.plot is not None:
             _check_plottable(spec)
+        note(
+            "parajax sweep: compiling the solver for the first chunk (later runs reuse it)",
+            show=False if args.no_progress else None,
+        )
         ds = sweep(
             spec,
             args.out,
@@ -161,7 +155,7 @@ def run(args) -> int:
         import matplotlib
 
         matplotlib.use("Agg")
-        from ._figures import save_figure, style
+        from .._figures import save_figure, style
 
         try:
             with style():

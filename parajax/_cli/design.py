@@ -28,7 +28,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ._cli_common import CLIError, emit_json
+from .common import CLIError, emit_json
 
 
 def register(sub) -> None:
@@ -37,7 +37,7 @@ def register(sub) -> None:
         help="optimise line length and porosity for glide stability (parajax.design)",
         description="Gradient-based design of line length L and porosity; see docs/design.md.",
     )
-    p.add_argument("spec", help="design spec (TOML); see examples/design_margin.toml")
+    p.add_argument("spec", help="design spec (TOML); see `parajax examples design_margin`")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(
         "--plot",
@@ -56,8 +56,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from . import design as d
-    from .design._spec import DesignSpecError
+    from .. import design as d
 
     if args.grid:
         if args.grid < 2:
@@ -68,7 +67,7 @@ def run(args) -> int:
             raise CLIError(f"--grid {args.grid}: {exc}") from None
     try:
         problem, objective, options = d.load_spec(args.spec)
-    except DesignSpecError as exc:
+    except d.DesignSpecError as exc:
         raise CLIError(str(exc)) from None
     res = d.optimize(problem, objective, on_infeasible="return", **options)
     out = {
@@ -94,10 +93,12 @@ def run(args) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        ax = d.plot_contour(problem, objective, res)
-        ax.set_title(os.path.basename(args.spec))
-        ax.figure.tight_layout()
-        ax.figure.savefig(args.plot, dpi=120)
+        from .._figures import save_figure, style
+
+        with style():
+            ax = d.plot_contour(problem, objective, res)
+            ax.set_title(f"{os.path.basename(args.spec)}: {ax.get_title(loc='left')}", fontsize=9)
+            save_figure(ax.figure, args.plot)
         plt.close(ax.figure)
         out["plot"] = args.plot
     if args.json:

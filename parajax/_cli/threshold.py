@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ._cli_common import CLIError, add_system_args, emit_json, system_from_args
+from .common import CLIError, add_system_args, emit_json, note, system_from_args
 
 
 def register(sub) -> None:
@@ -25,9 +25,7 @@ def register(sub) -> None:
         "--minimal-seed", action="store_true", help="smallest-norm seed over --components"
     )
     p.add_argument("--components", default="pitch,lateral", help="components of the minimal seed")
-    p.add_argument(
-        "--t1", type=float, default=600.0, help="classification horizon t* (default 600)"
-    )
+    p.add_argument("--t1", type=float, default=600.0, help="classification horizon t*")
     p.add_argument(
         "--max-t1",
         type=float,
@@ -38,9 +36,7 @@ def register(sub) -> None:
     p.add_argument("--max-deg", type=float, default=60.0, help="largest magnitude scanned (deg)")
     p.add_argument("--xtol-deg", type=float, default=0.01, help="tolerance (deg)")
     p.add_argument("--steps", type=int, default=8, help="optimiser steps of --minimal-seed")
-    p.add_argument(
-        "--directions", type=int, default=16, help="start directions of --minimal-seed (default 16)"
-    )
+    p.add_argument("--directions", type=int, default=16, help="start directions of --minimal-seed")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -60,7 +56,7 @@ def _direction(text):
 
 
 def run(args) -> int:
-    from ._threshold import find_threshold, minimal_seed, parse_direction
+    from .._threshold import find_threshold, minimal_seed, parse_direction
 
     for name in ("t1", "max_deg", "xtol_deg"):
         v = getattr(args, name)
@@ -71,6 +67,7 @@ def run(args) -> int:
     if args.steps < 0 or args.directions < 2:
         raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
+    note("parajax threshold: bisecting (the first run compiles the solver, later runs reuse it)")
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
         try:
