@@ -15,7 +15,7 @@ The schema is documented in docs/config.md. Every error is one line,
 (``FILE: message`` for an error of the whole file, which has no line),
 raised as `ConfigError` (a `ValueError`). The file must be a regular file of
 at most `MAX_INPUT_BYTES` (checked before a byte is read; see `_files`).
-`tomllib` reports no positions for keys, so `_KeyLines` scans the text
+`tomllib` reports no positions for keys, so `parajax._toml.KeyLines` scans the text
 itself to find the line of each key.
 """
 
@@ -25,18 +25,18 @@ import difflib
 import math
 import os
 import re
-from dataclasses import dataclass
 
 import tomllib
 
+from . import _atmosphere
 from ._files import (
     MAX_INPUT_BYTES,
     InputFileError,
     check_input_file,
-    one_line,
     parse_toml,
     read_input_text,
 )
+from ._toml import Interval, KeyLines, NotANumber, TomlKeyError, finite_number
 
 #: Largest aero table (CSV) a config may name, checked before it is read.
 MAX_TABLE_BYTES = 16 * 1024 * 1024
@@ -44,232 +44,27 @@ MAX_TABLE_BYTES = 16 * 1024 * 1024
 __all__ = ["ConfigError", "load_config", "standard_atmosphere_density", "EXAMPLE_CONFIG"]
 
 
-class ConfigError(ValueError):
+class ConfigError(TomlKeyError):
     """A bad config file. ``str(err)`` is one line: ``FILE:LINE: key 'x': message``.
 
     ``line`` is 0 for an error of the whole file (missing, not a regular
     file, too large); the message then has no line number: ``FILE: message``.
     """
 
-    def __init__(self, path: str, line: int, key: str | None, message: str):
-        self.path = path
-        self.line = line
-        self.key = key
-        self.message = message
-        where = f"{path}:{line}: " if line > 0 else f"{path}: "
-        # a quoted key or a path may hold a newline: keep the message one line
-        super().__init__(one_line(where + (f"key '{key}': " if key else "") + message))
 
-
-# ---------------------------------------------------------------------------
-# 1976 US Standard Atmosphere (troposphere and lower stratosphere)
-# ---------------------------------------------------------------------------
-
-_G0 = 9.80665  # m/s^2, standard gravity
-_R_AIR = 287.05287  # J/(kg K), R*/M0 of the 1976 standard (8.31432 / 0.0289644)
-_R_EARTH = 6_356_766.0  # m, effective earth radius of the standard (geopotential)
-_T0, _P0 = 288.15, 101_325.0  # sea-level temperature (K) and pressure (Pa)
-_LAPSE = -0.0065  # K/m, troposphere lapse rate
-_H11, _T11 = 11_000.0, 216.65  # tropopause geopotential height (m) and temperature (K)
-_P11 = _P0 * (_T11 / _T0) ** (-_G0 / (_R_AIR * _LAPSE))  # 22632.06 Pa
-ALTITUDE_RANGE = (-1000.0, 20_000.0)  # m, geometric; the two layers below 20 km
+#: geometric altitudes (m) an ``[atmosphere] altitude`` may give (the two layers below 20 km)
+ALTITUDE_RANGE = (-1000.0, 20_000.0)
 
 
 def standard_atmosphere_density(altitude: float) -> float:
-    """Air density (kg/m^3) of the 1976 US Standard Atmosphere.
+    """Air density (kg/m^3) of the 1976 US Standard Atmosphere (`parajax._atmosphere`).
 
     Arguments:
-        altitude: geometric altitude z in m, in [-1000, 20000].
+        altitude: geometric altitude z in m, in `ALTITUDE_RANGE` ([-1000, 20000]).
 
-    The geometric altitude is converted to geopotential altitude
-    H = r0 z / (r0 + z) (r0 = 6356.766 km). Below H = 11 km the temperature
-    falls linearly, T = 288.15 K - 6.5 K/km H, and
-    p = p0 (T/T0)^(g0/(R L)); from 11 to 20 km it is isothermal at
-    216.65 K and p = p11 exp(-g0 (H - 11 km)/(R T11)). Then rho = p/(R T)
-    with R = 287.053 J/(kg K). Sea level gives 1.2250 kg/m^3.
+    Sea level gives 1.2250 kg/m^3.
     """
-    z = float(altitude)
-    lo, hi = ALTITUDE_RANGE
-    if not (math.isfinite(z) and lo <= z <= hi):
-        raise ValueError(f"altitude must be in [{lo:g}, {hi:g}] m, got {altitude}")
-    H = _R_EARTH * z / (_R_EARTH + z)
-    if H <= _H11:
-        T = _T0 + _LAPSE * H
-        p = _P0 * (T / _T0) ** (-_G0 / (_R_AIR * _LAPSE))
-    else:
-        T = _T11
-        p = _P11 * math.exp(-_G0 * (H - _H11) / (_R_AIR * _T11))
-    return p / (_R_AIR * T)
-
-
-# ---------------------------------------------------------------------------
-# Locating keys in the TOML text
-# ---------------------------------------------------------------------------
-
-_BARE = re.compile(r"[A-Za-z0-9_\-]+")
-
-
-class _KeyLines:
-    """Line numbers (1-based) of tables and keys in a TOML document.
-
-    A deliberately small scanner: it follows [table] and [[array]] headers,
-    dotted and quoted keys, and skips over strings (including multi-line
-    ones), comments and values that span several lines (arrays, inline
-    tables), so a ``key =`` inside a string or an array is never mistaken
-    for a key. Keys inside inline tables resolve to the line of the inline
-    table's own key. It runs only on text that tomllib has already accepted.
-    """
-
-    def __init__(self, text: str):
-        self.lines: dict[tuple[str, ...], int] = {}
-        self.table: tuple[str, ...] = ()  # the table open at the end of the text
-        self._scan(text)
-
-    def line_of(self, path: tuple[str, ...]) -> int:
-        """Line of `path`, else of its nearest defined parent, else 1."""
-        for n in range(len(path), 0, -1):
-            if path[:n] in self.lines:
-                return self.lines[path[:n]]
-        return 1
-
-    # -- the scanner -----------------------------------------------------
-    def _scan(self, text: str) -> None:
-        table: tuple[str, ...] = ()
-        depth = 0  # bracket/brace depth of a value still open from earlier lines
-        ml_delim: str | None = None  # open multi-line string delimiter
-        for lineno, line in enumerate(text.splitlines(), start=1):
-            pos = 0
-            if ml_delim is not None:
-                end = line.find(ml_delim)
-                if end < 0:
-                    continue
-                pos = end + 3
-                ml_delim = None
-                depth, ml_delim = self._skip_value(line, pos, depth)
-                continue
-            if depth > 0:
-                depth, ml_delim = self._skip_value(line, 0, depth)
-                continue
-            stripped = line.lstrip()
-            if not stripped or stripped.startswith("#"):
-                continue
-            if stripped.startswith("["):
-                array = stripped.startswith("[[")
-                body = stripped[2:] if array else stripped[1:]
-                parts, rest = self._parse_key(body, 0)
-                if parts is not None:
-                    table = tuple(parts)
-                    self.lines.setdefault(table, lineno)
-                continue
-            parts, rest = self._parse_key(line, 0)
-            if parts is None or rest >= len(line) or line[rest] != "=":
-                continue
-            path = table + tuple(parts)
-            for n in range(len(table) + 1, len(path) + 1):
-                self.lines.setdefault(path[:n], lineno)
-            depth, ml_delim = self._skip_value(line, rest + 1, 0)
-        self.table = table
-
-    @staticmethod
-    def _parse_key(s: str, pos: int) -> tuple[list[str] | None, int]:
-        """Parse a (dotted, possibly quoted) key starting at s[pos]; return its
-        parts and the index of the first non-blank character after it."""
-        parts: list[str] = []
-        n = len(s)
-        while True:
-            while pos < n and s[pos] in " \t":
-                pos += 1
-            if pos >= n:
-                return None, pos
-            c = s[pos]
-            if c in "\"'":
-                end = s.find(c, pos + 1)
-                while c == '"' and end > 0 and s[end - 1] == "\\":
-                    end = s.find(c, end + 1)
-                if end < 0:
-                    return None, pos
-                raw = s[pos + 1 : end]
-                if c == '"' and "\\" in raw:  # let tomllib undo the escapes
-                    try:
-                        raw = next(iter(tomllib.loads(s[pos : end + 1] + " = 0")))
-                    except tomllib.TOMLDecodeError:
-                        pass
-                parts.append(raw)
-                pos = end + 1
-            else:
-                m = _BARE.match(s, pos)
-                if not m:
-                    return None, pos
-                parts.append(m.group())
-                pos = m.end()
-            while pos < n and s[pos] in " \t":
-                pos += 1
-            if pos < n and s[pos] == ".":
-                pos += 1
-                continue
-            return parts, pos
-
-    @staticmethod
-    def _skip_value(s: str, pos: int, depth: int) -> tuple[int, str | None]:
-        """Skip a value from s[pos] to the end of the line; return the bracket
-        depth still open and an open multi-line string delimiter, if any."""
-        n = len(s)
-        while pos < n:
-            c = s[pos]
-            if c == "#":
-                break
-            if c in "\"'":
-                if s.startswith(c * 3, pos):
-                    end = s.find(c * 3, pos + 3)
-                    if end < 0:
-                        return depth, c * 3
-                    pos = end + 3
-                    continue
-                end = pos + 1
-                while end < n and s[end] != c:
-                    end += 2 if (c == '"' and s[end] == "\\") else 1
-                pos = end + 1
-                continue
-            if c in "[{":
-                depth += 1
-            elif c in "]}":
-                depth -= 1
-            pos += 1
-        return max(depth, 0), None
-
-
-# ---------------------------------------------------------------------------
-# Schema
-# ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class _Num:
-    """A numeric key: its allowed interval and unit (for messages)."""
-
-    lo: float = -math.inf
-    hi: float = math.inf
-    lo_open: bool = False
-    hi_open: bool = False
-    unit: str = ""
-    what: str = ""
-
-    def interval(self) -> str:
-        def f(x):
-            return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
-
-        lb = "(" if self.lo_open or self.lo == -math.inf else "["
-        rb = ")" if self.hi_open or self.hi == math.inf else "]"
-        return f"{lb}{f(self.lo)}, {f(self.hi)}{rb}"
-
-    def ok(self, v: float) -> bool:
-        if not math.isfinite(v):
-            return False
-        if (v <= self.lo) if self.lo_open else (v < self.lo):
-            return False
-        if (v >= self.hi) if self.hi_open else (v > self.hi):
-            return False
-        return True
+    return _atmosphere.density(altitude, ALTITUDE_RANGE)
 
 
 _POS = dict(lo=0.0, lo_open=True)
@@ -279,37 +74,37 @@ _NONNEG = dict(lo=0.0)
 SCHEMA: dict[str, dict[str, object]] = {
     "": {"name": str, "description": str},
     "canopy": {
-        "mass": _Num(**_NONNEG, unit=" kg", what="canopy mass m_c"),
-        "diameter": _Num(**_POS, unit=" m", what="nominal diameter D0"),
-        "porosity": _Num(0.0, 1.0, hi_open=True, what="geometric porosity (fraction)"),
-        "B_m": _Num(**_NONNEG, what="apparent-mass coefficient (Eq. 25)"),
-        "B_i": _Num(**_NONNEG, what="apparent-inertia coefficient (Eq. 26)"),
+        "mass": Interval(**_NONNEG, unit=" kg", what="canopy mass m_c"),
+        "diameter": Interval(**_POS, unit=" m", what="nominal diameter D0"),
+        "porosity": Interval(0.0, 1.0, hi_open=True, what="geometric porosity (fraction)"),
+        "B_m": Interval(**_NONNEG, what="apparent-mass coefficient (Eq. 25)"),
+        "B_i": Interval(**_NONNEG, what="apparent-inertia coefficient (Eq. 26)"),
     },
-    "payload": {"mass": _Num(**_POS, unit=" kg", what="payload mass m_p")},
-    "lines": {"length": _Num(**_POS, unit=" m", what="canopy-to-payload distance L")},
+    "payload": {"mass": Interval(**_POS, unit=" kg", what="payload mass m_p")},
+    "lines": {"length": Interval(**_POS, unit=" m", what="canopy-to-payload distance L")},
     "atmosphere": {
-        "altitude": _Num(*ALTITUDE_RANGE, unit=" m", what="geometric altitude"),
-        "density": _Num(**_POS, unit=" kg/m^3", what="air density"),
-        "g": _Num(**_POS, unit=" m/s^2", what="gravitational acceleration"),
+        "altitude": Interval(*ALTITUDE_RANGE, unit=" m", what="geometric altitude"),
+        "density": Interval(**_POS, unit=" kg/m^3", what="air density"),
+        "g": Interval(**_POS, unit=" m/s^2", what="gravitational acceleration"),
     },
     "descent": {
-        "V0": _Num(**_POS, unit=" m/s", what="glide (descent) speed"),
-        "C_T0": _Num(**_POS, what="weight coefficient"),
+        "V0": Interval(**_POS, unit=" m/s", what="glide (descent) speed"),
+        "C_T0": Interval(**_POS, what="weight coefficient"),
     },
     "system": {
-        "k": _Num(**_POS, what="mass parameter"),
-        "i": _Num(**_POS, what="inertia parameter"),
-        "r_c": _Num(**_NONNEG, what="canopy/payload mass ratio"),
-        "r_ch": _Num(**_NONNEG, what="apparent/real mass ratio"),
-        "C_T0": _Num(**_POS, what="weight coefficient"),
+        "k": Interval(**_POS, what="mass parameter"),
+        "i": Interval(**_POS, what="inertia parameter"),
+        "r_c": Interval(**_NONNEG, what="canopy/payload mass ratio"),
+        "r_ch": Interval(**_NONNEG, what="apparent/real mass ratio"),
+        "C_T0": Interval(**_POS, what="weight coefficient"),
     },
     "aero": {
         "preset": str,
         "table": str,
-        "alpha0_deg": _Num(0.0, 90.0, lo_open=True, hi_open=True, unit=" deg"),
-        "C_Na": _Num(what="normal-force slope per radian"),
-        "C_Ta": _Num(what="tangent-force slope per radian"),
-        "alpha_max_deg": _Num(0.0, 180.0, lo_open=True, unit=" deg"),
+        "alpha0_deg": Interval(0.0, 90.0, lo_open=True, hi_open=True, unit=" deg"),
+        "C_Na": Interval(what="normal-force slope per radian"),
+        "C_Ta": Interval(what="tangent-force slope per radian"),
+        "alpha_max_deg": Interval(0.0, 180.0, lo_open=True, unit=" deg"),
     },
 }
 
@@ -322,7 +117,7 @@ class _Doc:
     def __init__(self, path: str, text: str, data: dict):
         self.path = path
         self.data = data
-        self.keys = _KeyLines(text)
+        self.keys = KeyLines(text)
 
     def error(self, key: str | None, message: str, line_key: str | None = None) -> ConfigError:
         target = line_key if line_key is not None else key
@@ -358,16 +153,20 @@ class _Doc:
             if not isinstance(value, str):
                 raise self.error(full, f"expected a string, got {_tname(value)} {value!r}")
             return value
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(full, f"expected a number, got {_tname(value)} {_show(value)}")
         try:
-            value = float(value)
-        except OverflowError:  # an integer beyond the float range (~1.8e308)
-            raise self.error(
-                full,
-                f"must be in {spec.interval()}{spec.unit}, got an integer of "
-                f"{len(str(abs(value)))} digits",
-            ) from None
+            value = finite_number(value)
+        except NotANumber as exc:
+            if exc.reason == "type":
+                raise self.error(
+                    full, f"expected a number, got {_tname(value)} {_show(value)}"
+                ) from None
+            if exc.reason == "overflow":
+                raise self.error(
+                    full,
+                    f"must be in {spec.interval()}{spec.unit}, got an integer of "
+                    f"{len(str(abs(value)))} digits",
+                ) from None
+            value = float(value)  # inf or nan: refused by the range check below
         if not spec.ok(value):
             raise self.error(full, f"must be in {spec.interval()}{spec.unit}, got {value:g}")
         return value
@@ -448,11 +247,11 @@ def _read(path: str | os.PathLike) -> tuple[str, str, dict]:
         key = None
         lines = text.splitlines()
         if 1 <= line <= len(lines):
-            parts, rest = _KeyLines._parse_key(lines[line - 1], 0)
+            parts, rest = KeyLines.parse_key(lines[line - 1], 0)
             if parts and rest < len(lines[line - 1]) and lines[line - 1][rest] == "=":
                 # The lines before the error parsed, so the scanner can say
                 # which table the offending key belongs to.
-                table = _KeyLines("\n".join(lines[: line - 1])).table
+                table = KeyLines("\n".join(lines[: line - 1])).table
                 key = ".".join(table + tuple(parts))
         msg = msg[:1].lower() + msg[1:]
         raise ConfigError(path, line, key, f"TOML syntax error: {msg}") from None

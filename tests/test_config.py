@@ -11,7 +11,8 @@ import tomllib
 import parajax as pj
 from parajax._cli import main
 from parajax._cli_common import add_system_args, system_from_args
-from parajax._config import ConfigError, _KeyLines, load_config, standard_atmosphere_density
+from parajax._config import ConfigError, load_config, standard_atmosphere_density
+from parajax._toml import KeyLines
 
 HERE = os.path.dirname(__file__)
 DATA = os.path.join(HERE, "data")
@@ -158,7 +159,7 @@ inline = { e = 1 }
 "esc\\"aped" = 2
 '''
     tomllib.loads(text)  # the scanner only ever sees valid TOML
-    kl = _KeyLines(text)
+    kl = KeyLines(text)
     assert kl.lines[("name",)] == 1
     assert ("mass",) not in kl.lines
     assert kl.lines[("arr",)] == 4

@@ -334,7 +334,7 @@ def test_chunk_size_capped_at_case_count():
 
 
 def test_worker_counts_capped_at_chunks_and_cores(tmp_path, monkeypatch):
-    import parajax._sweep_exec as ex
+    import parajax._sweep._exec as ex
 
     seen = {}
     real = ex.local_results
@@ -349,7 +349,7 @@ def test_worker_counts_capped_at_chunks_and_cores(tmp_path, monkeypatch):
 
 
 def test_dask_worker_count_capped_at_chunks_and_cores(tmp_path, monkeypatch):
-    import parajax._sweep_exec as ex
+    import parajax._sweep._exec as ex
 
     seen = {}
 
@@ -385,7 +385,7 @@ def test_old_store_format_is_named(finished, tmp_path):
             "chunk_size",
         ),
         ("chunk_size = = 3\n", "not valid TOML"),
-        ("seed = " + "7" * 5000 + "\n", "not valid TOML"),
+        ("seed = " + "7" * 5000 + "\n", "a value cannot be read"),
     ],
 )
 def test_bad_spec_text_is_one_line(tmp_path, text, match):
@@ -505,7 +505,7 @@ def test_worker_that_keeps_dying_is_one_line_and_keeps_finished_chunks(
     sweep(tiny(), store, workers=1, progress=False, max_chunks=1)
     monkeypatch.setenv("PARAJAX_TEST_KILL_WORKER", "always")
     # one retry instead of MAX_CHUNK_RETRIES: each retry starts a new interpreter
-    monkeypatch.setattr("parajax._sweep_exec.MAX_CHUNK_RETRIES", 1)
+    monkeypatch.setattr("parajax._sweep._exec.MAX_CHUNK_RETRIES", 1)
     code, _, err = cli("sweep", path, "--out", store, "--resume", "--workers", 2, "--no-progress")
     assert_one_line_error(code, err, "died 2 times (last: killed by SIGKILL)")
     assert load(store).chunk_done.values.tolist() == [1, 0, 0, 0]
@@ -538,9 +538,9 @@ def test_truncated_normal_tail(lo, hi):
 def test_verification_reads_runs_of_finished_chunks(finished, tmp_path):
     import zarr
 
-    from parajax._sweep_store import _runs
+    from parajax._sweep._store import chunk_runs
 
-    assert list(_runs([0, 1, 2, 5, 6, 9, 10, 11, 12], 3)) == [[0, 1, 2], [5, 6], [9, 10, 11], [12]]
+    assert list(chunk_runs([0, 1, 2, 5, 6, 9, 10, 11, 12], 3)) == [[0, 1, 2], [5, 6], [9, 10, 11], [12]]
     # finished chunks with a gap: the gap is neither read as data nor reported
     path, ref_store, ref = finished
     store = tmp_path / "s.zarr"

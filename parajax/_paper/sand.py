@@ -13,7 +13,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from .. import presets
+from .. import _atmosphere, presets
 from .._coning import coning, coning_coefficients
 from .._system import System
 from .coning import printed_coefficients
@@ -53,48 +53,10 @@ PAYLOAD_LB = "700"
 CONING_DOC = "docs/coning.md#table-2-with-the-printed-a-and-b"
 
 
-# U.S. Standard Atmosphere 1976, geopotential layers up to 84.852 km:
-# (base geopotential height m, lapse rate K/m).
-_US76_LAYERS = (
-    (0.0, -0.0065),
-    (11000.0, 0.0),
-    (20000.0, 0.0010),
-    (32000.0, 0.0028),
-    (47000.0, 0.0),
-    (51000.0, -0.0028),
-    (71000.0, -0.0020),
-    (84852.0, None),
-)
-_US76_G0 = 9.80665
-_US76_R = 8.31432 / 0.0289644  # J/(kg K), the 1976 standard's R*/M0
-_US76_R0 = 6356766.0  # m, effective Earth radius for geopotential height
-
-
 def standard_atmosphere_density(altitude_m: float) -> float:
-    """Air density (kg/m^3) of the U.S. Standard Atmosphere 1976, 0-86 km.
-
-    Geometric altitude is converted to geopotential height, then the layer
-    temperatures and hydrostatic pressures are integrated from sea level
-    (288.15 K, 101325 Pa). Plain floats (this feeds only the dimensional
-    SAND table, not the differentiable core).
-    """
-    z = float(altitude_m)
-    if not (0.0 <= z <= 86000.0):
-        raise ValueError(f"altitude must be in [0, 86000] m, got {z:g}")
-    h = _US76_R0 * z / (_US76_R0 + z)
-    T, P = 288.15, 101325.0
-    for (hb, lapse), (htop, _) in zip(_US76_LAYERS[:-1], _US76_LAYERS[1:]):
-        top = min(h, htop)
-        dh = top - hb
-        if lapse == 0.0:
-            P = P * math.exp(-_US76_G0 * dh / (_US76_R * T))
-        else:
-            Tn = T + lapse * dh
-            P = P * (Tn / T) ** (-_US76_G0 / (_US76_R * lapse))
-            T = Tn
-        if h <= htop:
-            break
-    return P / (_US76_R * T)
+    """Air density (kg/m^3) of the U.S. Standard Atmosphere 1976, 0-86 km
+    (`parajax._atmosphere`)."""
+    return _atmosphere.density(altitude_m, (0.0, 86_000.0))
 
 
 def _sand_dimensional(altitude_ft: float, system: System) -> dict:
@@ -109,7 +71,7 @@ def _sand_dimensional(altitude_ft: float, system: System) -> dict:
     """
     ft = 0.3048
     lb = 0.45359237
-    g = 9.80665
+    g = _atmosphere.G0
     rho = standard_atmosphere_density(altitude_ft * ft)
     A = math.pi * (float(D0_FT) * ft) ** 2 / 4.0
     m_p = float(PAYLOAD_LB) * lb

@@ -16,6 +16,7 @@ import tomllib
 
 from .._aero import PolynomialAero
 from .._files import InputFileError, parse_toml, read_input_text
+from .._toml import Interval, NotANumber, finite_number, key_message
 from ._common import show_value
 from ._limits import MAX_SEED, MAX_STARTS, MAX_STEPS, check_optimizer_size
 from ._objectives import OBJECTIVES, Weighted, has_threshold, objective_from_spec
@@ -43,20 +44,20 @@ _OPTIMIZERS = ("adam", "sgd", "adabelief")
 
 
 def _num(spec_path, key, v, *, lo=None, lo_open=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise DesignSpecError(f"{spec_path}: key '{key}': expected a number, got {show_value(v)}")
     try:
-        v = float(v)
-    except OverflowError:  # an integer beyond the float range
-        raise DesignSpecError(
-            f"{spec_path}: key '{key}': must be finite, got {show_value(v)}"
-        ) from None
-    if not math.isfinite(v):
-        raise DesignSpecError(f"{spec_path}: key '{key}': must be finite, got {v}")
-    if lo is not None and (v < lo or (lo_open and v == lo)):
+        x = finite_number(v)
+    except NotANumber as exc:
+        if exc.reason == "type":
+            msg = f"expected a number, got {show_value(v)}"
+        elif exc.reason == "overflow":
+            msg = f"must be finite, got {show_value(v)}"
+        else:
+            msg = f"must be finite, got {float(v)}"
+        raise DesignSpecError(key_message(spec_path, 0, key, msg)) from None
+    if lo is not None and not Interval(lo=lo, lo_open=lo_open).ok(x):
         rel = ">" if lo_open else ">="
-        raise DesignSpecError(f"{spec_path}: key '{key}': must be {rel} {lo:g}, got {v:g}")
-    return v
+        raise DesignSpecError(key_message(spec_path, 0, key, f"must be {rel} {lo:g}, got {x:g}"))
+    return x
 
 
 def _pair(spec_path, key, v):

@@ -1,0 +1,352 @@
+"""Running a sweep: one chunk, the chunks of a store, `sweep` and `verify_sweep`."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+
+from . import _exec, _store
+from ._cases import build_case_inputs, chunk_params
+from ._exec import SweepError, default_workers
+from ._spec import OUTPUTS, SweepSpec, load_spec, save_times, spec_from_json
+from ._store import STORE_FORMAT
+
+__all__ = ["sweep", "verify_sweep", "run_chunk"]
+
+
+def _outputs(s, q_rms, t_end, num_steps, t_settled):
+    """The per-case outputs (`OUTPUTS`) from a `MotionSummary` and the run's extras."""
+    deg = 180.0 / math.pi
+    return {
+        "motion": s.motion,
+        "glide_sign": s.glide_sign,
+        "result": s.result,
+        "pitch_amplitude_deg": s.pitch_amplitude * deg,
+        "lateral_amplitude_deg": s.lateral_amplitude * deg,
+        "beta_deg": s.coning_angle * deg,
+        "beta_range_deg": s.coning_angle_range * deg,
+        "gamma_dot": s.coning_rate,
+        "alpha_min_deg": s.alpha_min * deg,
+        "alpha_max_deg": s.alpha_max * deg,
+        "q_rms": q_rms,
+        "t_end": t_end,
+        "num_steps": num_steps,
+        "t_settled": t_settled,
+    }
+
+
+def _solve_classify(system, y0, run):
+    import jax.numpy as jnp
+
+    from .._classify import Motion, classify, simulate_until_settled
+    from .._ensemble import simulate_ensemble
+
+    if "max_t1" in run:
+        # History is refused with max_t1 (SweepSpec), so only the late
+        # window is saved, as below.
+        r = simulate_until_settled(
+            system,
+            y0,
+            run["t1"],
+            max_t1=run["max_t1"],
+            late_fraction=run["late_fraction"],
+            n_late=run["n_late"],
+            rtol=run["rtol"],
+            atol=run["atol"],
+            max_steps=run["max_steps"],
+        )
+        # late_state is +inf after a member stopped early
+        q = r.late_state[..., 4]
+        ok = jnp.isfinite(q)
+        cnt = jnp.maximum(jnp.sum(ok, -1), 1)
+        q_rms = jnp.sqrt(jnp.sum(jnp.where(ok, q**2, 0.0), -1) / cnt)
+        q_rms = jnp.where(jnp.any(ok, -1), q_rms, jnp.nan)
+        return _outputs(r.summary, q_rms, r.t_end, r.num_steps, r.t_settled), None
+
+    ts, lf = save_times(run)
+    # The fast ensemble path (benchmarks/README.md): a sweep needs no
+    # gradients, and it is 2-3x faster per chunk than the diffrax path.
+    traj = simulate_ensemble(
+        system,
+        y0,
+        run["t1"],
+        ts=ts,
+        rtol=run["rtol"],
+        atol=run["atol"],
+        max_steps=run["max_steps"],
+    )
+    s = classify(traj, late_fraction=lf)
+    t_end = traj.t_end[..., None]
+    window = traj.valid & (traj.ts >= t_end - lf * (t_end - traj.ts[0]))
+    cnt = jnp.maximum(jnp.sum(window, -1), 1)
+    q_rms = jnp.sqrt(jnp.sum(jnp.where(window, traj.q**2, 0.0), -1) / cnt)
+    q_rms = jnp.where(jnp.any(window, -1), q_rms, jnp.nan)
+    # without settling, a case is settled at t1 or not at all
+    t_settled = jnp.where(s.motion != Motion.unsettled, run["t1"], jnp.nan)
+    out = _outputs(s, q_rms, traj.t_end, traj.num_steps, t_settled)
+    hist = traj.state if run["history"] else None
+    return out, hist
+
+
+def run_chunk(spec_json: str, chunk_index: int) -> dict[str, np.ndarray]:
+    """Solve and classify one chunk; returns numpy arrays of its valid cases.
+
+    This is the unit of work of every executor (in-process, worker process,
+    Dask worker). It is a pure function of (spec, chunk_index).
+    """
+    spec = spec_from_json(spec_json)
+    params, n_valid = chunk_params(spec, chunk_index)
+    system, y0 = build_case_inputs(spec, params)
+    out, hist = _solve_classify(system, y0, spec.data["run"])
+    res = {k: np.asarray(v)[:n_valid].astype(OUTPUTS[k][0]) for k, v in out.items()}
+    for name, v in params.items():
+        res[name] = np.asarray(v, dtype=np.float64)[:n_valid]
+    if hist is not None:
+        res["history"] = np.asarray(hist)[:n_valid]
+    res["chunk_index"] = np.int64(chunk_index)
+    return res
+
+
+# ---------------------------------------------------------------------------
+# Running
+# ---------------------------------------------------------------------------
+
+
+def _executor_args(scheduler, dask_workers, workers):
+    if scheduler and dask_workers:
+        raise ValueError("give either scheduler or dask_workers, not both")
+    for name, val in (("dask_workers", dask_workers), ("workers", workers)):
+        if val is None:
+            continue
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or int(val) < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {val!r}")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ValueError(f"scheduler must be an address string, got {scheduler!r}")
+
+
+def _run_chunks(
+    spec, store, arrays, done, todo, *, workers, scheduler, dask_workers, progress, conn=None
+):
+    """Compute the chunks `todo` with the chosen executor and write them.
+    `conn`: a Dask (client, cluster) already connected, else one is made here."""
+    from tqdm.auto import tqdm
+
+    spec_json = spec.to_json()
+    cores = default_workers()
+    client = cluster = None
+    if conn is not None:
+        client, cluster = conn
+    elif scheduler or dask_workers:
+        n = min(int(dask_workers), cores, len(todo)) if dask_workers else None
+        client, cluster = _exec.dask_connect(scheduler, n)
+    sizes = np.minimum(spec.chunk_size, spec.n_cases - spec.chunk_size * np.flatnonzero(done))
+    bar = tqdm(
+        total=spec.n_cases,
+        initial=int(sizes.sum()),
+        unit="case",
+        desc="sweep",
+        disable=not progress,
+        smoothing=0.1,
+    )
+    try:
+        if client is not None:
+            results = _exec.dask_results(spec_json, todo, client)
+        else:
+            if workers is None:
+                # Each worker process pays its own import and compilation
+                # (~10-15 s on a 2-core machine), so small sweeps stay in-process.
+                w = cores if len(todo) >= 8 else 1
+            else:
+                # more workers than cores or chunks only cost memory and start-up
+                w = min(int(workers), cores)
+            results = _exec.local_results(spec_json, todo, min(w, len(todo)))
+        try:
+            for res in results:
+                try:
+                    _store.write_chunk(spec, arrays, res)
+                except OSError as exc:  # disk full, store removed under us, ...
+                    raise SweepError(
+                        f"cannot write chunk {int(res['chunk_index'])} to store {store!r}: "
+                        f"{exc.strerror or exc}; the finished chunks are kept"
+                    ) from None
+                bar.update(int(res["motion"].shape[0]))
+        finally:
+            close = getattr(results, "close", None)
+            if close is not None:
+                close()
+    finally:
+        bar.close()
+        if client is not None and conn is None:
+            _exec.dask_close(client, cluster)
+
+
+def sweep(
+    spec,
+    store: str,
+    *,
+    resume: bool = False,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    dask_workers: int | None = None,
+    progress: bool = True,
+    max_chunks: int | None = None,
+):
+    """Run a sweep into a Zarr store, chunk by chunk.
+
+    Arguments:
+        spec: a dict, a TOML path or a `SweepSpec` (see the module docs).
+        store: directory of the Zarr store.
+        resume: continue an unfinished store made from the same spec, and
+            recompute its finished chunks that fail verification. A finished,
+            intact store is left as it is (nothing runs) either way.
+        workers: local worker processes (1 runs in this process; default:
+            one per core when at least 8 chunks are left, else 1; at most one
+            per core and per chunk left).
+        scheduler: address of a Dask scheduler (``tcp://HOST:PORT``).
+        dask_workers: start a Dask `LocalCluster` with this many worker
+            processes (one thread each; at most one per core and per chunk left).
+        progress: show a tqdm bar (cases done, rate, time left).
+        max_chunks: stop after this many chunks (for tests and benchmarks).
+
+    Returns:
+        the store's xarray Dataset (lazy; see `open_sweep`).
+
+    Raises:
+        ValueError: bad spec or store path; existing store made from another
+            spec or version, damaged, not a sweep store, written by another
+            process; an unfinished or damaged store without `resume`.
+        SweepError: a worker process kept dying, or the Dask cluster failed;
+            the finished chunks are kept.
+    """
+    spec = load_spec(spec)
+    store = os.fspath(store)
+    _executor_args(scheduler, dask_workers, workers)
+    _store.check_store_path(store)
+    created = not os.path.exists(store)
+    conn = None
+    if created and (scheduler or dask_workers):
+        # connect before the store is made: a wrong address leaves nothing behind
+        n = spec.n_chunks if max_chunks is None else max(min(int(max_chunks), spec.n_chunks), 1)
+        conn = _exec.dask_connect(
+            scheduler, min(int(dask_workers), default_workers(), n) if dask_workers else None
+        )
+    try:
+        if created:
+            _store.create_store(spec, store)
+        _sweep_locked(
+            spec,
+            store,
+            created,
+            resume,
+            workers,
+            scheduler,
+            dask_workers,
+            progress,
+            max_chunks,
+            conn,
+        )
+    finally:
+        if conn is not None:
+            _exec.dask_close(*conn)
+    return _store.open_sweep(store, verify=False)
+
+
+def _sweep_locked(
+    spec, store, created, resume, workers, scheduler, dask_workers, progress, max_chunks, conn
+):
+    """The part of `sweep` that runs under the store's lock."""
+    with _store.StoreLock(store):
+        arrays, done = _store.check_store(spec, store)
+        damaged = _store.verify_chunks(spec, arrays, done)
+        if damaged and not resume:
+            raise ValueError(
+                f"store {store!r} has {len(damaged)} finished chunk(s) that fail verification "
+                f"({_short_list(damaged)}); pass resume=True (--resume) to recompute them"
+            )
+        if not done.all() and not resume and not created:
+            raise ValueError(
+                f"store {store!r} holds an unfinished sweep ({int(done.sum())}/{done.size} "
+                "chunks done); pass resume=True (--resume) to continue it"
+            )
+        for c in damaged:
+            arrays["chunk_done"][c] = 0  # unflagged before anything is rewritten
+        done[damaged] = False
+        _store.clean_partials(store)
+        todo = [int(c) for c in np.flatnonzero(~done)]
+        if max_chunks is not None:
+            todo = todo[: int(max_chunks)]
+        if todo:
+            _run_chunks(
+                spec,
+                store,
+                arrays,
+                done,
+                todo,
+                workers=workers,
+                scheduler=scheduler,
+                dask_workers=dask_workers,
+                progress=progress,
+                conn=conn,
+            )
+
+
+def verify_sweep(store: str, *, workers: int | None = 1, progress: bool = False) -> dict:
+    """Check every finished chunk of a store against its digest and recompute
+    the ones that fail (missing, truncated, flipped or garbage chunk files).
+
+    The spec is the one the store records. Returns a summary dict: ``checked``
+    (finished chunks checked), ``damaged`` (their indices), ``recomputed``,
+    ``chunks_done`` and ``n_chunks``.
+    """
+    import zarr
+
+    store = os.fspath(store)
+    _store.check_store_path(store)
+    if not os.path.isdir(store):
+        raise ValueError(f"store {store!r} does not exist")
+    try:
+        stored = dict(zarr.open_group(store, mode="r").attrs)
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"store {store!r} is not a readable Zarr store ({exc})") from None
+    if stored.get("format") != STORE_FORMAT:
+        raise ValueError(f"store {store!r} is not a parajax sweep store")
+    try:
+        spec = SweepSpec(json.loads(stored["spec"]))
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"store {store!r} has a damaged spec attribute: {exc}") from None
+    with _store.StoreLock(store):
+        arrays, done = _store.check_store(spec, store)
+        checked = int(done.sum())
+        damaged = _store.verify_chunks(spec, arrays, done)
+        for c in damaged:
+            arrays["chunk_done"][c] = 0
+        done[damaged] = False
+        if damaged:
+            _store.clean_partials(store)
+            _run_chunks(
+                spec,
+                store,
+                arrays,
+                done,
+                damaged,
+                workers=workers,
+                scheduler=None,
+                dask_workers=None,
+                progress=progress,
+            )
+        done_now = _store.check_store(spec, store)[1]
+    return {
+        "store": store,
+        "checked": checked,
+        "damaged": damaged,
+        "recomputed": len(damaged),
+        "chunks_done": int(done_now.sum()),
+        "n_chunks": spec.n_chunks,
+    }
+
+
+def _short_list(xs, n=10) -> str:
+    return ", ".join(map(str, xs[:n])) + (" ..." if len(xs) > n else "")

@@ -1,0 +1,231 @@
+"""Helpers shared by the TOML loaders (config, sweep spec, design spec).
+
+`KeyLines` finds the line of a table or key in the text, `Interval` is the
+allowed range of a numeric key, `finite_number` the common number check,
+and `TomlKeyError` the one-line ``FILE:LINE: key 'x': message`` error.
+The bounded reads and the parse itself are in `parajax._files`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import tomllib
+
+from ._files import one_line
+
+__all__ = ["KeyLines", "Interval", "TomlKeyError", "key_message", "finite_number", "NotANumber"]
+
+
+def key_message(path: str, line: int, key: str | None, message: str) -> str:
+    """``FILE:LINE: key 'x': message`` on one line; ``FILE: ...`` when `line` is 0
+    (an error of the whole file), without ``key 'x': `` when `key` is None."""
+    where = f"{path}:{line}: " if line > 0 else f"{path}: "
+    # a quoted key or a path may hold a newline: keep the message one line
+    return one_line(where + (f"key '{key}': " if key else "") + message)
+
+
+class TomlKeyError(ValueError):
+    """A bad key of a TOML input file; ``str(err)`` is `key_message`'s line."""
+
+    def __init__(self, path: str, line: int, key: str | None, message: str):
+        self.path = path
+        self.line = line
+        self.key = key
+        self.message = message
+        super().__init__(key_message(path, line, key, message))
+
+
+class NotANumber(ValueError):
+    """Raised by `finite_number`; ``reason`` is "type", "overflow" or "nonfinite"."""
+
+    def __init__(self, reason: str, value):
+        self.reason = reason
+        self.value = value
+        super().__init__(f"{reason}: {value!r}"[:200])
+
+
+def finite_number(value) -> float:
+    """`value` as a finite float. A boolean or a non-number is "type", an integer
+    beyond the float range "overflow", an inf or nan "nonfinite" (`NotANumber`)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise NotANumber("type", value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range (~1.8e308)
+        raise NotANumber("overflow", value) from None
+    if not math.isfinite(x):
+        raise NotANumber("nonfinite", value)
+    return x
+
+
+# ---------------------------------------------------------------------------
+# Locating keys in the TOML text
+# ---------------------------------------------------------------------------
+
+_BARE = re.compile(r"[A-Za-z0-9_\-]+")
+
+
+class KeyLines:
+    """Line numbers (1-based) of tables and keys in a TOML document.
+
+    A deliberately small scanner: it follows [table] and [[array]] headers,
+    dotted and quoted keys, and skips over strings (including multi-line
+    ones), comments and values that span several lines (arrays, inline
+    tables), so a ``key =`` inside a string or an array is never mistaken
+    for a key. Keys inside inline tables resolve to the line of the inline
+    table's own key. It runs only on text that tomllib has already accepted.
+    """
+
+    def __init__(self, text: str):
+        self.lines: dict[tuple[str, ...], int] = {}
+        self.table: tuple[str, ...] = ()  # the table open at the end of the text
+        self._scan(text)
+
+    def line_of(self, path: tuple[str, ...]) -> int:
+        """Line of `path`, else of its nearest defined parent, else 1."""
+        for n in range(len(path), 0, -1):
+            if path[:n] in self.lines:
+                return self.lines[path[:n]]
+        return 1
+
+    # -- the scanner -----------------------------------------------------
+    def _scan(self, text: str) -> None:
+        table: tuple[str, ...] = ()
+        depth = 0  # bracket/brace depth of a value still open from earlier lines
+        ml_delim: str | None = None  # open multi-line string delimiter
+        for lineno, line in enumerate(text.splitlines(), start=1):
+            pos = 0
+            if ml_delim is not None:
+                end = line.find(ml_delim)
+                if end < 0:
+                    continue
+                pos = end + 3
+                ml_delim = None
+                depth, ml_delim = self._skip_value(line, pos, depth)
+                continue
+            if depth > 0:
+                depth, ml_delim = self._skip_value(line, 0, depth)
+                continue
+            stripped = line.lstrip()
+            if not stripped or stripped.startswith("#"):
+                continue
+            if stripped.startswith("["):
+                array = stripped.startswith("[[")
+                body = stripped[2:] if array else stripped[1:]
+                parts, rest = self.parse_key(body, 0)
+                if parts is not None:
+                    table = tuple(parts)
+                    self.lines.setdefault(table, lineno)
+                continue
+            parts, rest = self.parse_key(line, 0)
+            if parts is None or rest >= len(line) or line[rest] != "=":
+                continue
+            path = table + tuple(parts)
+            for n in range(len(table) + 1, len(path) + 1):
+                self.lines.setdefault(path[:n], lineno)
+            depth, ml_delim = self._skip_value(line, rest + 1, 0)
+        self.table = table
+
+    @staticmethod
+    def parse_key(s: str, pos: int) -> tuple[list[str] | None, int]:
+        """Parse a (dotted, possibly quoted) key starting at s[pos]; return its
+        parts and the index of the first non-blank character after it."""
+        parts: list[str] = []
+        n = len(s)
+        while True:
+            while pos < n and s[pos] in " \t":
+                pos += 1
+            if pos >= n:
+                return None, pos
+            c = s[pos]
+            if c in "\"'":
+                end = s.find(c, pos + 1)
+                while c == '"' and end > 0 and s[end - 1] == "\\":
+                    end = s.find(c, end + 1)
+                if end < 0:
+                    return None, pos
+                raw = s[pos + 1 : end]
+                if c == '"' and "\\" in raw:  # let tomllib undo the escapes
+                    try:
+                        raw = next(iter(tomllib.loads(s[pos : end + 1] + " = 0")))
+                    except tomllib.TOMLDecodeError:
+                        pass
+                parts.append(raw)
+                pos = end + 1
+            else:
+                m = _BARE.match(s, pos)
+                if not m:
+                    return None, pos
+                parts.append(m.group())
+                pos = m.end()
+            while pos < n and s[pos] in " \t":
+                pos += 1
+            if pos < n and s[pos] == ".":
+                pos += 1
+                continue
+            return parts, pos
+
+    @staticmethod
+    def _skip_value(s: str, pos: int, depth: int) -> tuple[int, str | None]:
+        """Skip a value from s[pos] to the end of the line; return the bracket
+        depth still open and an open multi-line string delimiter, if any."""
+        n = len(s)
+        while pos < n:
+            c = s[pos]
+            if c == "#":
+                break
+            if c in "\"'":
+                if s.startswith(c * 3, pos):
+                    end = s.find(c * 3, pos + 3)
+                    if end < 0:
+                        return depth, c * 3
+                    pos = end + 3
+                    continue
+                end = pos + 1
+                while end < n and s[end] != c:
+                    end += 2 if (c == '"' and s[end] == "\\") else 1
+                pos = end + 1
+                continue
+            if c in "[{":
+                depth += 1
+            elif c in "]}":
+                depth -= 1
+            pos += 1
+        return max(depth, 0), None
+
+
+# ---------------------------------------------------------------------------
+# Schema
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A numeric key's allowed interval, with its unit and meaning (for messages)."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+    unit: str = ""
+    what: str = ""
+
+    def interval(self) -> str:
+        def f(x):
+            return "inf" if x == math.inf else "-inf" if x == -math.inf else f"{x:g}"
+
+        lb = "(" if self.lo_open or self.lo == -math.inf else "["
+        rb = ")" if self.hi_open or self.hi == math.inf else "]"
+        return f"{lb}{f(self.lo)}, {f(self.hi)}{rb}"
+
+    def ok(self, v: float) -> bool:
+        if not math.isfinite(v):
+            return False
+        if (v <= self.lo) if self.lo_open else (v < self.lo):
+            return False
+        if (v >= self.hi) if self.hi_open else (v > self.hi):
+            return False
+        return True
