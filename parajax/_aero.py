@@ -25,7 +25,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-from typing import Any
 
 import equinox as eqx
 import jax
@@ -420,15 +419,3 @@ def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:
             f"TabulatedAero: C_N(0) = {C_N[0]:.4g}; a normal force at zero cross-flow has no "
             "direction. Tables that start at alpha = 0 must have C_N(0) = 0"
         )
-
-
-def aero_from_dict(d: dict[str, Any]) -> AbstractAero:
-    """Build a model from a plain mapping (used by configs and the CLI)."""
-    kind = d.get("model", "polynomial")
-    if kind == "polynomial":
-        return PolynomialAero(d["alpha0"], d["C_Na"], d.get("C_Ta", 0.0))
-    if kind == "linear":
-        return LinearAero(d["alpha0"], d["C_Na"], d.get("C_Ta", 0.0))
-    if kind == "table":
-        return TabulatedAero.from_csv(d["path"])
-    raise ValueError(f"aero model must be 'polynomial', 'linear' or 'table', got {kind!r}")

@@ -45,16 +45,6 @@ def _map_with_core(fn, tree):
     return eqx.combine(jax.tree_util.tree_unflatten(treedef, new), static)
 
 
-def broadcast_tree(tree, shape):
-    """Broadcast every array leaf to `shape` + its core shape."""
-    shape = tuple(shape)
-
-    def bc(x, c):
-        return jnp.broadcast_to(x, shape + tuple(x.shape[x.ndim - c :]))
-
-    return _map_with_core(bc, tree)
-
-
 def flatten_batch(tree, shape):
     """Broadcast to `shape`, then merge those axes into one of size prod(shape)."""
     shape = tuple(shape)

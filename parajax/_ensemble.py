@@ -71,7 +71,6 @@ _TAB = diffrax.Tsit5.tableau
 _A = [np.asarray(a, dtype=float) for a in _TAB.a_lower]
 _B = np.asarray(_TAB.b_sol, dtype=float)
 _E = np.asarray(_TAB.b_error, dtype=float)
-_C = np.asarray(_TAB.c, dtype=float)
 # PIDController defaults (I controller) and the error order diffrax uses for
 # Tsit5 on an ODE (min(5, 4) + 1 = 5).
 _SAFETY, _FMIN, _FMAX, _ERR_ORDER = 0.9, 0.2, 10.0, 5.0

@@ -329,7 +329,6 @@ def sensitivities(system: System, fn=None) -> dict[str, Array]:
 # ---------------------------------------------------------------------------
 
 # Reduced (Euler-chart) state: u v w p q psi theta phi x y z
-_RED_NAMES = ("u", "v", "w", "p", "q", "psi", "theta", "phi", "x", "y", "z")
 #: indices of the longitudinal (u, w, q, theta) and lateral (v, p, phi) states
 LONGITUDINAL = (0, 2, 4, 6)
 LATERAL = (1, 3, 7)
