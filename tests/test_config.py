@@ -320,3 +320,24 @@ def test_cli_bad_config_is_one_line(capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"{bad}:9: key 'lines.lenght': unknown key; did you mean 'length'?" in err
+
+
+def test_shared_toml_helpers():
+    from parajax._toml import Interval, NotANumber, finite_number, key_message
+
+    assert finite_number(3) == 3.0 and isinstance(finite_number(3), float)
+    for value, reason in ((True, "type"), ("1", "type"), (None, "type"), (10**400, "overflow")):
+        with pytest.raises(NotANumber) as info:
+            finite_number(value)
+        assert info.value.reason == reason
+    for value in (math.inf, -math.inf, math.nan):
+        with pytest.raises(NotANumber) as info:
+            finite_number(value)
+        assert info.value.reason == "nonfinite"
+    assert key_message("f.toml", 3, "a.b", "bad") == "f.toml:3: key 'a.b': bad"
+    assert key_message("f.toml", 0, None, "too large") == "f.toml: too large"
+    assert key_message("f\n.toml", 1, '"x\ny"', "bad") == "f\\n.toml:1: key '\"x\\ny\"': bad"
+    pos = Interval(lo=0.0, lo_open=True)
+    assert pos.interval() == "(0, inf)" and not pos.ok(0.0) and pos.ok(1e-300)
+    assert not pos.ok(math.inf) and not pos.ok(math.nan)
+    assert Interval(0.0, 1.0, hi_open=True).interval() == "[0, 1)"
