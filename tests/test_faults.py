@@ -540,7 +540,12 @@ def test_verification_reads_runs_of_finished_chunks(finished, tmp_path):
 
     from parajax._sweep._store import chunk_runs
 
-    assert list(chunk_runs([0, 1, 2, 5, 6, 9, 10, 11, 12], 3)) == [[0, 1, 2], [5, 6], [9, 10, 11], [12]]
+    assert list(chunk_runs([0, 1, 2, 5, 6, 9, 10, 11, 12], 3)) == [
+        [0, 1, 2],
+        [5, 6],
+        [9, 10, 11],
+        [12],
+    ]
     # finished chunks with a gap: the gap is neither read as data nor reported
     path, ref_store, ref = finished
     store = tmp_path / "s.zarr"
