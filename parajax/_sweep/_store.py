@@ -18,7 +18,10 @@ import warnings
 
 import numpy as np
 
-__all__ = ["STORE_FORMAT", "FILL", "open_sweep", "verify_chunks", "StoreLock"]
+from .._version import __version__
+from ._spec import OUTPUTS, SweepSpec, save_times
+
+__all__ = ["STORE_FORMAT", "FILL", "open_sweep", "verify_chunks", "chunk_runs", "StoreLock"]
 
 STORE_FORMAT = "parajax-sweep/3"
 
@@ -37,8 +40,6 @@ def _fill(name: str, dtype: str):
 
 def variables(spec):
     """name -> (dims, shape, dtype, zarr chunks, attrs) of every stored variable."""
-    from ._sweep import OUTPUTS
-
     n, cs = spec.n_cases, spec.chunk_size
     v = {}
     for name in spec.inputs:
@@ -91,11 +92,9 @@ def chunk_digest(spec, values) -> int:
 
 
 def attrs(spec):
-    from ._sweep import _version
-
     return {
         "format": STORE_FORMAT,
-        "parajax_version": _version(),
+        "parajax_version": __version__,
         "seed": spec.seed,
         "spec": spec.to_json(),
         "n_cases": spec.n_cases,
@@ -132,8 +131,6 @@ def create_store(spec, path: str) -> None:
     import xarray as xr
     from zarr.codecs import ZstdCodec
 
-    from ._sweep import _save_times
-
     tmp = f"{path}.creating-{os.getpid()}"
     data_vars = {}
     encoding = {}
@@ -154,7 +151,7 @@ def create_store(spec, path: str) -> None:
     coords = {}
     run = spec.data["run"]
     if run["history"]:
-        coords["time"] = ("time", _save_times(run)[0])
+        coords["time"] = ("time", save_times(run)[0])
     ds = xr.Dataset(data_vars, coords=coords, attrs=attrs(spec))
     try:
         if os.path.exists(tmp):
@@ -227,8 +224,6 @@ def check_store(spec, path: str, mode: str = "r+"):
     flag reads 1 (an unreadable flag reads as not done)."""
     import zarr
 
-    from ._sweep import _version
-
     try:
         group = zarr.open_group(path, mode=mode)
         gattrs = dict(group.attrs)
@@ -258,11 +253,11 @@ def check_store(spec, path: str, mode: str = "r+"):
             f"was made from a different spec (differs in: {spec_diff(stored, spec.data)}); "
             "use a new --out, or the spec it was made from",
         )
-    if mode != "r" and gattrs.get("parajax_version") != _version():
+    if mode != "r" and gattrs.get("parajax_version") != __version__:
         _refuse(
             path,
             f"was made by parajax {gattrs.get('parajax_version')}, this is "
-            f"{_version()}; results would not be reproducible, so it is not resumed",
+            f"{__version__}; results would not be reproducible, so it is not resumed",
         )
     arrays = {}
     for name, (dims, shape, dt, chunks, _) in variables(spec).items():
@@ -330,7 +325,7 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
     )
     block = max(1, _VERIFY_BLOCK_BYTES // max(row_bytes * spec.chunk_size, 1))
     damaged = []
-    for todo in _runs(np.flatnonzero(done), block):
+    for todo in chunk_runs(np.flatnonzero(done), block):
         a0, b0 = _chunk_rows(spec, todo[0])[0], _chunk_rows(spec, todo[-1])[1]
         bad: set[int] = set()
         data = {}
@@ -361,7 +356,7 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
     return damaged
 
 
-def _runs(chunks, most: int):
+def chunk_runs(chunks, most: int):
     """Split sorted chunk indices into runs of consecutive ones, at most `most` long
     (one read per run: a run's rows are contiguous, and its size is bounded)."""
     run: list[int] = []
@@ -424,8 +419,6 @@ def open_sweep(store, verify: bool = True):
     """
     import dask.array as da
     import xarray as xr
-
-    from ._sweep import SweepSpec
 
     store = os.fspath(store)
     if not os.path.isdir(store):

@@ -1,6 +1,6 @@
 """Executors of a sweep: local worker processes and Dask.
 
-Every executor calls `parajax._sweep._run_chunk(spec_json, chunk_index)` and
+Every executor calls `parajax._sweep._run.run_chunk(spec_json, chunk_index)` and
 yields its results; only the caller writes the store. A local worker that
 dies (killed, out of memory) is replaced and its chunk retried up to
 `MAX_CHUNK_RETRIES` times, as Dask's nanny does for Dask workers.
@@ -58,7 +58,7 @@ def _signal_name(rc) -> str:
 
 
 class _ProcessPool:
-    """`n` worker processes (`_worker_main` in a fresh interpreter), each
+    """`n` worker processes (`worker_main` in a fresh interpreter), each
     solving one chunk at a time. Tasks and results travel as length-prefixed
     pickles over the workers' stdin/stdout. Unlike multiprocessing's spawn,
     the workers never re-import the caller's ``__main__``, so a plain script
@@ -83,7 +83,7 @@ class _ProcessPool:
         import sys
 
         return subprocess.Popen(
-            [sys.executable, "-c", "from parajax._sweep_exec import _worker_main; _worker_main()"],
+            [sys.executable, "-c", "from parajax._sweep._exec import worker_main; worker_main()"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             env=self.env,
@@ -199,7 +199,7 @@ def _kill_hook() -> bool:
         return False
 
 
-def _worker_main() -> None:  # pragma: no cover - runs in the worker processes
+def worker_main() -> None:  # pragma: no cover - runs in the worker processes
     import sys
     import traceback
 
@@ -210,7 +210,7 @@ def _worker_main() -> None:  # pragma: no cover - runs in the worker processes
     import jax
 
     import parajax  # noqa: F401  (float64)
-    from parajax._sweep import _run_chunk
+    from parajax._sweep._run import run_chunk
 
     cache = os.environ.get("PARAJAX_CACHE_DIR")
     if cache:
@@ -224,7 +224,7 @@ def _worker_main() -> None:  # pragma: no cover - runs in the worker processes
         if _kill_hook():
             os.kill(os.getpid(), signal.SIGKILL)
         try:
-            msg = ("ok", _run_chunk(spec_json, ci))
+            msg = ("ok", run_chunk(spec_json, ci))
         except Exception as exc:  # noqa: BLE001
             traceback.print_exc()
             msg = (
@@ -236,11 +236,11 @@ def _worker_main() -> None:  # pragma: no cover - runs in the worker processes
 
 def local_results(spec_json, todo, workers):
     """Results of the chunks `todo`, in-process (workers <= 1) or in a pool."""
-    from ._sweep import _run_chunk
+    from ._run import run_chunk
 
     if workers <= 1:
         for ci in todo:
-            yield _run_chunk(spec_json, ci)
+            yield run_chunk(spec_json, ci)
         return
     try:
         pool = _ProcessPool(workers)
@@ -305,7 +305,7 @@ def dask_results(spec_json, todo, client):
     of 2 x workers + 1 futures."""
     from distributed import as_completed
 
-    from ._sweep import _run_chunk
+    from ._run import run_chunk
 
     nworkers = max(len(client.scheduler_info().get("workers", {})), 1)
     tag = str(abs(hash(spec_json)) % 10**12)
@@ -316,7 +316,7 @@ def dask_results(spec_json, todo, client):
         # worker lost mid-chunk makes the scheduler rerun that chunk
         # elsewhere; `retries` also covers exceptions raised in a worker.
         return client.submit(
-            _run_chunk, spec_json, ci, key=f"parajax-chunk-{tag}-{ci}", retries=3, pure=False
+            run_chunk, spec_json, ci, key=f"parajax-chunk-{tag}-{ci}", retries=3, pure=False
         )
 
     # islice takes exactly the window from the iterator: zip(it, range(n))
