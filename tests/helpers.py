@@ -165,3 +165,22 @@ def euler_from_pj_state(y) -> tuple[float, float, float]:
     """(theta, phi, psi) of a parajax state via parajax's conversion."""
     psi, theta, phi = pj.quat_to_euler(jnp.asarray(y)[5:9])
     return float(theta), float(phi), float(psi)
+
+
+def run_cli(argv):
+    """Run the `parajax` command in this process: (exit code, stdout, stderr).
+
+    argparse's exits (usage errors, --help) are returned as codes, never raised.
+    """
+    import contextlib
+    import io
+
+    from parajax._cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 2
+    return code, out.getvalue(), err.getvalue()

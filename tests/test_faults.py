@@ -2,8 +2,6 @@
 files, inputs that would exhaust the machine, bad paths and addresses,
 workers that die, concurrent writers, and the far tails of truncated draws."""
 
-import contextlib
-import io
 import json
 import os
 import shutil
@@ -13,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 import xarray as xr
+from helpers import run_cli
 
 import parajax as pj
-from parajax._cli import main
 from parajax._sweep import SweepSpec, chunk_params, load_spec, open_sweep, sweep, verify_sweep
 
 HERE = os.path.dirname(__file__)
@@ -57,13 +55,7 @@ def toml(spec) -> str:
 
 def cli(*argv):
     """Run the CLI in this process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
+    return run_cli(argv)
 
 
 def assert_one_line_error(code, err, match=None):

@@ -17,17 +17,14 @@ fixed, so each command compiles once).
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import os
 
 import pytest
+from helpers import run_cli
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
-
-from parajax._cli import main
 
 SETTINGS = dict(
     deadline=None,
@@ -39,16 +36,6 @@ SETTINGS = dict(
 # ---------------------------------------------------------------------------
 # running the CLI and checking what the user sees
 # ---------------------------------------------------------------------------
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main(argv)
-        except SystemExit as exc:  # argparse: usage errors and --help
-            code = exc.code if isinstance(exc.code, int) else 2
-    return code, out.getvalue(), err.getvalue()
 
 
 def _reject_constant(name):

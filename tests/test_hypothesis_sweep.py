@@ -6,8 +6,6 @@ The generated specs are mostly invalid; the valid ones are tiny (two cases,
 one chunk, t* = 1), so few examples solve anything and all solves share one
 compiled shape."""
 
-import contextlib
-import io
 import json
 import math
 import os
@@ -15,10 +13,9 @@ import shutil
 import tempfile
 
 import pytest
+from helpers import run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from parajax._cli import main
 
 SETTINGS = settings(
     max_examples=30,
@@ -54,13 +51,8 @@ def toml_text(spec: dict) -> str:
 
 
 def cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
+    """Run the CLI in this process: (exit code, stdout, stderr)."""
+    return run_cli(argv)
 
 
 def check_outcome(code, out, err, argv):

@@ -2,16 +2,14 @@
 (`simulate_until_settled`), and ``t_settled`` records the horizon each case
 was classified at."""
 
-import contextlib
-import io
 import math
 import os
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
 import parajax as pj
-from parajax._cli import main
 from parajax._sweep import SweepSpec, sweep
 
 # A glide still decaying at t* = 600 (case 1308 of parajax/examples/random_disturbances.toml),
@@ -46,13 +44,8 @@ def tiny(**run):
 
 
 def cli(*argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
+    """Run the CLI in this process: (exit code, stdout, stderr)."""
+    return run_cli(argv)
 
 
 @pytest.mark.parametrize(
