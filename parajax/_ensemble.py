@@ -1,4 +1,4 @@
-"""Fast batched integration of large ensembles (issue 7).
+"""Fast batched integration of large ensembles.
 
 `simulate_ensemble` has the semantics and return type of `simulate` (one
 independent adaptive solve per member, result codes, +inf after a member
@@ -49,7 +49,18 @@ from ._aero import PolynomialAero
 from ._atan import atan2_nonneg as _atan2_nonneg
 from ._batch import core_ndims, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
-from ._simulate import _DIVERGED, Result, Trajectory, check_solve_args
+from ._simulate import Trajectory
+from ._solve import (
+    ERROR_ORDER,
+    FACTOR_MAX,
+    FACTOR_MIN,
+    SAFETY,
+    Result,
+    alpha_out_of_range,
+    check_solve_args,
+    diverged,
+    initial_step,
+)
 from ._state import N_STATE, QUAT
 from ._system import System
 
@@ -73,8 +84,8 @@ _B = np.asarray(_TAB.b_sol, dtype=float)
 _E = np.asarray(_TAB.b_error, dtype=float)
 _C = np.asarray(_TAB.c, dtype=float)
 # PIDController defaults (I controller) and the error order diffrax uses for
-# Tsit5 on an ODE (min(5, 4) + 1 = 5).
-_SAFETY, _FMIN, _FMAX, _ERR_ORDER = 0.9, 0.2, 10.0, 5.0
+# Tsit5 on an ODE, read from diffrax in `_solve`.
+_SAFETY, _FMIN, _FMAX, _ERR_ORDER = SAFETY, FACTOR_MIN, FACTOR_MAX, ERROR_ORDER
 
 
 def bucket_size(m: int, n_devices: int = 1, chunk_size: int = 4096) -> int:
@@ -181,23 +192,8 @@ def _make_vf(system, axes, fast):
 
 
 def _events(y, system):
-    """(alpha out of range, diverged) per lane after an accepted step.
-
-    alpha = arccos(w/Vc) (Eq. 8) is monotone in w/Vc on [0, pi], so the
-    range test needs no arctan2: alpha > hi <=> w < cos(hi) Vc and
-    alpha < lo <=> w > cos(lo) Vc."""
-    lo, hi = system.aero.alpha_range
-    s = 1.0 / (1.0 + system.r_c)
-    u_c = y[0] - y[4] * s
-    v_c = y[1] + y[3] * s
-    w = y[2]
-    Vc = jnp.sqrt(u_c * u_c + v_c * v_c + w * w)
-    out = w < math.cos(hi) * Vc
-    if lo > 0:
-        out = out | (w > math.cos(lo) * Vc)
-    bad = ~jnp.all(jnp.isfinite(y), axis=0)
-    big = jnp.max(jnp.abs(y[:5]), axis=0) > _DIVERGED
-    return out, bad | big
+    """(alpha out of range, diverged) per lane after an accepted step."""
+    return alpha_out_of_range(y, system), diverged(y)
 
 
 def _wsum(c, K):
@@ -233,10 +229,7 @@ def _kernel(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, f
     j = jnp.where(ts[0] <= t0, 1, 0) * jnp.ones((W,), jnp.int32)
     out = out.at[0].set(jnp.where(ts[0] <= t0, y0, out[0]))
     if dt0 is None:
-        scale = atol + rtol * jnp.abs(y0)
-        d0 = jnp.sqrt(jnp.mean((y0 / scale) ** 2, axis=0))
-        d1 = jnp.sqrt(jnp.mean((f0 / scale) ** 2, axis=0))
-        dt = jnp.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1).astype(dtype)
+        dt = initial_step(vf, y0, f0, rtol, atol).astype(dtype)
     else:
         dt = jnp.full((W,), dt0, dtype)
     # As diffrax's Event, the stopping conditions are tested at t0 too: such a
@@ -462,13 +455,11 @@ def simulate_ensemble(
         in the input order. `ts` is what was asked for (default: every 0.5
         time units, as `simulate`); `state` is +inf after a member stopped.
     """
-    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps)
+    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps, dt0)
     y0 = np.asarray(y0)
     ts = np.asarray(ts)
     if chunk_size is not None and chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
-    if dt0 is not None and not (np.isfinite(dt0) and dt0 > 0):
-        raise ValueError(f"dt0 must be a positive number or None, got {dt0}")
     dtype = jnp.dtype(jnp.float64 if dtype is None else dtype)
     if dtype not in (jnp.dtype(jnp.float64), jnp.dtype(jnp.float32)):
         raise ValueError(f"dtype must be float32 or float64, got {dtype}")

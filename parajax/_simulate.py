@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import enum
-
 import diffrax
 import equinox as eqx
 import jax
@@ -13,24 +11,11 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
+from ._solve import Result, check_solve_args, controller, events, from_diffrax
 from ._state import N_STATE, POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_euler
 from ._system import System
 
 __all__ = ["Result", "Trajectory", "simulate"]
-
-# A member whose velocities or rates exceed this (in units of V0, V0/L) has
-# left any physical regime; it is stopped and flagged `diverged`.
-_DIVERGED = 1e3
-
-
-class Result(enum.IntEnum):
-    """Per-trajectory outcome of `simulate`."""
-
-    success = 0
-    max_steps = 1  #: the step budget ran out before t1
-    left_alpha_range = 2  #: alpha left the aero model's valid range (tumbling)
-    diverged = 3  #: non-finite or runaway state
-    failed = 4  #: any other solver failure
 
 
 class Trajectory(eqx.Module):
@@ -123,19 +108,6 @@ class Trajectory(eqx.Module):
         )
 
 
-def _alpha_event(t, y, args, **kwargs):
-    system = args
-    lo, hi = system.aero.alpha_range
-    alpha = canopy_kinematics(y, system.r_c)[4]
-    return (alpha > hi) | (alpha < lo)
-
-
-def _diverged_event(t, y, args, **kwargs):
-    bad = ~jnp.all(jnp.isfinite(y))
-    big = jnp.max(jnp.abs(y[:5])) > _DIVERGED
-    return bad | big
-
-
 def _default_solver():
     return diffrax.Tsit5()
 
@@ -143,8 +115,8 @@ def _default_solver():
 @eqx.filter_jit
 def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
     term = diffrax.ODETerm(vector_field)
-    controller = diffrax.PIDController(rtol=rtol, atol=atol)
-    event = diffrax.Event((_alpha_event, _diverged_event))
+    pid = controller(rtol, atol)
+    event = events()
 
     def one(sys, y):
         # A state whose vector field is already non-finite (e.g. a zero
@@ -164,27 +136,13 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
             args=sys,
             # the extra t1 save records where the member actually stopped
             saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
-            stepsize_controller=controller,
+            stepsize_controller=pid,
             event=event,
             max_steps=max_steps,
             throw=False,
         )
         alpha_hit, div_hit = sol.event_mask
-        code = jnp.where(
-            sol.result == diffrax.RESULTS.successful,
-            Result.success,
-            jnp.where(
-                sol.result == diffrax.RESULTS.max_steps_reached,
-                Result.max_steps,
-                jnp.where(
-                    sol.result == diffrax.RESULTS.event_occurred,
-                    jnp.where(div_hit, Result.diverged, Result.left_alpha_range),
-                    Result.failed,
-                ),
-            ),
-        )
-        # a non-finite state can also surface as a step-size failure
-        code = jnp.where((code == Result.failed) & div_hit, Result.diverged, code)
+        code = from_diffrax(sol.result, alpha_hit, div_hit)
         # ... or as a budget or step-size failure at a finite state whose
         # vector field is not finite (no step from it can be accepted): that
         # member diverged, the code `simulate_ensemble` gives it too.
@@ -213,37 +171,6 @@ def _t_end(sol, t1):
     t_stop = sol.ts[1][-1]
     t_stop = jnp.where(jnp.isfinite(t_stop), t_stop, -jnp.inf)
     return jnp.where(sol.result == diffrax.RESULTS.successful, t1, t_stop)
-
-
-def check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps):
-    """Validate the arguments shared by `simulate` and `simulate_ensemble`.
-
-    Returns (t0, t1, y0, ts) with t0/t1 as floats, y0 as a float array of
-    trailing size 12 and ts as a 1-D float array (the default: every 0.5
-    time units, at most 2001 points). Raises ValueError naming the argument.
-    """
-    t0 = float(t0)
-    t1 = float(t1)
-    if not np.isfinite(t1) or t1 <= t0:
-        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
-    if max_steps is None or int(max_steps) < 1:
-        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
-    if not (0 < rtol < 1 and 0 < atol < 1):
-        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
-    y0 = jnp.asarray(y0, dtype=float)
-    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
-        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
-    if ts is None:
-        n = int(min(2 * (t1 - t0), 2000)) + 1
-        ts = jnp.linspace(t0, t1, max(n, 2))
-    else:
-        ts = jnp.asarray(ts, dtype=float)
-        if ts.ndim != 1 or ts.shape[0] < 1:
-            raise ValueError("ts must be a non-empty 1-D array of save times")
-        tsn = np.asarray(ts) if not isinstance(ts, jax.core.Tracer) else None
-        if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
-            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
-    return t0, t1, y0, ts
 
 
 def simulate(
@@ -280,7 +207,7 @@ def simulate(
     Returns:
         a `Trajectory` with batch shape broadcast(system.batch_shape, y0.shape[:-1]).
     """
-    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps)
+    t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps, dt0)
     y0 = jnp.asarray(y0)
     ts = jnp.asarray(ts)
     shape = tuple(np.broadcast_shapes(tree_batch_shape(system), y0.shape[:-1]))

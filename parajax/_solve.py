@@ -1,0 +1,199 @@
+"""The solve contract shared by `simulate`, `simulate_ensemble` and the threshold
+functional: result codes, stopping events, argument checks, the step-size
+controller's constants and initial step (the measured agreement of the two
+integrators is in benchmarks/README.md)."""
+
+from __future__ import annotations
+
+import enum
+import math
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._dynamics import vector_field
+from ._state import N_STATE
+
+__all__ = [
+    "DIVERGED",
+    "Result",
+    "alpha_out_of_range",
+    "check_solve_args",
+    "controller",
+    "diverged",
+    "events",
+    "from_diffrax",
+    "initial_step",
+]
+
+# A member whose velocities or rates exceed this (in units of V0, V0/L) has
+# left any physical regime; it is stopped and flagged `diverged`.
+DIVERGED = 1e3
+
+
+class Result(enum.IntEnum):
+    """Per-trajectory outcome of a solve (stored as these integers in sweeps)."""
+
+    success = 0
+    max_steps = 1  #: the step budget ran out before t1
+    left_alpha_range = 2  #: alpha left the aero model's valid range (tumbling)
+    diverged = 3  #: non-finite or runaway state
+    failed = 4  #: any other solver failure
+
+    @property
+    def message(self) -> str:
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Result.success: "integrated to t1",
+    Result.max_steps: "the step budget ran out before t1",
+    Result.left_alpha_range: "alpha left the aero model's valid range (tumbling)",
+    Result.diverged: "the state became non-finite or ran away",
+    Result.failed: "the solver failed",
+}
+
+
+# ---------------------------------------------------------------------------
+# Stopping events. `y` is a state (12,) or a structure-of-arrays batch
+# (12, lanes); the predicates reduce over the leading axis.
+# ---------------------------------------------------------------------------
+
+
+def _cos(x):
+    return math.cos(x) if isinstance(x, (int, float)) else jnp.cos(x)
+
+
+def alpha_out_of_range(y, system):
+    """Whether alpha (Eq. 8) lies outside the aero model's valid range.
+
+    alpha = arccos(w/Vc) is monotone in w/Vc on [0, pi], so the test needs no
+    arctan2: alpha > hi <=> w < cos(hi) Vc and alpha < lo <=> w > cos(lo) Vc."""
+    lo, hi = system.aero.alpha_range
+    s = 1.0 / (1.0 + system.r_c)
+    u_c = y[0] - y[4] * s
+    v_c = y[1] + y[3] * s
+    w = y[2]
+    Vc = jnp.sqrt(u_c * u_c + v_c * v_c + w * w)
+    out = w < _cos(hi) * Vc
+    if not (isinstance(lo, (int, float)) and lo <= 0):
+        out = out | (w > _cos(lo) * Vc)
+    return out
+
+
+def diverged(y):
+    """Whether the state is non-finite or its velocities/rates exceed `DIVERGED`."""
+    bad = ~jnp.all(jnp.isfinite(y), axis=0)
+    big = jnp.max(jnp.abs(y[:5]), axis=0) > DIVERGED
+    return bad | big
+
+
+def events() -> diffrax.Event:
+    """The stopping events as a diffrax Event (event_mask: (alpha, diverged))."""
+    return diffrax.Event(
+        (
+            lambda t, y, args, **kw: alpha_out_of_range(y, args),
+            lambda t, y, args, **kw: diverged(y),
+        )
+    )
+
+
+def from_diffrax(result, alpha_hit, div_hit):
+    """Our `Result` code for a diffrax result and its event mask."""
+    R = diffrax.RESULTS
+    code = jnp.where(
+        result == R.successful,
+        Result.success,
+        jnp.where(
+            result == R.max_steps_reached,
+            Result.max_steps,
+            jnp.where(
+                result == R.event_occurred,
+                jnp.where(div_hit, Result.diverged, Result.left_alpha_range),
+                Result.failed,
+            ),
+        ),
+    )
+    # a non-finite state can also surface as a step-size failure
+    return jnp.where((code == Result.failed) & div_hit, Result.diverged, code)
+
+
+# ---------------------------------------------------------------------------
+# Step-size control: diffrax's PIDController with its defaults (an I
+# controller) and Tsit5's error order; the batched kernel reads them here.
+# ---------------------------------------------------------------------------
+
+
+def controller(rtol, atol) -> diffrax.PIDController:
+    return diffrax.PIDController(rtol=rtol, atol=atol)
+
+
+_PID = diffrax.PIDController(rtol=1e-8, atol=1e-10)
+SAFETY = float(_PID.safety)
+FACTOR_MIN = float(_PID.factormin)
+FACTOR_MAX = float(_PID.factormax)
+ERROR_ORDER = float(diffrax.Tsit5().error_order(diffrax.ODETerm(vector_field)))
+if (_PID.pcoeff, _PID.icoeff, _PID.dcoeff) != (0, 1, 0):
+    raise ImportError("the batched integrator implements diffrax's I controller only")
+
+
+def _rms(x):
+    """diffrax's RMS norm over the leading (state) axis."""
+    return jnp.sqrt(jnp.sum(x * x, axis=0)) / math.sqrt(x.shape[0])
+
+
+def initial_step(vf, y0, f0, rtol, atol):
+    """diffrax's initial step for `dt0=None` (Hairer, Norsett & Wanner II.4),
+    on states (12, lanes) with f0 = vf(y0); vf is autonomous."""
+    scale = atol + jnp.abs(y0) * rtol
+    d0 = _rms(y0 / scale)
+    d1 = _rms(f0 / scale)
+    cond = (d0 < 1e-5) | (d1 < 1e-5)
+    h0 = jnp.where(cond, 1e-6, 0.01 * (d0 / jnp.where(cond, 1, d1)))
+    f1 = vf(y0 + h0 * f0)
+    d2 = _rms((f1 - f0) / scale) / h0
+    max_d = jnp.maximum(d1, d2)
+    h1 = jnp.where(
+        max_d <= 1e-15, jnp.maximum(1e-6, h0 * 1e-3), (0.01 / max_d) ** (1 / ERROR_ORDER)
+    )
+    return jnp.minimum(100 * h0, h1)
+
+
+# ---------------------------------------------------------------------------
+# Argument checks
+# ---------------------------------------------------------------------------
+
+
+def check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps, dt0=0.01):
+    """Validate the arguments shared by `simulate` and `simulate_ensemble`.
+
+    Returns (t0, t1, y0, ts) with t0/t1 as floats, y0 as a float array of
+    trailing size 12 and ts as a 1-D float array (the default: every 0.5
+    time units, at most 2001 points). Raises ValueError naming the argument.
+    """
+    t0 = float(t0)
+    t1 = float(t1)
+    if not np.isfinite(t1) or t1 <= t0:
+        raise ValueError(f"t1 must be finite and > t0 = {t0}, got {t1}")
+    if max_steps is None or int(max_steps) < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps}")
+    if not (0 < rtol < 1 and 0 < atol < 1):
+        raise ValueError(f"rtol and atol must be in (0, 1), got rtol={rtol}, atol={atol}")
+    if dt0 is not None and not (np.isfinite(dt0) and dt0 > 0):
+        raise ValueError(f"dt0 must be a positive number or None, got {dt0}")
+    y0 = jnp.asarray(y0, dtype=float)
+    if y0.ndim < 1 or y0.shape[-1] != N_STATE:
+        raise ValueError(f"y0 must have trailing axis of size {N_STATE}, got shape {y0.shape}")
+    if ts is None:
+        n = int(min(2 * (t1 - t0), 2000)) + 1
+        ts = jnp.linspace(t0, t1, max(n, 2))
+    else:
+        ts = jnp.asarray(ts, dtype=float)
+        if ts.ndim != 1 or ts.shape[0] < 1:
+            raise ValueError("ts must be a non-empty 1-D array of save times")
+        tsn = np.asarray(ts) if not isinstance(ts, jax.core.Tracer) else None
+        if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
+            raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
+    return t0, t1, y0, ts
