@@ -35,6 +35,7 @@ def functional_one(system, s, d, T, mode_code, n_late, rtol, atol, max_steps):
     import diffrax
 
     from .._dynamics import vector_field
+    from .._solve import controller, events
 
     ts = jnp.linspace(0.75 * T, T, n_late)
     y0 = disturbed_state(system, s, d)
@@ -47,7 +48,8 @@ def functional_one(system, s, d, T, mode_code, n_late, rtol, atol, max_steps):
         y0,
         args=system,
         saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        stepsize_controller=controller(rtol, atol),
+        event=events(),  # the stopping events of `simulate`
         adjoint=diffrax.ForwardMode(),  # forward-mode tangents: d/ds is one JVP
         max_steps=max_steps,
         throw=False,
