@@ -11,7 +11,7 @@ from jaxtyping import Array, ArrayLike, Float, Int
 
 from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
-from ._solve import Result, check_solve_args, controller, events, from_diffrax
+from ._solve import Result, check_solve_args, controller, events, from_diffrax, initial_step
 from ._state import N_STATE, POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_euler
 from ._system import System
 
@@ -126,12 +126,19 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
         f0 = vector_field(t0, y, sys)
         bad0 = ~jnp.all(jnp.isfinite(f0))
         y_in = jnp.where(bad0, jnp.nan, y)
+        if dt0 is None:
+            # the contract's initial step (as `simulate_ensemble`), not
+            # diffrax's own selection
+            h0 = initial_step(lambda x: vector_field(t0, x, sys), y, f0, rtol, atol)
+            h0 = jnp.where(jnp.isfinite(h0) & (h0 > 0), h0, 0.01)
+        else:
+            h0 = dt0
         sol = diffrax.diffeqsolve(
             term,
             solver,
             t0,
             t1,
-            dt0,
+            h0,
             y_in,
             args=sys,
             # the extra t1 save records where the member actually stopped
@@ -194,6 +201,9 @@ def simulate(
         t1: final dimensionless time t*.
         ts: save times (default: every 0.5 time units, at most 2001 points).
         rtol, atol: PID step-size controller tolerances.
+        dt0: first step; None: chosen from the initial state by the rule of
+            diffrax's PIDController (`parajax._solve.initial_step`, the same
+            in `simulate_ensemble`).
         max_steps: step budget per member; a member that runs out is flagged
             `Result.max_steps` and keeps its partial history.
         solver: any diffrax ODE solver (default Tsit5).

@@ -145,8 +145,11 @@ def _rms(x):
 
 
 def initial_step(vf, y0, f0, rtol, atol):
-    """diffrax's initial step for `dt0=None` (Hairer, Norsett & Wanner II.4),
-    on states (12, lanes) with f0 = vf(y0); vf is autonomous."""
+    """The first step for `dt0=None`, on a state (12,) or states (12, lanes),
+    with f0 = vf(y0) (vf autonomous): the rule of diffrax's PIDController
+    (Hairer, Norsett & Wanner, Solving ODEs I, II.4). Both integrators call
+    it, rather than relying on diffrax's selection inside `diffeqsolve`,
+    which wraps the term and then falls back to a fixed 0.01."""
     scale = atol + jnp.abs(y0) * rtol
     d0 = _rms(y0 / scale)
     d1 = _rms(f0 / scale)
