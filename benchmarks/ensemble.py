@@ -368,7 +368,7 @@ def effective_chunk():
 
     ndev = len(jax.devices())
     cpu = jax.devices()[0].platform == "cpu"
-    return (E._CPU_CHUNK if cpu else E._ACCEL_CHUNK) * ndev
+    return (E.CPU_CHUNK if cpu else E.ACCEL_CHUNK) * ndev
 
 
 def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
@@ -391,8 +391,8 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     yT = jnp.asarray(y0.T)
     out = {}
     for name, vf in (
-        ("vf_ns_fast", E._poly_vf(system)),
-        ("vf_ns_generic", E._generic_vf(system, None)),
+        ("vf_ns_fast", E.poly_vf(system)),
+        ("vf_ns_generic", E.generic_vf(system, None)),
     ):
         g = jax.jit(lambda x, vf=vf: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
         jax.block_until_ready(g(yT))
@@ -400,7 +400,7 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
         out[name] = d / 200 / n * 1e9
     ndev = len(jax.devices())
     chunk = args.chunk or effective_chunk()
-    order = np.argsort(E._disturbance_size(y0), kind="stable")
+    order = np.argsort(E.disturbance_size(y0), kind="stable")
     lane_iters = 0
     for start in range(0, n, chunk):
         idx = order[start : start + chunk]

@@ -38,7 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
-from ._simulate import Result, Trajectory
+from ._simulate import Trajectory
+from ._solve import Result
 
 __all__ = ["Motion", "MotionSummary", "classify", "simulate_until_settled", "SettledRun"]
 

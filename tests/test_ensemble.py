@@ -12,6 +12,7 @@ import pytest
 
 import parajax as pj
 from parajax import _ensemble as E
+from parajax._atan import atan2_nonneg
 
 
 def _cases(system, n, seed=0, deg=40.0):
@@ -37,7 +38,7 @@ def test_poly_vector_field_equals_vector_field(basic):
     y[1, :5] = [0.0, 0.0, 1.0, 0.0, 0.0]  # zero cross-flow: alpha = 0
     y[2, 5:9] *= 1.7  # non-unit quaternion
     ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(jnp.asarray(y))
-    fast = E._poly_vf(basic)(jnp.asarray(y.T)).T
+    fast = E.poly_vf(basic)(jnp.asarray(y.T)).T
     np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-13)
 
 
@@ -50,7 +51,7 @@ def test_vectorised_arctan2_matches_numpy():
     edge_c = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 2.0, math.tan(math.pi / 8), 1e-300])
     edge_w = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 2.0, 1.0, -1.0])
     c, w = np.concatenate([c, edge_c]), np.concatenate([w, edge_w])
-    got = np.asarray(jax.jit(E._atan2_nonneg)(c, w))
+    got = np.asarray(jax.jit(atan2_nonneg)(c, w))
     want = np.arctan2(c, w)
     assert np.all(np.isfinite(got))
     assert np.max(np.abs(got - want)) <= 4.5e-16
@@ -276,7 +277,7 @@ def test_fast_vector_field_at_vertical_descent_under_jit(basic):
 
     @jax.jit
     def both(Y):
-        fast = E._poly_vf(basic)(Y.T).T
+        fast = E.poly_vf(basic)(Y.T).T
         ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(Y)
         return fast, ref
 
