@@ -95,6 +95,7 @@ nav:
       - Configuration files: config.md
       - Sweeps, basins and thresholds: sweeps.md
       - Design: design.md
+      - Architecture: architecture.md
   - The paper:
       - Reproduction: reproduction.md
       - Glide-point stability numbers: reproduction-stability.md
