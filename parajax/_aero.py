@@ -20,8 +20,8 @@ Conventions shared by every model
   nonsense or singular (a finite C_N at alpha = 180 deg has no direction).
 """
 
-from __future__ import annotations
 
+import abc
 import csv
 import math
 import os
@@ -33,9 +33,16 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from . import _x64  # noqa: F401  (float64 before the physics builds any array)
+from ._batch import AbstractBatched
 from ._validate import check_finite, check_range, is_concrete
 
-__all__ = ["AbstractAero", "PolynomialAero", "LinearAero", "TabulatedAero"]
+__all__ = [
+    "AbstractAero",
+    "AbstractGlidePointAero",
+    "PolynomialAero",
+    "LinearAero",
+    "TabulatedAero",
+]
 
 # Below this angle C_N/sin(alpha) is replaced by its value at the threshold.
 # The double-`where` keeps both value and gradient finite at alpha = 0
@@ -48,33 +55,26 @@ def _f(x: ArrayLike) -> Array:
     return jnp.asarray(x, dtype=float)
 
 
-class AbstractAero(eqx.Module):
+class AbstractAero(AbstractBatched):
     """Base class of the canopy force-coefficient models.
 
-    Subclasses implement `C_N`, `delta_C_T` and the glide-point properties
+    Subclasses implement `C_N` and `delta_C_T`, provide the glide-point values
     `alpha0` (stable zero of C_N), `C_Na` (dC_N/dalpha there) and `C_Ta`
-    (dC_T/dalpha there), and declare `alpha_range`.
+    (dC_T/dalpha there) as fields or properties, and declare `alpha_range`.
     """
 
+    alpha0: eqx.AbstractVar[Array]
+    C_Na: eqx.AbstractVar[Array]
+    C_Ta: eqx.AbstractVar[Array]
     alpha_range: eqx.AbstractVar[tuple[float, float]]
 
+    @abc.abstractmethod
     def C_N(self, alpha: Array) -> Array:
-        raise NotImplementedError
+        """The normal-force coefficient C_N(alpha)."""
 
+    @abc.abstractmethod
     def delta_C_T(self, alpha: Array) -> Array:
-        raise NotImplementedError
-
-    @property
-    def alpha0(self) -> Array:
-        raise NotImplementedError
-
-    @property
-    def C_Na(self) -> Array:
-        raise NotImplementedError
-
-    @property
-    def C_Ta(self) -> Array:
-        raise NotImplementedError
+        """C_T(alpha) - C_T(alpha0): the tangent coefficient relative to the glide point."""
 
     def cn_over_sin(self, alpha: Array) -> Array:
         """C_N(alpha)/sin(alpha), finite (value and gradient) at alpha = 0.
@@ -91,12 +91,17 @@ class AbstractAero(eqx.Module):
         """Absolute tangent coefficient C_T0 + delta_C_T(alpha)."""
         return C_T0 + self.delta_C_T(alpha)
 
-    def _core_ndims(self):
+    def core_ndims(self):
         # Every numeric field is one value per member unless a subclass says so.
         return jax.tree_util.tree_map(lambda x: 0, eqx.filter(self, eqx.is_array))
 
 
-class PolynomialAero(AbstractAero):
+class AbstractGlidePointAero(AbstractAero):
+    """A model given directly by its glide point: `alpha0`, `C_Na` and `C_Ta` are
+    its fields (so they can be set, batched and differentiated as parameters)."""
+
+
+class PolynomialAero(AbstractGlidePointAero):
     """The polynomial coefficient curves of Eq. 32 (angles in radians).
 
     C_N(alpha) = alpha0 C_Na (alpha/alpha0)(alpha/alpha0 - 1)
@@ -115,49 +120,37 @@ class PolynomialAero(AbstractAero):
             flying backwards and no polynomial fit is meaningful.
     """
 
-    alpha0_: Float[Array, "..."]
-    C_Na_: Float[Array, "..."]
-    C_Ta_: Float[Array, "..."]
+    alpha0: Float[Array, "..."]
+    C_Na: Float[Array, "..."]
+    C_Ta: Float[Array, "..."]
     alpha_range: tuple[float, float] = eqx.field(static=True, default=(0.0, 2 * math.pi / 3))
 
     def __init__(self, alpha0, C_Na, C_Ta=0.0, alpha_range=(0.0, 2 * math.pi / 3)):
-        self.alpha0_ = _f(alpha0)
-        self.C_Na_ = _f(C_Na)
-        self.C_Ta_ = _f(C_Ta)
+        self.alpha0 = _f(alpha0)
+        self.C_Na = _f(C_Na)
+        self.C_Ta = _f(C_Ta)
         self.alpha_range = (float(alpha_range[0]), float(alpha_range[1]))
 
     def __check_init__(self):
-        check_range("alpha0", self.alpha0_, 0.0, math.pi / 2, lo_open=True, hi_open=True)
-        check_finite("C_Na", self.C_Na_)
-        check_finite("C_Ta", self.C_Ta_)
+        check_range("alpha0", self.alpha0, 0.0, math.pi / 2, lo_open=True, hi_open=True)
+        check_finite("C_Na", self.C_Na)
+        check_finite("C_Ta", self.C_Ta)
         _check_alpha_range(self.alpha_range)
 
-    @property
-    def alpha0(self):
-        return self.alpha0_
-
-    @property
-    def C_Na(self):
-        return self.C_Na_
-
-    @property
-    def C_Ta(self):
-        return self.C_Ta_
-
     def C_N(self, alpha):
-        x = alpha / self.alpha0_
-        return self.alpha0_ * self.C_Na_ * x * (x - 1.0)
+        x = alpha / self.alpha0
+        return self.alpha0 * self.C_Na * x * (x - 1.0)
 
     def cn_over_sin(self, alpha):
         # Closed form: C_N/sin = C_Na (alpha/alpha0 - 1) * alpha/sin(alpha);
         # jnp.sinc has a custom derivative at 0, so no `where` is needed.
-        return self.C_Na_ * (alpha / self.alpha0_ - 1.0) / jnp.sinc(alpha / jnp.pi)
+        return self.C_Na * (alpha / self.alpha0 - 1.0) / jnp.sinc(alpha / jnp.pi)
 
     def delta_C_T(self, alpha):
-        return 0.5 * self.C_Ta_ * self.alpha0_ * ((alpha / self.alpha0_) ** 2 - 1.0)
+        return 0.5 * self.C_Ta * self.alpha0 * ((alpha / self.alpha0) ** 2 - 1.0)
 
 
-class LinearAero(AbstractAero):
+class LinearAero(AbstractGlidePointAero):
     """The straight-line approximation of Eq. 12 about the glide point.
 
     C_N = C_Na (alpha - alpha0),  C_T = C_T0 + C_Ta (alpha - alpha0).
@@ -168,24 +161,24 @@ class LinearAero(AbstractAero):
     linearisation is only meant for the neighbourhood of alpha0).
     """
 
-    alpha0_: Float[Array, "..."]
-    C_Na_: Float[Array, "..."]
-    C_Ta_: Float[Array, "..."]
+    alpha0: Float[Array, "..."]
+    C_Na: Float[Array, "..."]
+    C_Ta: Float[Array, "..."]
     alpha_range: tuple[float, float] = eqx.field(static=True, default=(0.0, math.pi / 2))
 
     def __init__(self, alpha0, C_Na, C_Ta=0.0, alpha_range=None):
-        self.alpha0_ = _f(alpha0)
-        self.C_Na_ = _f(C_Na)
-        self.C_Ta_ = _f(C_Ta)
+        self.alpha0 = _f(alpha0)
+        self.C_Na = _f(C_Na)
+        self.C_Ta = _f(C_Ta)
         if alpha_range is None:
-            a0 = np.asarray(alpha0, dtype=float) if is_concrete(self.alpha0_) else 0.1
+            a0 = np.asarray(alpha0, dtype=float) if is_concrete(self.alpha0) else 0.1
             alpha_range = (float(np.min(a0)) / 5.0, math.pi / 2)
         self.alpha_range = (float(alpha_range[0]), float(alpha_range[1]))
 
     def __check_init__(self):
-        check_range("alpha0", self.alpha0_, 0.0, math.pi / 2, lo_open=True, hi_open=True)
-        check_finite("C_Na", self.C_Na_)
-        check_finite("C_Ta", self.C_Ta_)
+        check_range("alpha0", self.alpha0, 0.0, math.pi / 2, lo_open=True, hi_open=True)
+        check_finite("C_Na", self.C_Na)
+        check_finite("C_Ta", self.C_Ta)
         _check_alpha_range(self.alpha_range)
         if self.alpha_range[0] <= 0.0:
             raise ValueError(
@@ -193,23 +186,11 @@ class LinearAero(AbstractAero):
                 "!= 0, a normal force with no direction at zero cross-flow"
             )
 
-    @property
-    def alpha0(self):
-        return self.alpha0_
-
-    @property
-    def C_Na(self):
-        return self.C_Na_
-
-    @property
-    def C_Ta(self):
-        return self.C_Ta_
-
     def C_N(self, alpha):
-        return self.C_Na_ * (alpha - self.alpha0_)
+        return self.C_Na * (alpha - self.alpha0)
 
     def delta_C_T(self, alpha):
-        return self.C_Ta_ * (alpha - self.alpha0_)
+        return self.C_Ta * (alpha - self.alpha0)
 
 
 def _check_alpha_range(rng):
@@ -283,7 +264,7 @@ class TabulatedAero(AbstractAero):
     C_T_table: Float[Array, " n"]
     m_N: Float[Array, " n"]
     m_T: Float[Array, " n"]
-    alpha0_: Float[Array, ""]
+    alpha0: Float[Array, ""]
     alpha_range: tuple[float, float] = eqx.field(static=True)
 
     def __init__(self, alpha, C_N, C_T):
@@ -307,10 +288,10 @@ class TabulatedAero(AbstractAero):
         self.C_T_table = C_T
         self.m_N = spline_second_derivs(alpha, C_N)
         self.m_T = spline_second_derivs(alpha, C_T)
-        self.alpha0_ = self._find_alpha0()
+        self.alpha0 = self._find_alpha0()
 
     @classmethod
-    def from_csv(cls, path: str | os.PathLike, *, degrees: bool | None = None) -> TabulatedAero:
+    def from_csv(cls, path: str | os.PathLike, *, degrees: bool | None = None) -> "TabulatedAero":
         """Read a table from CSV with header columns ``alpha_deg`` (or
         ``alpha`` in radians), ``C_N`` and ``C_T``."""
         try:
@@ -364,34 +345,30 @@ class TabulatedAero(AbstractAero):
         return a
 
     @property
-    def alpha0(self):
-        return self.alpha0_
-
-    @property
     def C_Na(self):
-        return spline_eval(self.alpha_table, self.C_N_table, self.m_N, self.alpha0_, deriv=1)
+        return spline_eval(self.alpha_table, self.C_N_table, self.m_N, self.alpha0, deriv=1)
 
     @property
     def C_Ta(self):
-        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_, deriv=1)
+        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0, deriv=1)
 
-    def _core_ndims(self):
+    def core_ndims(self):
         # The table columns carry one trailing (row) axis; alpha0 is per member.
         return jax.tree_util.tree_map(
-            lambda x: 0 if x.ndim == self.alpha0_.ndim else 1, eqx.filter(self, eqx.is_array)
+            lambda x: 0 if x.ndim == self.alpha0.ndim else 1, eqx.filter(self, eqx.is_array)
         )
 
     @property
     def C_T0_table(self) -> Array:
         """The table's own C_T at its glide point (use it as the System's C_T0)."""
-        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0_)
+        return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0)
 
     def C_N(self, alpha):
         return spline_eval(self.alpha_table, self.C_N_table, self.m_N, alpha)
 
     def delta_C_T(self, alpha):
         x, y, m = self.alpha_table, self.C_T_table, self.m_T
-        return spline_eval(x, y, m, alpha) - spline_eval(x, y, m, self.alpha0_)
+        return spline_eval(x, y, m, alpha) - spline_eval(x, y, m, self.alpha0)
 
 
 def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:

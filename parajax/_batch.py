@@ -2,11 +2,14 @@
 
 A leaf may have trailing "core" axes that are not batch axes (the rows of a
 tabulated aero model). `core_ndims(tree)` gives, for every array leaf, how
-many trailing axes are core; modules may define `_core_ndims()` returning a
-pytree of ints with their own structure.
+many trailing axes are core; a Module that has core axes subclasses
+`AbstractBatched` and returns a pytree of ints of its own structure from
+`core_ndims()`.
 """
 
 from __future__ import annotations
+
+import abc
 
 import equinox as eqx
 import jax
@@ -14,10 +17,18 @@ import jax.numpy as jnp
 import numpy as np
 
 
+class AbstractBatched(eqx.Module):
+    """A Module whose array leaves may carry trailing core (non-batch) axes."""
+
+    @abc.abstractmethod
+    def core_ndims(self):
+        """Pytree of ints, one per array leaf in leaf order: its trailing core axes."""
+
+
 def core_ndims(tree):
     """Pytree of ints (one per array leaf): trailing non-batch axes."""
-    if hasattr(tree, "_core_ndims"):
-        return tree._core_ndims()
+    if isinstance(tree, AbstractBatched):
+        return tree.core_ndims()
     return jax.tree_util.tree_map(lambda x: 0, eqx.filter(tree, eqx.is_array))
 
 

@@ -29,6 +29,7 @@ import re
 import tomllib
 
 from . import _atmosphere
+from ._aero import PolynomialAero, TabulatedAero
 from ._files import (
     MAX_INPUT_BYTES,
     InputFileError,
@@ -36,6 +37,7 @@ from ._files import (
     parse_toml,
     read_input_text,
 )
+from ._system import System, apparent_mass
 from ._toml import Interval, KeyLines, NotANumber, TomlKeyError, finite_number
 
 #: Largest aero table (CSV) a config may name, checked before it is read.
@@ -277,7 +279,6 @@ def load_config(path: str | os.PathLike):
     Example:
         >>> system = parajax.load_config("parajax/examples/personnel.toml")
     """
-    from ._system import System, apparent_mass
 
     path, text, data = _read(path)
     doc = _Doc(path, text, data)
@@ -326,7 +327,7 @@ def load_config(path: str | os.PathLike):
     if V0 is not None and C_T0 is not None:
         raise doc.error("descent.C_T0", "give either V0 or C_T0, not both")
     if V0 is None and C_T0 is None:
-        if hasattr(aero, "C_T0_table"):
+        if isinstance(aero, TabulatedAero):
             # The glide speed is defined by C_T(alpha0) = C_T0 (Eq. 6), so a
             # table that gives C_T absolutely fixes C_T0 itself.
             C_T0 = float(aero.C_T0_table)
@@ -366,7 +367,6 @@ def _build(doc: _Doc, table: str, make):
 
 def _load_aero(doc: _Doc):
     from . import presets
-    from ._aero import PolynomialAero, TabulatedAero
 
     t = doc.table("aero")
     if t is None:
@@ -397,7 +397,7 @@ def _load_aero(doc: _Doc):
             )
         aero = presets.get(name).aero
         if alpha_max is not None:
-            if not hasattr(aero, "C_Na_"):
+            if not isinstance(aero, PolynomialAero):
                 raise doc.error("aero.alpha_max_deg", "only applies to polynomial models")
             aero = type(aero)(
                 aero.alpha0, aero.C_Na, aero.C_Ta, (aero.alpha_range[0], math.radians(alpha_max))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -264,7 +265,7 @@ def coincident(curves, rtol: float = 1e-3, atol: float = 0.0) -> list[list]:
         a list of groups (lists of keys) in the input order; a curve that
         coincides with no other forms a group of one.
     """
-    items = list(curves.items()) if hasattr(curves, "items") else list(curves)
+    items = list(curves.items()) if isinstance(curves, Mapping) else list(curves)
     arrays = {i: np.asarray(y, float) for i, (_, y) in enumerate(items)}
 
     def close(i, k):

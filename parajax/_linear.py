@@ -34,6 +34,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Complex, Float
 
+from ._aero import AbstractGlidePointAero
 from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
 from ._dynamics import vector_field
 from ._state import euler_to_quat, quat_to_euler
@@ -297,7 +298,7 @@ def sensitivities(system: System, fn=None) -> dict[str, Array]:
     """
     fn = cna_min if fn is None else fn
     aero = system.aero
-    has_aero = hasattr(aero, "alpha0_") and hasattr(aero, "C_Ta_") and hasattr(aero, "C_Na_")
+    has_aero = isinstance(aero, AbstractGlidePointAero)
     names = SENSITIVITY_PARAMS if has_aero else SENSITIVITY_PARAMS[:5]
     leaves = [system.k, system.i, system.r_c, system.r_ch, system.C_T0]
     if has_aero:

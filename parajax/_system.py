@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import math
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._aero import AbstractAero
+from ._aero import AbstractAero, AbstractGlidePointAero
+from ._batch import AbstractBatched, core_ndims
 from ._validate import check_range
 
 __all__ = ["System", "apparent_mass"]
@@ -24,7 +24,7 @@ def _f(x: ArrayLike) -> Array:
     return jnp.asarray(x, dtype=float)
 
 
-class System(eqx.Module):
+class System(AbstractBatched):
     """A parachute and rigidly attached payload (White & Wolf, Eq. 6).
 
     Fields (all dimensionless):
@@ -71,10 +71,8 @@ class System(eqx.Module):
     def alpha0(self) -> Array:
         return self.aero.alpha0
 
-    def _core_ndims(self):
+    def core_ndims(self):
         # Leaf order of a System: k, i, r_c, r_ch, C_T0, then the aero leaves.
-        from ._batch import core_ndims
-
         return [0, 0, 0, 0, 0, *jax.tree_util.tree_leaves(core_ndims(self.aero))]
 
     @property
@@ -88,10 +86,9 @@ class System(eqx.Module):
         """A copy with fields replaced. Aero fields (alpha0, C_Na, C_Ta) may be
         given directly for polynomial and linear models."""
         aero = self.aero
-        aero_keys = {"alpha0": "alpha0_", "C_Na": "C_Na_", "C_Ta": "C_Ta_"}
-        for key, attr in aero_keys.items():
+        for key in ("alpha0", "C_Na", "C_Ta"):
             if key in changes:
-                if not hasattr(aero, attr):
+                if not isinstance(aero, AbstractGlidePointAero):
                     raise ValueError(f"{key} cannot be set on a {type(aero).__name__}")
                 aero = type(aero)(
                     **{
@@ -103,7 +100,7 @@ class System(eqx.Module):
                 )
                 break
         fields = {f: changes.pop(f) for f in ("k", "i", "r_c", "r_ch", "C_T0") if f in changes}
-        for key in aero_keys:
+        for key in ("alpha0", "C_Na", "C_Ta"):
             changes.pop(key, None)
         if changes:
             raise ValueError(

@@ -326,7 +326,7 @@ def test_gradient_is_implicit_not_unrolled():
 class ThreeRootAero(pj.AbstractAero):
     """C_N built so that Eq. 35 has its roots exactly at r1 < r2 < r3."""
 
-    alpha0_: jax.Array
+    alpha0: jax.Array
     a: jax.Array
     b: jax.Array
     C_T0: jax.Array
@@ -342,7 +342,7 @@ class ThreeRootAero(pj.AbstractAero):
             * (self.r1 - alpha)
             * (self.r2 - alpha)
             * (self.r3 - alpha)
-            / (alpha - self.alpha0_)
+            / (alpha - self.alpha0)
         )
         return self.C_T0 / (self.a * jnp.tan(alpha) + self.b / jnp.tan(alpha) + h)
 
@@ -350,12 +350,8 @@ class ThreeRootAero(pj.AbstractAero):
         return jnp.zeros_like(alpha)
 
     @property
-    def alpha0(self):
-        return self.alpha0_
-
-    @property
     def C_Na(self):
-        return jax.grad(self.C_N)(self.alpha0_ + 1e-6)
+        return jax.grad(self.C_N)(self.alpha0 + 1e-6)
 
     @property
     def C_Ta(self):
@@ -367,7 +363,7 @@ def test_all_roots_found_and_lowest_returned():
     a, b = _coning.coning_coefficients(base)
     r = jnp.radians(jnp.array([35.0, 50.0, 62.0]))
     aero = ThreeRootAero(
-        alpha0_=jnp.radians(20.0),
+        alpha0=jnp.radians(20.0),
         a=a,
         b=b,
         C_T0=jnp.asarray(0.7),

@@ -274,8 +274,8 @@ def test_grad_through_system_matches_fd(C_Ta):
     # and jax.grad of cna_min on the System pytree itself
     gs = jax.grad(pj.cna_min)(s)
     assert float(gs.k) == pytest.approx(float(g["k"]), rel=1e-12)
-    assert float(gs.aero.alpha0_) == pytest.approx(float(g["alpha0"]), rel=1e-12)
-    assert float(gs.aero.C_Na_) == 0.0
+    assert float(gs.aero.alpha0) == pytest.approx(float(g["alpha0"]), rel=1e-12)
+    assert float(gs.aero.C_Na) == 0.0
 
 
 def test_grad_through_from_practical_matches_fd():

@@ -6,7 +6,6 @@ objective, subclass `AbstractObjective` here and list it in `OBJECTIVES`.
 See docs/design.md, "Objectives".
 """
 
-from __future__ import annotations
 
 import abc
 import math
