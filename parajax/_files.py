@@ -121,4 +121,6 @@ def parse_toml(text: str, *, path: str, what: str) -> dict:
         raise InputFileError(path, f"{what}: values nested too deeply") from None
     except ValueError as exc:  # int("9" * 5000): over sys.get_int_max_str_digits()
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        # Python's own advice (raise the interpreter's limit) is not the user's remedy
+        first = first.split("; use sys.set_int_max_str_digits")[0]
         raise InputFileError(path, f"{what}: a value cannot be read: {first}") from None
