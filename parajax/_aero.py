@@ -20,7 +20,6 @@ Conventions shared by every model
   nonsense or singular (a finite C_N at alpha = 180 deg has no direction).
 """
 
-
 import abc
 import csv
 import math

@@ -501,7 +501,7 @@ def coning_stability(system: System, solution: ConingSolution) -> ConingStabilit
     Returns:
         a `ConingStability` of the batch shape. (On CUDA, JAX computes
         `jnp.linalg.eigvals` with cuSOLVER's geev, which needs cusolver >=
-        11.7.1; not run here, as no GPU was lent to this project.)
+        11.7.1.)
     """
     if not isinstance(solution, ConingSolution):
         raise ValueError(f"solution must be a ConingSolution, got {type(solution).__name__}")

@@ -93,7 +93,7 @@ def _verify(args) -> int:
     if args.spec is not None or args.out is not None or args.resume or args.plot:
         raise CLIError("--verify STORE takes no SPEC.toml, --out, --resume or --plot")
     if args.scheduler or args.dask_workers:
-        raise CLIError("--verify recomputes in this machine's processes: use --workers")
+        raise CLIError("--verify recomputes in local worker processes: use --workers, not Dask")
     summary = verify_sweep(args.verify, workers=args.workers or 1, progress=not args.no_progress)
     if args.json:
         emit_json(summary)

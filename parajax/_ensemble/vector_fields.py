@@ -40,7 +40,7 @@ def poly_vf(system):
 
     def f(y):
         u, v, w, p, q, e0, e1, e2, e3 = (y[j] for j in range(9))
-        # 1/sqrt: rsqrt measured 3.3 ns per element on this CPU, sqrt + divide 2.3
+        # 1/sqrt rather than rsqrt: faster on CPU (benchmarks/README.md)
         nrm = 1.0 / jnp.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
         q0, q1, q2, q3 = e0 * nrm, e1 * nrm, e2 * nrm, e3 * nrm
         gx = 2.0 * (q1 * q3 - q0 * q2)

@@ -157,7 +157,7 @@ def _run_chunks(
         else:
             if workers is None:
                 # Each worker process pays its own import and compilation
-                # (~10-15 s on a 2-core machine), so small sweeps stay in-process.
+                # (seconds, docs/sweeps.md), so small sweeps stay in-process.
                 w = cores if len(todo) >= 8 else 1
             else:
                 # more workers than cores or chunks only cost memory and start-up

@@ -6,7 +6,6 @@ objective, subclass `AbstractObjective` here and list it in `OBJECTIVES`.
 See docs/design.md, "Objectives".
 """
 
-
 import abc
 import math
 from collections.abc import Mapping

@@ -151,9 +151,8 @@ def optimize(
     function gradient, and chains it to (L, porosity) by `jax.vjp` through
     `Problem.evaluate`. Each start returns its best feasible iterate (not
     necessarily the last: the threshold is only piecewise smooth and the
-    multipliers have few steps to settle). On a 2-core CPU that is about 2 s
-    per step for
-    one start (the default 30 steps x 4 starts: a few minutes), against
+    multipliers have few steps to settle). Each step costs about 2 s per
+    start on two CPU cores (the default 30 steps x 4 starts: a few minutes), against
     milliseconds for the smooth objectives. The default optimiser there
     decays the step to 1e-2 (not 1e-4) of `learning_rate` over the fewer
     steps.
