@@ -61,6 +61,12 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._threshold import find_threshold as find_threshold
     from ._threshold import minimal_seed as minimal_seed
     from ._threshold import threshold_value_and_grad as threshold_value_and_grad
+    from ._wind import AbstractWind as AbstractWind
+    from ._wind import CombinedWind as CombinedWind
+    from ._wind import Gust as Gust
+    from ._wind import PowerLawWind as PowerLawWind
+    from ._wind import TableWind as TableWind
+    from ._wind import UniformWind as UniformWind
 
 # public name -> (module, attribute in it); None: the name is the submodule itself
 _LAZY: dict[str, tuple[str, str | None]] = {
@@ -114,6 +120,12 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "find_threshold": ("_threshold", "find_threshold"),
     "minimal_seed": ("_threshold", "minimal_seed"),
     "threshold_value_and_grad": ("_threshold", "threshold_value_and_grad"),
+    "AbstractWind": ("_wind", "AbstractWind"),
+    "CombinedWind": ("_wind", "CombinedWind"),
+    "Gust": ("_wind", "Gust"),
+    "PowerLawWind": ("_wind", "PowerLawWind"),
+    "TableWind": ("_wind", "TableWind"),
+    "UniformWind": ("_wind", "UniformWind"),
 }
 
 

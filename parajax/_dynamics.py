@@ -1,22 +1,28 @@
-"""The equations of motion: Eqs. 5 with the kinematics of Eqs. 2-3.
+"""The equations of motion: Eqs. 5 with the kinematics of Eqs. 2-3, in still
+or moving air.
 
-`vector_field(t, y, system)` is pure and jittable, for one member (y of
-shape (12,), scalar system leaves); batches go through `jax.vmap` (see
-`simulate`).
+`vector_field(t, y, system, wind=None)` is pure and jittable, for one member
+(y of shape (12,), scalar system leaves); batches go through `jax.vmap` (see
+`simulate`). In moving air the velocity states are relative to the air at
+the canopy centroid; the extra terms are derived in docs/wind.md.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._state import QUAT, P, Q, U, V, W, canopy_kinematics
+from ._state import POS, QUAT, P, Q, U, V, W, canopy_kinematics
 from ._system import System
+from ._wind.models import AbstractWind
 
-__all__ = ["vector_field"]
+__all__ = ["air_terms", "vector_field"]
 
 
-def vector_field(t, y: Float[Array, " 12"], system: System) -> Float[Array, " 12"]:
+def vector_field(
+    t, y: Float[Array, " 12"], system: System, wind: AbstractWind | None = None
+) -> Float[Array, " 12"]:
     """d y / d t* for the five-degree-of-freedom model.
 
     Dynamics (Eqs. 5, dimensionless time t* = V0 t / L):
@@ -34,6 +40,13 @@ def vector_field(t, y: Float[Array, " 12"], system: System) -> Float[Array, " 12
 
     Kinematics: d(quat)/dt* = 1/2 quat (x) (0, p, q, 0) (Eq. 2 without its
     theta = 90 deg singularity) and d(x1, y1, z1)/dt* = R (u, v, w) (Eq. 3).
+
+    With a `wind`, (u, v, w) is the velocity relative to the air at the
+    canopy centroid, the aerodynamic terms above use it unchanged, and
+    `air_terms` adds the apparent-mass drive of the accelerating air, the
+    rate at which the relative velocity changes because the air seen by the
+    canopy changes, and the wind's drift (docs/wind.md, Eqs. W5-W7).
+    Without one the equations are exactly those above.
     """
     aero = system.aero
     k, i, r_c, r_ch, C_T0 = system.k, system.i, system.r_c, system.r_ch, system.C_T0
@@ -74,4 +87,54 @@ def vector_field(t, y: Float[Array, " 12"], system: System) -> Float[Array, " 12
     dx = (1 - 2 * (q2**2 + q3**2)) * u + 2 * (q1 * q2 - q0 * q3) * v + 2 * (q1 * q3 + q0 * q2) * w
     dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1**2 + q3**2)) * v + 2 * (q2 * q3 - q0 * q1) * w
     dz = gx * u + gy * v + gz * w
+    if wind is not None:
+        R = jnp.array(
+            [
+                [1 - 2 * (q2**2 + q3**2), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
+                [2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1**2 + q3**2), 2 * (q2 * q3 - q0 * q1)],
+                [gx, gy, gz],
+            ]
+        )
+        v_rel_c = jnp.stack([u_c, v_c, w])
+        d_vel, d_rate, w_air = air_terms(t, y[POS], R, v_rel_c, system, wind)
+        du, dv, dw = du + d_vel[0], dv + d_vel[1], dw + d_vel[2]
+        dp, dq = dp + d_rate[0], dq + d_rate[1]
+        dx, dy, dz = dx + w_air[0], dy + w_air[1], dz + w_air[2]
     return jnp.stack([du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz])
+
+
+def air_terms(t, pos, R, v_rel_c, system: System, wind: AbstractWind):
+    """The terms moving air adds to Eqs. 5 (docs/wind.md, Eqs. W5-W7).
+
+    Arguments:
+        t: time t*.
+        pos: earth position of the system centroid (x1, y1, z1) / L.
+        R: body -> earth rotation (3, 3).
+        v_rel_c: velocity of the canopy centroid relative to the air there,
+            body axes, (u_c, v_c, w) / V0.
+
+    With W(x, t) the wind at the canopy centroid x_c = pos + R (0, 0, -L_c/L),
+    A = dW/dt + (W . grad) W the acceleration of the air there, and
+    Wdot = dW/dt + (v_c . grad) W the rate of change of the wind met by the
+    canopy centroid moving at its earth velocity v_c:
+
+        d(u, v, w)/dt* += m_ch/m R^T A - R^T Wdot           (W5)
+        d(p, q)/dt*    += m_ch L_c/I (A_y, -A_x)_body         (W6)
+        d(x1, y1, z1)/dt* += W                                (W7)
+
+    Returns (velocity terms (3,), rate terms (2,), W (3,)).
+    """
+    s = 1.0 / (1.0 + system.r_c)
+    x_c = pos - s * R[:, 2]
+    # W and the directional derivative of W in (x, t): one linearisation,
+    # applied along the air's own motion (A) and along the canopy's (Wdot).
+    W_c, push = jax.linearize(lambda x, tt: wind.velocity(x, tt), x_c, jnp.asarray(t, x_c.dtype))
+    A = push(W_c, jnp.ones_like(x_c[0]))
+    Wdot = A + push(R @ v_rel_c, jnp.zeros_like(x_c[0]))
+    A_b = R.T @ A
+    m_frac = system.r_ch / (1.0 + system.r_ch)  # m_ch / m
+    # m_ch L_c / I in the model's groups: k r_ch / ((1 + r_ch) i (1 + r_c))
+    mom = system.k * m_frac / (system.i * (1.0 + system.r_c))
+    d_vel = m_frac * A_b - R.T @ Wdot
+    d_rate = jnp.stack([mom * A_b[1], -mom * A_b[0]])
+    return d_vel, d_rate, W_c

@@ -14,6 +14,7 @@ from ._dynamics import vector_field
 from ._solve import Result, check_solve_args, controller, events, from_diffrax, initial_step
 from ._state import N_STATE, POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_euler
 from ._system import System
+from ._wind.models import AbstractWind
 
 __all__ = ["Result", "Trajectory", "simulate"]
 
@@ -113,23 +114,26 @@ def _default_solver():
 
 
 @eqx.filter_jit
-def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
-    term = diffrax.ODETerm(vector_field)
+def _solve_flat(system, wind, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
     pid = controller(rtol, atol)
     event = events()
 
-    def one(sys, y):
+    def one(sys, wind, y):
+        if wind is None:
+            term = diffrax.ODETerm(vector_field)
+        else:
+            term = diffrax.ODETerm(lambda t, y, args: vector_field(t, y, args, wind))
         # A state whose vector field is already non-finite (e.g. a zero
         # quaternion) can take no step: every candidate is rejected until the
         # budget runs out. Hand the solver a NaN state instead, so that the
         # divergence event stops it at t0, as `simulate_ensemble` does.
-        f0 = vector_field(t0, y, sys)
+        f0 = vector_field(t0, y, sys, wind)
         bad0 = ~jnp.all(jnp.isfinite(f0))
         y_in = jnp.where(bad0, jnp.nan, y)
         if dt0 is None:
             # the contract's initial step (as `simulate_ensemble`), not
             # diffrax's own selection
-            h0 = initial_step(lambda x: vector_field(t0, x, sys), y, f0, rtol, atol)
+            h0 = initial_step(lambda x: vector_field(t0, x, sys, wind), y, f0, rtol, atol)
             h0 = jnp.where(jnp.isfinite(h0) & (h0 > 0), h0, 0.01)
         else:
             h0 = dt0
@@ -155,7 +159,7 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
         # member diverged, the code `simulate_ensemble` gives it too.
         ys_ts, ys_end = sol.ys
         y_last = ys_end[-1]
-        f_last = vector_field(t1, jnp.where(jnp.isfinite(y_last), y_last, 0.0), sys)
+        f_last = vector_field(t1, jnp.where(jnp.isfinite(y_last), y_last, 0.0), sys, wind)
         stuck = ~jnp.all(jnp.isfinite(y_last)) | ~jnp.all(jnp.isfinite(f_last))
         code = jnp.where(
             ((code == Result.max_steps) | (code == Result.failed)) & stuck, Result.diverged, code
@@ -169,7 +173,7 @@ def _solve_flat(system, y0, ts, t0, t1, rtol, atol, dt0, solver, max_steps):
         t_end = _t_end(sol, t1)
         return ys, code, t_end, sol.stats["num_steps"]
 
-    return jax.vmap(one)(system, y0)
+    return jax.vmap(one)(system, wind, y0)
 
 
 def _t_end(sol, t1):
@@ -192,6 +196,7 @@ def simulate(
     dt0: float | None = 0.01,
     max_steps: int = 200_000,
     solver: diffrax.AbstractSolver | None = None,
+    wind: AbstractWind | None = None,
 ) -> Trajectory:
     """Integrate Eqs. 5 (with Eqs. 2-3) from `y0` over [t0, t1].
 
@@ -207,8 +212,11 @@ def simulate(
         max_steps: step budget per member; a member that runs out is flagged
             `Result.max_steps` and keeps its partial history.
         solver: any diffrax ODE solver (default Tsit5).
+        wind: a wind field (`UniformWind`, `Gust`, ...; its leaves may carry
+            batch axes). The velocity states are then relative to the air at
+            the canopy centroid (docs/wind.md); None is still air.
 
-    `system` and `y0` broadcast against each other. Every member is
+    `system`, `wind` and `y0` broadcast against each other. Every member is
     integrated independently inside one vmapped solve: a member that
     diverges, tumbles out of the aero model's range or runs out of steps is
     flagged by its `result` code and stopped; it never raises and never
@@ -220,8 +228,13 @@ def simulate(
     t0, t1, y0, ts = check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps, dt0)
     y0 = jnp.asarray(y0)
     ts = jnp.asarray(ts)
-    shape = tuple(np.broadcast_shapes(tree_batch_shape(system), y0.shape[:-1]))
+    if wind is not None and not isinstance(wind, AbstractWind):
+        raise ValueError(f"wind must be a wind model (UniformWind, Gust, ...), got {type(wind)}")
+    shape = tuple(
+        np.broadcast_shapes(tree_batch_shape(system), tree_batch_shape(wind), y0.shape[:-1])
+    )
     sys_flat = flatten_batch(system, shape)
+    wind_flat = None if wind is None else flatten_batch(wind, shape)
     n = int(np.prod(shape)) if shape else 1
     y_flat = jnp.broadcast_to(y0, shape + (N_STATE,)).reshape(n, N_STATE)
     solver = _default_solver() if solver is None else solver
@@ -230,6 +243,7 @@ def simulate(
     f64 = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     ys, code, t_end, nsteps = _solve_flat(
         sys_flat,
+        wind_flat,
         y_flat,
         ts,
         jnp.asarray(t0, f64),

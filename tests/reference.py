@@ -46,6 +46,10 @@ __all__ = [
     "alpha_of",
     "coning_angle",
     "late_measures",
+    "RefGust",
+    "rhs_inertial",
+    "solve_inertial",
+    "air_relative",
 ]
 
 
@@ -206,3 +210,112 @@ def late_measures(s: RefSystem, t, y, late_fraction: float = 0.25) -> dict[str, 
         "theta_max": float(th.max()),
         "theta_min": float(th.min()),
     }
+
+
+# ---------------------------------------------------------------------------
+# Flight in moving air, in inertial variables.
+#
+# An independent route to the air-relative model of docs/wind.md: the state
+# holds the system centroid's velocity relative to the EARTH (body axes), so
+# the momentum equations are Eqs. 1 with only two changes, both written from
+# the physics rather than from parajax:
+#   * the aerodynamic force is that of the canopy's velocity relative to the
+#     air at the canopy centroid, V + Omega x r_c - R^T W(x_c, t);
+#   * the apparent mass m_ch, carried at the canopy centroid, is driven by
+#     the acceleration of the air there, A = dW/dt + (W . grad) W: a force
+#     m_ch A at the canopy, and its moment about the system centroid.
+# The rate at which the relative wind changes (the Wdot of docs/wind.md)
+# never appears: it is implicit in the inertial state. The gust's wind and
+# its air acceleration are differentiated here by hand.
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RefGust:
+    """A "1 - cosine" gust: W = d a/2 (1 - cos(2 pi s / length)) on
+    0 <= s <= length, with s = t - start ("time") or z1 - start ("depth")."""
+
+    amplitude: float
+    length: float
+    start: float
+    direction: tuple[float, float, float]
+    along: str
+
+    def _d(self) -> np.ndarray:
+        d = np.asarray(self.direction, dtype=float)
+        return d / np.linalg.norm(d)
+
+    def _s(self, x, t) -> float:
+        return (t if self.along == "time" else x[2]) - self.start
+
+    def wind(self, x, t) -> np.ndarray:
+        s = self._s(x, t)
+        if not 0.0 <= s <= self.length:
+            return np.zeros(3)
+        return self._d() * 0.5 * self.amplitude * (1.0 - math.cos(2.0 * math.pi * s / self.length))
+
+    def accel(self, x, t) -> np.ndarray:
+        """A = dW/dt + (W . grad) W, the air's own acceleration."""
+        s = self._s(x, t)
+        if not 0.0 <= s <= self.length:
+            return np.zeros(3)
+        dshape = math.pi * self.amplitude / self.length * math.sin(2.0 * math.pi * s / self.length)
+        if self.along == "time":
+            return self._d() * dshape  # dW/dt; W does not vary in space
+        W = self.wind(x, t)
+        return self._d() * dshape * W[2]  # W_z dW/dz1; steady in time
+
+
+def rhs_inertial(t: float, y, s: RefSystem, gust: RefGust) -> list[float]:
+    """d/dt* of [U, V, W (earth-relative, body axes), p, q, theta, phi, psi,
+    x1, y1, z1] in the wind `gust` (see the block comment above)."""
+    U, V, Wb, p, q, th, ph, ps = y[:8]
+    rc1 = 1.0 + s.r_c
+    lc = 1.0 / rc1  # L_c / L
+    R = dcm(th, ph, ps)
+    x_c = np.asarray(y[8:11]) + R @ np.array([0.0, 0.0, -lc])
+    W_air = R.T @ gust.wind(x_c, t)
+    A = R.T @ gust.accel(x_c, t)
+    # canopy velocity relative to the air: V + (p, q, 0) x (0, 0, -L_c) - W
+    uc = U - q * lc - W_air[0]
+    vc = V + p * lc - W_air[1]
+    wc = Wb - W_air[2]
+    Vc2 = wc * wc + uc * uc + vc * vc
+    cross = math.hypot(uc, vc)
+    a = math.atan2(cross, wc)
+    CN, CT = s.C_N(a), s.C_T(a)
+    sth, cth = math.sin(th), math.cos(th)
+    sph, cph = math.sin(ph), math.cos(ph)
+    fk = CN * Vc2 / (2.0 * s.k * cross)
+    fi = CN * Vc2 / (2.0 * s.i * rc1 * cross)
+    g = s.C_T0 / (2.0 * s.k)
+    m = s.C_T0 * s.r_ch / (2.0 * s.i * rc1)
+    mch_m = s.r_ch / (1.0 + s.r_ch)  # m_ch / m
+    mch_lc_i = s.k * mch_m * lc / s.i  # m_ch L_c / I in the groups of Eq. 6
+    du = -fk * uc - g * sth - q * Wb + mch_m * A[0]
+    dv = -fk * vc + g * cth * sph + p * Wb + mch_m * A[1]
+    dw = -CT * Vc2 / (2.0 * s.k) + g * cth * cph - p * V + q * U + mch_m * A[2]
+    # moment of m_ch A at r_c = (0, 0, -L_c): (L_c A_y, -L_c A_x)
+    dp = -fi * vc - m * cth * sph + mch_lc_i * A[1]
+    dq = fi * uc - m * sth - mch_lc_i * A[0]
+    dth = q * cph
+    dph = p + q * sph * math.tan(th)
+    dps = q * sph / cth
+    dx1, dy1, dz1 = R @ np.array([U, V, Wb])
+    return [du, dv, dw, dp, dq, dth, dph, dps, dx1, dy1, dz1]
+
+
+def solve_inertial(s: RefSystem, gust: RefGust, y0, t1: float, t_eval, **kw):
+    """Integrate `rhs_inertial` with solve_ivp (DOP853, tight tolerances)."""
+    kw = {"rtol": 1e-12, "atol": 1e-13, "method": "DOP853", **kw}
+    return solve_ivp(
+        rhs_inertial, (0.0, float(t1)), np.asarray(y0, float), t_eval=t_eval, args=(s, gust), **kw
+    )
+
+
+def air_relative(s: RefSystem, gust: RefGust, t: float, y) -> np.ndarray:
+    """The velocity relative to the air at the canopy centroid, body axes:
+    V - R^T W(x_c), parajax's velocity states in moving air."""
+    R = dcm(y[5], y[6], y[7])
+    x_c = np.asarray(y[8:11]) + R @ np.array([0.0, 0.0, -1.0 / (1.0 + s.r_c)])
+    return np.asarray(y[:3]) - R.T @ gust.wind(x_c, t)
