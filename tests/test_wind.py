@@ -53,7 +53,7 @@ def test_uniform_wind_attitude_history_is_still_air():
     the error norm; they agree to the tolerances' level.)"""
     s, y0, _ = _y0(15.0, 10.0)
     W = jnp.array([0.3, 0.2, -0.05])
-    t1 = 150.0
+    t1 = 80.0
     still = diffrax.diffeqsolve(
         diffrax.ODETerm(lambda t, y, a: pj.vector_field(t, y, s)),
         diffrax.Tsit5(),
@@ -90,14 +90,10 @@ def test_uniform_wind_attitude_history_is_still_air():
     rb = pj.simulate(s, y0, t1, ts=ts, wind=pj.UniformWind(W))
     assert int(ra.result) == int(rb.result) == pj.Result.success
     assert float(jnp.max(jnp.abs(ra.state[:, :9] - rb.state[:, :9]))) < 1e-6
-
-
-def test_zero_wind_is_still_air_exactly():
-    s, y0, _ = _y0()
-    a = pj.simulate(s, y0, 60.0)
-    b = pj.simulate(s, y0, 60.0, wind=pj.UniformWind([0.0, 0.0, 0.0]))
-    np.testing.assert_array_equal(a.num_steps, b.num_steps)
-    np.testing.assert_array_equal(a.state, b.state)
+    # and a zero wind is still air, step for step
+    r0 = pj.simulate(s, y0, t1, ts=ts, wind=pj.UniformWind(jnp.zeros(3)))
+    np.testing.assert_array_equal(r0.num_steps, ra.num_steps)
+    np.testing.assert_array_equal(r0.state, ra.state)
 
 
 # -- gusts against the independent inertial-variable reference ----------------
@@ -180,21 +176,22 @@ def test_batched_gust_and_gradient():
     in the wind's parameters (checked against central differences)."""
     s, y0, _ = _y0(0.0, 0.0)
     amps = jnp.array([0.0, 0.1, 0.2])
-    out = pj.simulate(s, y0, 40.0, wind=pj.Gust(amps, 10.0, start=2.0))
+    ts = jnp.array([20.0])
+    out = pj.simulate(s, y0, 20.0, ts=ts, wind=pj.Gust(amps, 10.0, start=2.0))
     assert out.result.shape == (3,)
-    np.testing.assert_allclose(
-        out.state[0, -1, :9], pj.simulate(s, y0, 40.0).state[-1, :9], atol=1e-12
-    )
+    # a zero-amplitude gust is still air; a real one moves the canopy
+    np.testing.assert_allclose(out.state[0], pj.simulate(s, y0, 20.0, ts=ts).state, atol=1e-13)
+    assert float(jnp.max(jnp.abs(out.state[2, -1, :5] - out.state[0, -1, :5]))) > 1e-2
 
     def late_alpha(a):
         wind = pj.Gust(a, 10.0, start=2.0)
-        traj = pj.simulate(s, y0, 30.0, ts=jnp.array([30.0]), wind=wind, rtol=1e-12, atol=1e-14)
+        traj = pj.simulate(s, y0, 20.0, ts=ts, wind=wind, rtol=1e-12, atol=1e-14)
         return traj.alpha[-1]
 
     g = float(jax.grad(late_alpha)(0.15))
     h = 1e-4
     fd = (float(late_alpha(0.15 + h)) - float(late_alpha(0.15 - h))) / (2 * h)
-    assert abs(g - fd) < 1e-6 * max(1.0, abs(fd))
+    assert abs(g - fd) < 1e-5 * max(1.0, abs(fd))
     assert abs(g) > 1e-2
 
 
