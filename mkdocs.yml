@@ -95,6 +95,7 @@ nav:
       - Configuration files: config.md
       - Sweeps, basins and thresholds: sweeps.md
       - Design: design.md
+      - Flight in moving air: wind.md
       - Architecture: architecture.md
   - The paper:
       - Reproduction: reproduction.md
@@ -115,4 +116,5 @@ nav:
       - Coning: reference/coning.md
       - Sweeps, basins and thresholds: reference/studies.md
       - Design: reference/design.md
+      - Wind: reference/wind.md
       - Visualisation: reference/visualisation.md
