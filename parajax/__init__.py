@@ -63,10 +63,15 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._threshold import threshold_value_and_grad as threshold_value_and_grad
     from ._wind import AbstractWind as AbstractWind
     from ._wind import CombinedWind as CombinedWind
+    from ._wind import DrydenTurbulence as DrydenTurbulence
     from ._wind import Gust as Gust
     from ._wind import PowerLawWind as PowerLawWind
     from ._wind import TableWind as TableWind
+    from ._wind import TurbulentFlight as TurbulentFlight
     from ._wind import UniformWind as UniformWind
+    from ._wind import dryden_psd as dryden_psd
+    from ._wind import sample_turbulence as sample_turbulence
+    from ._wind import simulate_turbulence as simulate_turbulence
 
 # public name -> (module, attribute in it); None: the name is the submodule itself
 _LAZY: dict[str, tuple[str, str | None]] = {
@@ -126,6 +131,11 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "PowerLawWind": ("_wind", "PowerLawWind"),
     "TableWind": ("_wind", "TableWind"),
     "UniformWind": ("_wind", "UniformWind"),
+    "DrydenTurbulence": ("_wind", "DrydenTurbulence"),
+    "TurbulentFlight": ("_wind", "TurbulentFlight"),
+    "dryden_psd": ("_wind", "dryden_psd"),
+    "sample_turbulence": ("_wind", "sample_turbulence"),
+    "simulate_turbulence": ("_wind", "simulate_turbulence"),
 }
 
 

@@ -13,11 +13,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ._state import POS, QUAT, P, Q, U, V, W, canopy_kinematics
+from ._state import POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_dcm
 from ._system import System
 from ._wind.models import AbstractWind
 
-__all__ = ["air_terms", "vector_field"]
+__all__ = ["air_terms", "apparent_mass_drive", "vector_field"]
 
 
 def vector_field(
@@ -88,13 +88,7 @@ def vector_field(
     dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1**2 + q3**2)) * v + 2 * (q2 * q3 - q0 * q1) * w
     dz = gx * u + gy * v + gz * w
     if wind is not None:
-        R = jnp.array(
-            [
-                [1 - 2 * (q2**2 + q3**2), 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
-                [2 * (q1 * q2 + q0 * q3), 1 - 2 * (q1**2 + q3**2), 2 * (q2 * q3 - q0 * q1)],
-                [gx, gy, gz],
-            ]
-        )
+        R = quat_to_dcm(quat)
         v_rel_c = jnp.stack([u_c, v_c, w])
         d_vel, d_rate, w_air = air_terms(t, y[POS], R, v_rel_c, system, wind)
         du, dv, dw = du + d_vel[0], dv + d_vel[1], dw + d_vel[2]
@@ -132,9 +126,16 @@ def air_terms(t, pos, R, v_rel_c, system: System, wind: AbstractWind):
     A = push(W_c, jnp.ones_like(x_c[0]))
     Wdot = A + push(R @ v_rel_c, jnp.zeros_like(x_c[0]))
     A_b = R.T @ A
-    m_frac = system.r_ch / (1.0 + system.r_ch)  # m_ch / m
-    # m_ch L_c / I in the model's groups: k r_ch / ((1 + r_ch) i (1 + r_c))
-    mom = system.k * m_frac / (system.i * (1.0 + system.r_c))
+    m_frac, mom = apparent_mass_drive(system)
     d_vel = m_frac * A_b - R.T @ Wdot
     d_rate = jnp.stack([mom * A_b[1], -mom * A_b[0]])
     return d_vel, d_rate, W_c
+
+
+def apparent_mass_drive(system: System):
+    """(m_ch/m, m_ch L_c/I): how the air's acceleration A, applied to the
+    apparent mass at the canopy centroid, enters the velocity and rate
+    equations (docs/wind.md, Eqs. W5-W6), in the groups of Eq. 6:
+    m_ch/m = r_ch/(1 + r_ch) and m_ch L_c/I = k r_ch/((1 + r_ch) i (1 + r_c))."""
+    m_frac = system.r_ch / (1.0 + system.r_ch)
+    return m_frac, system.k * m_frac / (system.i * (1.0 + system.r_c))
