@@ -61,17 +61,17 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._threshold import find_threshold as find_threshold
     from ._threshold import minimal_seed as minimal_seed
     from ._threshold import threshold_value_and_grad as threshold_value_and_grad
-    from ._wind import AbstractWind as AbstractWind
-    from ._wind import CombinedWind as CombinedWind
-    from ._wind import DrydenTurbulence as DrydenTurbulence
-    from ._wind import Gust as Gust
-    from ._wind import PowerLawWind as PowerLawWind
-    from ._wind import TableWind as TableWind
-    from ._wind import TurbulentFlight as TurbulentFlight
-    from ._wind import UniformWind as UniformWind
-    from ._wind import dryden_psd as dryden_psd
-    from ._wind import sample_turbulence as sample_turbulence
-    from ._wind import simulate_turbulence as simulate_turbulence
+    from ._wind.models import AbstractWind as AbstractWind
+    from ._wind.models import CombinedWind as CombinedWind
+    from ._wind.models import Gust as Gust
+    from ._wind.models import PowerLawWind as PowerLawWind
+    from ._wind.models import TableWind as TableWind
+    from ._wind.models import UniformWind as UniformWind
+    from ._wind.turbulence import DrydenTurbulence as DrydenTurbulence
+    from ._wind.turbulence import TurbulentFlight as TurbulentFlight
+    from ._wind.turbulence import dryden_psd as dryden_psd
+    from ._wind.turbulence import sample_turbulence as sample_turbulence
+    from ._wind.turbulence import simulate_turbulence as simulate_turbulence
 
 # public name -> (module, attribute in it); None: the name is the submodule itself
 _LAZY: dict[str, tuple[str, str | None]] = {
@@ -125,17 +125,17 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "find_threshold": ("_threshold", "find_threshold"),
     "minimal_seed": ("_threshold", "minimal_seed"),
     "threshold_value_and_grad": ("_threshold", "threshold_value_and_grad"),
-    "AbstractWind": ("_wind", "AbstractWind"),
-    "CombinedWind": ("_wind", "CombinedWind"),
-    "Gust": ("_wind", "Gust"),
-    "PowerLawWind": ("_wind", "PowerLawWind"),
-    "TableWind": ("_wind", "TableWind"),
-    "UniformWind": ("_wind", "UniformWind"),
-    "DrydenTurbulence": ("_wind", "DrydenTurbulence"),
-    "TurbulentFlight": ("_wind", "TurbulentFlight"),
-    "dryden_psd": ("_wind", "dryden_psd"),
-    "sample_turbulence": ("_wind", "sample_turbulence"),
-    "simulate_turbulence": ("_wind", "simulate_turbulence"),
+    "AbstractWind": ("_wind.models", "AbstractWind"),
+    "CombinedWind": ("_wind.models", "CombinedWind"),
+    "Gust": ("_wind.models", "Gust"),
+    "PowerLawWind": ("_wind.models", "PowerLawWind"),
+    "TableWind": ("_wind.models", "TableWind"),
+    "UniformWind": ("_wind.models", "UniformWind"),
+    "DrydenTurbulence": ("_wind.turbulence", "DrydenTurbulence"),
+    "TurbulentFlight": ("_wind.turbulence", "TurbulentFlight"),
+    "dryden_psd": ("_wind.turbulence", "dryden_psd"),
+    "sample_turbulence": ("_wind.turbulence", "sample_turbulence"),
+    "simulate_turbulence": ("_wind.turbulence", "simulate_turbulence"),
 }
 
 

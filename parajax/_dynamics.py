@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ._state import POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_dcm
 from ._system import System
@@ -21,7 +21,12 @@ __all__ = ["air_terms", "apparent_mass_drive", "vector_field"]
 
 
 def vector_field(
-    t, y: Float[Array, " 12"], system: System, wind: AbstractWind | None = None
+    t,
+    y: Float[Array, " 12"],
+    system: System,
+    wind: AbstractWind | None = None,
+    *,
+    weight: Float[ArrayLike, ""] | None = None,
 ) -> Float[Array, " 12"]:
     """d y / d t* for the five-degree-of-freedom model.
 
@@ -47,6 +52,13 @@ def vector_field(
     rate at which the relative velocity changes because the air seen by the
     canopy changes, and the wind's drift (docs/wind.md, Eqs. W5-W7).
     Without one the equations are exactly those above.
+
+    `weight` is the weight coefficient in units of C_T0: the weight terms
+    (C_T0/(2k) and C_T0 r_ch/(2i(1 + r_c))) are multiplied by it while the
+    aerodynamic C_T keeps C_T0. It is 1 (None) in the paper's units, where
+    V0 is the glide speed at the system's own density; a descent through
+    the atmosphere keeps V0 of its reference density, so there the weight
+    coefficient is rho_ref/rho times C_T0 (docs/wind.md).
     """
     aero = system.aero
     k, i, r_c, r_ch, C_T0 = system.k, system.i, system.r_c, system.r_ch, system.C_T0
@@ -68,8 +80,9 @@ def vector_field(
 
     two_k = 2.0 * k
     two_i = 2.0 * i * (1.0 + r_c)
-    grav = C_T0 / two_k
-    pend = C_T0 * r_ch / two_i
+    C_W = C_T0 if weight is None else C_T0 * weight
+    grav = C_W / two_k
+    pend = C_W * r_ch / two_i
 
     du = -F_x / two_k + grav * gx - q * w
     dv = -F_y / two_k + grav * gy + p * w

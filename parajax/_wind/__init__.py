@@ -1,13 +1,3 @@
-"""Flight in moving air: wind fields and the air-relative model (docs/wind.md)."""
-
-from .models import AbstractWind as AbstractWind
-from .models import CombinedWind as CombinedWind
-from .models import Gust as Gust
-from .models import PowerLawWind as PowerLawWind
-from .models import TableWind as TableWind
-from .models import UniformWind as UniformWind
-from .turbulence import DrydenTurbulence as DrydenTurbulence
-from .turbulence import TurbulentFlight as TurbulentFlight
-from .turbulence import dryden_psd as dryden_psd
-from .turbulence import sample_turbulence as sample_turbulence
-from .turbulence import simulate_turbulence as simulate_turbulence
+"""Flight in moving air: wind fields (`models`) and turbulence (`turbulence`);
+the physics is in docs/wind.md. No imports here, so that the dynamics can
+import the wind models without loading the solvers built on the dynamics."""
