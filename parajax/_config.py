@@ -21,10 +21,8 @@ itself to find the line of each key.
 
 from __future__ import annotations
 
-import difflib
 import math
 import os
-import re
 
 import tomllib
 
@@ -38,7 +36,16 @@ from ._files import (
     read_input_text,
 )
 from ._system import System, apparent_mass
-from ._toml import Interval, KeyLines, NotANumber, TomlKeyError, finite_number
+from ._toml import (
+    Interval,
+    KeyLines,
+    NotANumber,
+    TomlKeyError,
+    finite_number,
+    show_value,
+    suggest,
+    syntax_error,
+)
 
 #: Largest aero table (CSV) a config may name, checked before it is read.
 MAX_TABLE_BYTES = 16 * 1024 * 1024
@@ -153,20 +160,21 @@ class _Doc:
         spec = SCHEMA[table][key]
         if spec is str:
             if not isinstance(value, str):
-                raise self.error(full, f"expected a string, got {_tname(value)} {value!r}")
+                raise self.error(
+                    full, f"expected a string, got {_tname(value)} {show_value(value)}"
+                )
             return value
         try:
             value = finite_number(value)
         except NotANumber as exc:
             if exc.reason == "type":
                 raise self.error(
-                    full, f"expected a number, got {_tname(value)} {_show(value)}"
+                    full, f"expected a number, got {_tname(value)} {show_value(value)}"
                 ) from None
             if exc.reason == "overflow":
                 raise self.error(
                     full,
-                    f"must be in {spec.interval()}{spec.unit}, got an integer of "
-                    f"{len(str(abs(value)))} digits",
+                    f"must be in {spec.interval()}{spec.unit}, got {show_value(value)}",
                 ) from None
             value = float(value)  # inf or nan: refused by the range check below
         if not spec.ok(value):
@@ -188,11 +196,6 @@ def _tname(v) -> str:
     return type(v).__name__
 
 
-def _show(v) -> str:
-    s = repr(v) if isinstance(v, str) else str(v).lower() if isinstance(v, bool) else repr(v)
-    return s if len(s) <= 40 else s[:37] + "..."
-
-
 def _check_unknown(doc: _Doc) -> None:
     """Reject unknown tables and keys, suggesting the nearest valid name."""
     tables = [t for t in SCHEMA if t]
@@ -204,21 +207,10 @@ def _check_unknown(doc: _Doc) -> None:
                 raise doc.error(key, f"expected a table [{key}], got {_tname(value)}")
             for sub in value:
                 if sub not in SCHEMA[key]:
-                    raise doc.error(
-                        f"{key}.{sub}", "unknown key" + _suggest(sub, list(SCHEMA[key]))
-                    )
+                    raise doc.error(f"{key}.{sub}", "unknown key" + suggest(sub, list(SCHEMA[key])))
             continue
         kind = "table" if isinstance(value, dict) else "key"
-        raise doc.error(key, f"unknown {kind}" + _suggest(key, tables + list(SCHEMA[""])))
-
-
-def _suggest(word: str, choices: list[str]) -> str:
-    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
-    if not near:
-        near = [c for c in choices if c.lower() == word.lower()]
-    if near:
-        return f"; did you mean '{near[0]}'?"
-    return f"; allowed: {', '.join(choices)}"
+        raise doc.error(key, f"unknown {kind}" + suggest(key, tables + list(SCHEMA[""])))
 
 
 # ---------------------------------------------------------------------------
@@ -236,27 +228,7 @@ def _read(path: str | os.PathLike) -> tuple[str, str, dict]:
     except InputFileError as exc:
         raise ConfigError(exc.path, exc.line, None, exc.message) from None
     except tomllib.TOMLDecodeError as exc:
-        msg = str(exc)
-        m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
-        if m:
-            line = int(m.group(1))
-            msg = msg[: m.start()].strip() + f" (column {m.group(2)})"
-        else:
-            m2 = re.search(r"\(at end of document\)", msg)
-            line = text.count("\n") + 1
-            if m2:
-                msg = msg[: m2.start()].strip() + " (at end of document)"
-        key = None
-        lines = text.splitlines()
-        if 1 <= line <= len(lines):
-            parts, rest = KeyLines.parse_key(lines[line - 1], 0)
-            if parts and rest < len(lines[line - 1]) and lines[line - 1][rest] == "=":
-                # The lines before the error parsed, so the scanner can say
-                # which table the offending key belongs to.
-                table = KeyLines("\n".join(lines[: line - 1])).table
-                key = ".".join(table + tuple(parts))
-        msg = msg[:1].lower() + msg[1:]
-        raise ConfigError(path, line, key, f"TOML syntax error: {msg}") from None
+        raise ConfigError(path, *syntax_error(path, text, exc)) from None
     return path, text, data
 
 
@@ -393,7 +365,7 @@ def _load_aero(doc: _Doc):
         if name not in presets.PRESETS:
             raise doc.error(
                 "aero.preset",
-                f"unknown preset {name!r}" + _suggest(name, sorted(presets.PRESETS)),
+                f"unknown preset {name!r}" + suggest(name, sorted(presets.PRESETS)),
             )
         aero = presets.get(name).aero
         if alpha_max is not None:

@@ -2,12 +2,15 @@
 
 `KeyLines` finds the line of a table or key in the text, `Interval` is the
 allowed range of a numeric key, `finite_number` the common number check,
-and `TomlKeyError` the one-line ``FILE:LINE: key 'x': message`` error.
-The bounded reads and the parse itself are in `parajax._files`.
+`show_value` the one display of a user value in a message, `TomlKeyError`
+the one-line ``FILE:LINE: key 'x': message`` error and `syntax_error` that
+error for a file TOML refuses. The bounded reads and the parse itself are in
+`parajax._files`.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import dataclass
@@ -16,26 +19,109 @@ import tomllib
 
 from ._files import one_line
 
-__all__ = ["KeyLines", "Interval", "TomlKeyError", "key_message", "finite_number", "NotANumber"]
+__all__ = [
+    "KeyLines",
+    "Interval",
+    "TomlKeyError",
+    "key_message",
+    "syntax_error",
+    "show_value",
+    "suggest",
+    "finite_number",
+    "NotANumber",
+]
 
 
-def key_message(path: str, line: int, key: str | None, message: str) -> str:
+def show_value(v, limit: int = 40) -> str:
+    """A user value as a message shows it: its repr (booleans spelt as in TOML),
+    cut to `limit` characters; an integer too long to print usefully is
+    described by its number of digits."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int) and abs(v) >= 10**20:
+        # str() of an integer of over 4300 digits raises; say so without it
+        digits = len(str(abs(v))) if abs(v) < 10**4000 else "over 4000"
+        return f"an integer of {digits} digits"
+    try:
+        s = repr(v)
+    except (RecursionError, ValueError):  # a deeply nested value, a huge int inside it
+        s = f"a {type(v).__name__}"
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def suggest(word: str, choices: list[str]) -> str:
+    """``; did you mean 'x'?`` with the nearest of `choices`, else ``; allowed: ...``."""
+    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
+    if not near:
+        near = [c for c in choices if c.lower() == word.lower()]
+    if near:
+        return f"; did you mean '{near[0]}'?"
+    return f"; allowed: {', '.join(choices)}"
+
+
+def key_message(path: str | None, line: int, key: str | None, message: str) -> str:
     """``FILE:LINE: key 'x': message`` on one line; ``FILE: ...`` when `line` is 0
-    (an error of the whole file), without ``key 'x': `` when `key` is None."""
-    where = f"{path}:{line}: " if line > 0 else f"{path}: "
+    (an error of the whole file), no ``FILE...: `` when `path` is None (a value
+    that came from no file), and no ``key 'x': `` when `key` is None."""
+    where = "" if path is None else f"{path}:{line}: " if line > 0 else f"{path}: "
     # a quoted key or a path may hold a newline: keep the message one line
     return one_line(where + (f"key '{key}': " if key else "") + message)
 
 
 class TomlKeyError(ValueError):
-    """A bad key of a TOML input file; ``str(err)`` is `key_message`'s line."""
+    """A bad key of a TOML input file; ``str(err)`` is `key_message`'s line.
 
-    def __init__(self, path: str, line: int, key: str | None, message: str):
+    Validation that works on the parsed data raises it with ``path=None``
+    (``key 'x': message``); the file loader then places it with `at`.
+    `line_key` is the key whose line the error points at when that is not
+    `key` itself (a missing key points at its table).
+    """
+
+    def __init__(
+        self,
+        path: str | None,
+        line: int,
+        key: str | None,
+        message: str,
+        line_key: str | None = None,
+    ):
         self.path = path
         self.line = line
         self.key = key
         self.message = message
+        self.line_key = line_key
         super().__init__(key_message(path, line, key, message))
+
+    def at(self, path: str, keys: KeyLines) -> TomlKeyError:
+        """This error placed in the file `path`, at the line `keys` gives its key
+        (or `line_key`): the line of the key, else of its nearest table."""
+        target = self.line_key if self.line_key is not None else self.key
+        line = keys.line_of(tuple(target.split("."))) if target else 1
+        return type(self)(path, line, self.key, self.message, self.line_key)
+
+
+def syntax_error(path: str, text: str, exc: Exception) -> tuple[int, str | None, str]:
+    """(line, key, message) of a file that TOML refuses: the line TOML names, the
+    key being defined on it (if any) and TOML's own message, without Python's
+    position wording."""
+    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+    if m:
+        line = int(m.group(1))
+        msg = msg[: m.start()].strip() + f" (column {m.group(2)})"
+    else:  # "(at end of document)"
+        line = text.count("\n") + 1
+    key = None
+    lines = text.splitlines()
+    if 1 <= line <= len(lines):
+        parts, rest = KeyLines.parse_key(lines[line - 1], 0)
+        if parts and rest < len(lines[line - 1]) and lines[line - 1][rest] == "=":
+            # The lines before the error parsed, so the scanner can say
+            # which table the offending key belongs to.
+            table = KeyLines("\n".join(lines[: line - 1])).table
+            key = ".".join(table + tuple(parts))
+    msg = msg[:1].lower() + msg[1:]
+    return line, key, f"TOML syntax error: {msg}"
 
 
 class NotANumber(ValueError):

@@ -263,7 +263,7 @@ def test_huge_inputs_refused_fast_and_small(tmp_path, kind):
     if kind == "cases":
         spec_path = tmp_path / "big.toml"
         spec_path.write_text("[grid.pitch_deg]\nstart = 0.0\nstop = 1.0\nnum = 1000000000000\n")
-        match = "num"
+        match = f"{spec_path}:4: key 'grid.pitch_deg.num': must be <= 100000000"
     elif kind == "devzero":
         spec_path = "/dev/zero"
         match = "not a regular file"
@@ -297,11 +297,11 @@ def test_huge_inputs_refused_fast_and_small(tmp_path, kind):
             },
             "the limit is 100000000 cases",
         ),
-        ({"seed": 10**400}, "seed is out of range"),
+        ({"seed": 10**400}, "key 'seed': out of range"),
         ({"grid": {"pitch_deg": {"values": [10**400]}}}, "out of range"),
         (
             {"chunk_size": 1e30, "grid": {"pitch_deg": {"start": 0, "stop": 1, "num": 10**6}}},
-            "chunk_size must be <=",
+            "key 'chunk_size': must be <=",
         ),
         (
             {
@@ -370,21 +370,24 @@ def test_old_store_format_is_named(finished, tmp_path):
 @pytest.mark.parametrize(
     "text, match",
     [
-        ("seed = " + "9" * 400 + "\n", "seed is out of range"),
-        ("[grid.pitch_deg]\nvalues = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+        ("seed = " + "9" * 400 + "\n", "{path}:1: key 'seed': out of range"),
+        (
+            "[grid.pitch_deg]\nvalues = " + "[" * 5000 + "]" * 5000 + "\n",
+            "{path}: sweep spec: values nested too deeply",
+        ),
         (
             "chunk_size = 1e30\n[grid.pitch_deg]\nstart = 0.0\nstop = 1.0\nnum = 1000000\n",
-            "chunk_size",
+            "{path}:1: key 'chunk_size': must be <= 65536",
         ),
-        ("chunk_size = = 3\n", "not valid TOML"),
-        ("seed = " + "7" * 5000 + "\n", "a value cannot be read"),
+        ("\nchunk_size = = 3\n", "{path}:2: key 'chunk_size': TOML syntax error: invalid value"),
+        ("seed = " + "7" * 5000 + "\n", "{path}: sweep spec: a value cannot be read"),
     ],
 )
 def test_bad_spec_text_is_one_line(tmp_path, text, match):
     path = tmp_path / "s.toml"
     path.write_text(text)
     code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr")
-    assert_one_line_error(code, err, match)
+    assert_one_line_error(code, err, match.format(path=path))
     assert not (tmp_path / "x.zarr").exists()
 
 

@@ -93,30 +93,47 @@ def assert_same(a, b):
 
 
 @pytest.mark.parametrize(
-    "bad, match",
+    "bad, key, match",
     [
-        ({"grid": {"k": {"values": [-1.0, 1.0]}}}, "k must be"),
-        ({"grid": {"bogus": {"values": [1.0]}}}, "not a parameter"),
-        ({"grid": {"pitch_deg": {"start": 0, "stop": 1}}}, "start, stop, num"),
+        ({"grid": {"k": {"values": [1.0, -1.0]}}}, "grid.k", "k must be"),
+        ({"grid": {"bogus": {"values": [1.0]}}}, "grid.bogus", "not a parameter"),
+        (
+            {"grid": {"pitch_deg": {"start": 0, "stop": 1}}},
+            "grid.pitch_deg.num",
+            "missing required key",
+        ),
         (
             {"random": {"C_Na": {"dist": "gamma", "low": 0, "high": 1}}, "samples": 3},
-            "dist must be",
+            "random.C_Na.dist",
+            "must be one of choice, loguniform, normal, uniform, got 'gamma'",
         ),
         (
             {"random": {"C_Na": {"dist": "uniform", "low": 1, "high": 0}}, "samples": 3},
+            "random.C_Na.high",
             "low < high",
         ),
-        ({"random": {"C_Na": {"dist": "uniform", "low": 0.3, "high": 0.8}}}, "samples"),
-        ({"run": {"t1": -5}}, "run.t1"),
-        ({"system": {"froude": 2.0}}, "system.froude"),
-        ({"chunk_size": 0}, "chunk_size"),
-        ({"whatever": 1}, "unknown top-level"),
-        ({"system": {"C_Na": 0.5}, "grid": {"C_Na": {"values": [0.4]}}}, "both fixed and swept"),
+        (
+            {"random": {"C_Na": {"dist": "uniform", "low": 0.3, "high": 0.8}}},
+            "samples",
+            "needs samples",
+        ),
+        ({"run": {"t1": -5}}, "run.t1", "must be > 0, got -5"),
+        ({"system": {"froude": 2.0}}, "system.froude", "not a parameter of the 'preset'"),
+        ({"chunk_size": 0}, "chunk_size", "must be > 0, got 0"),
+        ({"whatever": 1}, "whatever", "unknown key; allowed: name, seed"),
+        ({"sed": 1}, "sed", "unknown key; did you mean 'seed'?"),
+        (
+            {"system": {"C_Na": 0.5}, "grid": {"C_Na": {"values": [0.4]}}},
+            "grid.C_Na",
+            "both fixed and swept",
+        ),
     ],
 )
-def test_bad_specs_are_refused(bad, match):
-    with pytest.raises(ValueError, match=match):
+def test_bad_specs_are_refused(bad, key, match):
+    with pytest.raises(ValueError, match=match) as info:
         SweepSpec(bad)
+    # a spec given as a dict has no file: the message starts with the key
+    assert str(info.value).startswith(f"key '{key}': ")
 
 
 def test_case_numbering_and_random_draws_depend_on_case_only():

@@ -92,6 +92,7 @@ from ._spec import (
     MAX_T1_FACTOR,
     OUTPUTS,
     SweepSpec,
+    SweepSpecError,
     load_spec,
 )
 from ._store import FILL, STORE_FORMAT, open_sweep
@@ -102,6 +103,7 @@ __all__ = [
     "load_spec",
     "open_sweep",
     "SweepSpec",
+    "SweepSpecError",
     "SweepError",
     "STORE_FORMAT",
     "FILL",

@@ -12,11 +12,20 @@ from typing import Any
 
 import numpy as np
 
-from .._toml import NotANumber, finite_number
+from .._toml import (
+    KeyLines,
+    NotANumber,
+    TomlKeyError,
+    finite_number,
+    show_value,
+    suggest,
+    syntax_error,
+)
 from ._cases import build_case_inputs
 
 __all__ = [
     "SweepSpec",
+    "SweepSpecError",
     "load_spec",
     "spec_from_json",
     "save_times",
@@ -39,20 +48,11 @@ MAX_STORE_BYTES = 2**40
 #: run.max_t1 at most this many times run.t1 (each doubling of the horizon is one more solve)
 MAX_T1_FACTOR = 2**10
 
+#: keys the practical and physical constructors share (apparent mass and aero)
+_SHARED_KEYS = ("C_T0", "B_m", "B_i", "porosity", "alpha0_deg", "C_Na", "C_Ta")
 SYSTEM_KEYS = {
     "preset": ("k", "i", "r_c", "r_ch", "C_T0", "alpha0_deg", "C_Na", "C_Ta"),
-    "practical": (
-        "froude",
-        "slenderness",
-        "mass_ratio",
-        "C_T0",
-        "B_m",
-        "B_i",
-        "porosity",
-        "alpha0_deg",
-        "C_Na",
-        "C_Ta",
-    ),
+    "practical": ("froude", "slenderness", "mass_ratio", *_SHARED_KEYS),
     "physical": (
         "canopy_mass",
         "payload_mass",
@@ -61,13 +61,7 @@ SYSTEM_KEYS = {
         "density",
         "g",
         "V0",
-        "C_T0",
-        "B_m",
-        "B_i",
-        "porosity",
-        "alpha0_deg",
-        "C_Na",
-        "C_Ta",
+        *_SHARED_KEYS,
     ),
 }
 DISTURBANCE_KEYS = ("pitch_deg", "lateral_deg", "psi_deg", "p", "q")
@@ -112,12 +106,14 @@ OUTPUTS = {
 RUN_OPTIONAL = ("max_t1",)
 
 
-def _short(x) -> str:
-    """repr of a user value, cut short (a 400-digit integer stays one short line)."""
-    if isinstance(x, int) and not isinstance(x, bool) and abs(x) >= 10**20:
-        return f"an integer of {len(str(abs(x))) if abs(x) < 10**4000 else 'over 4000'} digits"
-    r = repr(x)
-    return r if len(r) <= 60 else r[:57] + "..."
+class SweepSpecError(TomlKeyError):
+    """A bad sweep spec. ``str(err)`` is one line: ``FILE:LINE: key 'x': message``
+    for a spec file, ``key 'x': message`` for a spec given as a dict."""
+
+
+def _err(key: str | None, message: str, line_key: str | None = None) -> SweepSpecError:
+    """An error of the spec's key `key`, not yet placed in a file (`load_spec` does)."""
+    return SweepSpecError(None, 0, key, message, line_key)
 
 
 def _num(where: str, x, *, integer: bool = False, positive: bool = False):
@@ -125,20 +121,41 @@ def _num(where: str, x, *, integer: bool = False, positive: bool = False):
         finite = finite_number(x)
     except NotANumber as exc:
         if exc.reason == "type":
-            raise ValueError(f"{where} must be a number, got {_short(x)}") from None
+            raise _err(where, f"expected a number, got {show_value(x)}") from None
         if exc.reason == "overflow":
-            raise ValueError(f"{where} is out of range, got {_short(x)}") from None
+            raise _err(where, f"out of range, got {show_value(x)}") from None
         finite = None
     if isinstance(x, int) and abs(x) > 2**63:
-        raise ValueError(f"{where} is out of range, got {_short(x)}")
+        raise _err(where, f"out of range, got {show_value(x)}")
     if integer and (not float(x).is_integer()):
-        raise ValueError(f"{where} must be an integer, got {_short(x)}")
+        raise _err(where, f"must be an integer, got {show_value(x)}")
     if finite is None:
-        raise ValueError(f"{where} must be finite, got {_short(x)}")
+        raise _err(where, f"must be finite, got {show_value(x)}")
     x = int(x) if integer else finite
     if positive and x <= 0:
-        raise ValueError(f"{where} must be > 0, got {_short(x)}")
+        raise _err(where, f"must be > 0, got {show_value(x)}")
     return x
+
+
+def _table(where: str, value) -> dict:
+    if not isinstance(value, Mapping):
+        raise _err(where, f"expected a table, got {show_value(value)}")
+    return dict(value)
+
+
+def _check_keys(where: str, table: Mapping, allowed, required=(), what: str = "") -> None:
+    """Refuse a key of `table` (at `where`) outside `allowed`, with the nearest
+    valid name, and a missing one of `required` (pointing at the table)."""
+    for key in table:
+        if key not in allowed:
+            raise _err(f"{where}.{key}", "unknown key" + suggest(str(key), list(allowed)))
+    for key in required:
+        if key not in table:
+            raise _err(f"{where}.{key}", "missing required key" + what)
+
+
+_TOP_KEYS = ("name", "seed", "chunk_size", "samples", "system", "disturbance", "run", "grid")
+_TOP_KEYS += ("random",)
 
 
 class SweepSpec:
@@ -150,210 +167,216 @@ class SweepSpec:
         grid_axes: names of the grid axes, in order; `grid_values` their values.
         random_vars: names of the random variables, in order.
         n_cases, n_chunks, chunk_size, seed, samples.
+
+    Raises `SweepSpecError` (a ValueError) naming the bad key.
     """
 
     def __init__(self, spec: Mapping[str, Any]):
         if not isinstance(spec, Mapping):
-            raise ValueError(f"a sweep spec must be a table/dict, got {type(spec).__name__}")
+            raise _err(None, f"a sweep spec must be a table/dict, got {type(spec).__name__}")
         spec = copy.deepcopy(dict(spec))
-        allowed = {
-            "seed",
-            "chunk_size",
-            "samples",
-            "system",
-            "disturbance",
-            "run",
-            "grid",
-            "random",
-            "name",
-        }
-        unknown = sorted(set(spec) - allowed)
-        if unknown:
-            raise ValueError(f"unknown top-level spec key(s) {unknown}; allowed: {sorted(allowed)}")
+        for key in spec:
+            if key not in _TOP_KEYS:
+                raise _err(key, "unknown key" + suggest(str(key), list(_TOP_KEYS)))
         seed = _num("seed", spec.get("seed", 0), integer=True)
         if not 0 <= seed < 2**32:
-            raise ValueError(f"seed must be in [0, 2**32), got {seed}")
+            raise _err("seed", f"must be in [0, 2**32), got {seed}")
         chunk_size = _num("chunk_size", spec.get("chunk_size", 256), integer=True, positive=True)
         samples = _num("samples", spec.get("samples", 1), integer=True, positive=True)
         if samples > MAX_CASES:
-            raise ValueError(f"samples must be <= {MAX_CASES} (the case limit), got {samples}")
+            raise _err("samples", f"must be <= {MAX_CASES} (the case limit), got {samples}")
 
         for key in ("system", "disturbance", "run", "grid", "random"):
-            if not isinstance(spec.get(key, {}), Mapping):
-                raise ValueError(f"{key} must be a table, got {_short(spec[key])}")
+            _table(key, spec.get(key, {}))
         if not isinstance(spec.get("name", ""), str):
-            raise ValueError(f"name must be a string, got {_short(spec['name'])}")
+            raise _err("name", f"expected a string, got {show_value(spec['name'])}")
         system = dict(spec.get("system", {}))
         constructor = system.pop("constructor", "preset")
         if not isinstance(constructor, str) or constructor not in SYSTEM_KEYS:
-            raise ValueError(
-                f"system.constructor must be one of {sorted(SYSTEM_KEYS)}, "
-                f"got {_short(constructor)}"
+            raise _err(
+                "system.constructor",
+                f"must be one of {', '.join(sorted(SYSTEM_KEYS))}, got {show_value(constructor)}",
             )
         preset = system.pop("preset", "white-wolf")
         from .. import presets
 
         if not isinstance(preset, str) or preset not in presets.PRESETS:
-            raise ValueError(
-                f"system.preset: unknown preset {_short(preset)}; "
-                f"choose one of {sorted(presets.PRESETS)}"
+            raise _err(
+                "system.preset",
+                f"unknown preset {show_value(preset)}; "
+                f"choose one of {', '.join(sorted(presets.PRESETS))}",
             )
         sys_keys = SYSTEM_KEYS[constructor]
         for key, val in system.items():
             if key not in sys_keys:
-                raise ValueError(
-                    f"system.{key}: not a parameter of the {constructor!r} constructor; "
-                    f"allowed: {', '.join(sys_keys)}"
+                raise _err(
+                    f"system.{key}",
+                    f"not a parameter of the {constructor!r} constructor"
+                    + suggest(str(key), list(sys_keys)),
                 )
             system[key] = _num(f"system.{key}", val)
         disturbance = dict(spec.get("disturbance", {}))
+        _check_keys("disturbance", disturbance, DISTURBANCE_KEYS)
         for key, val in disturbance.items():
-            if key not in DISTURBANCE_KEYS:
-                raise ValueError(
-                    f"disturbance.{key}: unknown; allowed: {', '.join(DISTURBANCE_KEYS)}"
-                )
             disturbance[key] = _num(f"disturbance.{key}", val)
 
         run = dict(RUN_DEFAULTS)
-        for key, val in dict(spec.get("run", {})).items():
-            if key not in RUN_DEFAULTS and key not in RUN_OPTIONAL:
-                allowed = ", ".join([*RUN_DEFAULTS, *RUN_OPTIONAL])
-                raise ValueError(f"run.{key}: unknown; allowed: {allowed}")
+        given_run = dict(spec.get("run", {}))
+        _check_keys("run", given_run, [*RUN_DEFAULTS, *RUN_OPTIONAL])
+        for key, val in given_run.items():
             if key == "history":
                 if not isinstance(val, bool):
-                    raise ValueError(f"run.history must be true or false, got {val!r}")
+                    raise _err("run.history", f"must be true or false, got {show_value(val)}")
                 run[key] = val
             elif key in ("n_late", "n_history", "max_steps"):
                 run[key] = _num(f"run.{key}", val, integer=True, positive=True)
             else:
                 run[key] = _num(f"run.{key}", val, positive=True)
         if not 0 < run["late_fraction"] <= 1:
-            raise ValueError(f"run.late_fraction must be in (0, 1], got {run['late_fraction']}")
-        if not (run["rtol"] < 1 and run["atol"] < 1):
-            raise ValueError("run.rtol and run.atol must be in (0, 1)")
-        if run["n_late"] < 2 or run["n_history"] < 2:
-            raise ValueError("run.n_late and run.n_history must be >= 2")
+            raise _err("run.late_fraction", f"must be in (0, 1], got {run['late_fraction']:g}")
+        for key in ("rtol", "atol"):
+            if not run[key] < 1:
+                raise _err(f"run.{key}", f"must be in (0, 1), got {run[key]:g}")
+        for key in ("n_late", "n_history"):
+            if run[key] < 2:
+                raise _err(f"run.{key}", f"must be >= 2, got {run[key]}")
         if "max_t1" in run:
             if not run["max_t1"] >= run["t1"]:
-                raise ValueError(
-                    f"run.max_t1 must be >= run.t1 = {run['t1']:g}, got {run['max_t1']:g}"
+                raise _err(
+                    "run.max_t1", f"must be >= run.t1 = {run['t1']:g}, got {run['max_t1']:g}"
                 )
             if run["max_t1"] > MAX_T1_FACTOR * run["t1"]:
-                raise ValueError(
-                    f"run.max_t1 must be <= {MAX_T1_FACTOR} x run.t1 = "
-                    f"{MAX_T1_FACTOR * run['t1']:g}, got {run['max_t1']:g}"
+                raise _err(
+                    "run.max_t1",
+                    f"must be <= {MAX_T1_FACTOR} x run.t1 = {MAX_T1_FACTOR * run['t1']:g}, "
+                    f"got {run['max_t1']:g}",
                 )
             if run["history"]:
-                raise ValueError(
-                    "run.max_t1 cannot be combined with run.history = true "
-                    "(the history would cover [0, t1] only); drop one of them"
+                raise _err(
+                    "run.max_t1",
+                    "cannot be combined with run.history = true "
+                    "(the history would cover [0, t1] only); drop one of them",
                 )
             if run["n_late"] < 4:
-                raise ValueError(f"run.n_late must be >= 4 with run.max_t1, got {run['n_late']}")
+                raise _err("run.n_late", f"must be >= 4 with run.max_t1, got {run['n_late']}")
 
         names_ok = set(sys_keys) | set(DISTURBANCE_KEYS)
         grid = {}
         for name, ax in dict(spec.get("grid", {})).items():
-            self._check_name(f"grid.{name}", name, names_ok, constructor)
-            if not isinstance(ax, Mapping):
-                raise ValueError(f"grid.{name} must be a table with start/stop/num or values")
-            ax = dict(ax)
+            where = f"grid.{name}"
+            self._check_name(where, name, names_ok, constructor)
+            ax = _table(where, ax)
             if "values" in ax:
                 if set(ax) != {"values"}:
-                    raise ValueError(f"grid.{name}: give either values or start/stop/num")
+                    raise _err(where, "give either values or start/stop/num, not both")
                 vals = ax["values"]
                 if not isinstance(vals, list) or not vals:
-                    raise ValueError(f"grid.{name}.values must be a non-empty list")
+                    raise _err(
+                        f"{where}.values", f"expected a non-empty list, got {show_value(vals)}"
+                    )
                 if len(vals) > MAX_CASES:
-                    raise ValueError(
-                        f"grid.{name}.values has {len(vals)} values; at most {MAX_CASES}"
-                    )
-                grid[name] = {"values": [_num(f"grid.{name}.values", v) for v in vals]}
+                    raise _err(f"{where}.values", f"has {len(vals)} values; at most {MAX_CASES}")
+                grid[name] = {"values": [_num(f"{where}.values", v) for v in vals]}
             else:
-                if set(ax) != {"start", "stop", "num"}:
-                    raise ValueError(
-                        f"grid.{name} needs keys start, stop, num (or values), got {sorted(ax)}"
-                    )
+                _check_keys(
+                    where,
+                    ax,
+                    ("start", "stop", "num", "values"),
+                    ("start", "stop", "num"),
+                    " (a grid axis gives start, stop, num, or values)",
+                )
                 grid[name] = {
-                    "start": _num(f"grid.{name}.start", ax["start"]),
-                    "stop": _num(f"grid.{name}.stop", ax["stop"]),
-                    "num": _num(f"grid.{name}.num", ax["num"], integer=True, positive=True),
+                    "start": _num(f"{where}.start", ax["start"]),
+                    "stop": _num(f"{where}.stop", ax["stop"]),
+                    "num": _num(f"{where}.num", ax["num"], integer=True, positive=True),
                 }
                 if grid[name]["num"] > MAX_CASES:
-                    raise ValueError(
-                        f"grid.{name}.num must be <= {MAX_CASES} (the case limit), "
-                        f"got {grid[name]['num']}"
+                    raise _err(
+                        f"{where}.num",
+                        f"must be <= {MAX_CASES} (the case limit), got {grid[name]['num']}",
                     )
         rand = {}
         for name, d in dict(spec.get("random", {})).items():
-            self._check_name(f"random.{name}", name, names_ok, constructor)
+            where = f"random.{name}"
+            self._check_name(where, name, names_ok, constructor)
             if name in grid:
-                raise ValueError(f"random.{name}: {name} is already a grid axis")
-            if not isinstance(d, Mapping) or "dist" not in d:
-                raise ValueError(f"random.{name} must be a table with a dist key")
-            d = dict(d)
+                raise _err(where, f"{name} is already a grid axis")
+            d = _table(where, d)
+            if "dist" not in d:
+                raise _err(
+                    f"{where}.dist", f"missing required key (one of {', '.join(sorted(DISTS))})"
+                )
             dist = d.pop("dist")
             if not isinstance(dist, str) or dist not in DISTS:
-                raise ValueError(
-                    f"random.{name}.dist must be one of {sorted(DISTS)}, got {_short(dist)}"
+                raise _err(
+                    f"{where}.dist",
+                    f"must be one of {', '.join(sorted(DISTS))}, got {show_value(dist)}",
                 )
-            need = set(DISTS[dist])
-            opt = {"low", "high"} if dist == "normal" else set()
-            if not need <= set(d) or not set(d) <= need | opt:
-                raise ValueError(
-                    f"random.{name} ({dist}) needs {sorted(need)}"
-                    + (f" (optional {sorted(opt)})" if opt else "")
-                    + f", got {sorted(d)}"
-                )
+            need = DISTS[dist]
+            opt = ("low", "high") if dist == "normal" else ()
+            _check_keys(where, d, ("dist", *need, *opt), need, f" (a {dist} distribution)")
             out = {"dist": dist}
             if dist == "choice":
                 if not isinstance(d["values"], list) or not d["values"]:
-                    raise ValueError(f"random.{name}.values must be a non-empty list")
-                out["values"] = [_num(f"random.{name}.values", v) for v in d["values"]]
+                    raise _err(
+                        f"{where}.values",
+                        f"expected a non-empty list, got {show_value(d['values'])}",
+                    )
+                out["values"] = [_num(f"{where}.values", v) for v in d["values"]]
             else:
                 for key in sorted(d):
-                    out[key] = _num(f"random.{name}.{key}", d[key])
-            if dist in ("uniform", "loguniform") and not out["low"] < out["high"]:
-                raise ValueError(f"random.{name}: need low < high, got {out['low']}, {out['high']}")
+                    out[key] = _num(f"{where}.{key}", d[key])
+            bounded = "low" in out and "high" in out
+            if bounded and not out["low"] < out["high"]:
+                raise _err(
+                    f"{where}.high",
+                    f"need low < high, got low = {out['low']:g}, high = {out['high']:g}",
+                )
             if dist == "loguniform" and out["low"] <= 0:
-                raise ValueError(f"random.{name}: loguniform needs low > 0")
-            if dist == "normal":
-                if out["std"] <= 0:
-                    raise ValueError(f"random.{name}.std must be > 0")
-                if "low" in out and "high" in out and not out["low"] < out["high"]:
-                    raise ValueError(f"random.{name}: need low < high")
+                raise _err(f"{where}.low", f"loguniform needs low > 0, got {out['low']:g}")
+            if dist == "normal" and out["std"] <= 0:
+                raise _err(f"{where}.std", f"must be > 0, got {out['std']:g}")
             rand[name] = out
         for name in list(grid) + list(rand):
             if name in system or name in disturbance:
-                raise ValueError(f"{name} is both fixed and swept; give it in one place only")
+                where = f"grid.{name}" if name in grid else f"random.{name}"
+                raise _err(where, f"{name} is both fixed and swept; give it in one place only")
 
         if rand and "samples" not in spec and not grid:
-            raise ValueError("a random sweep needs samples = N (the number of draws)")
+            raise _err(
+                "samples",
+                "missing required key: a random sweep needs samples = N (the number of draws)",
+                line_key="random",
+            )
         # Sizes from the spec alone, before any array is made.
         counts = [len(a["values"]) if "values" in a else a["num"] for a in grid.values()]
         n_cases = math.prod(counts) * samples
         if n_cases > MAX_CASES:
             shape = " x ".join(map(str, counts + [samples]))
-            raise ValueError(
+            raise _err(
+                None,
                 f"the sweep has {n_cases} cases (grid x samples = {shape}); "
-                f"the limit is {MAX_CASES} cases"
+                f"the limit is {MAX_CASES} cases",
+                line_key="grid" if grid else "samples",
             )
         # a chunk larger than the sweep would only solve padding
         chunk_size = min(chunk_size, n_cases)
         if chunk_size > MAX_CHUNK_SIZE:
-            raise ValueError(f"chunk_size must be <= {MAX_CHUNK_SIZE}, got {chunk_size}")
+            raise _err("chunk_size", f"must be <= {MAX_CHUNK_SIZE}, got {chunk_size}")
         n_saved = run["n_history"] if run["history"] else run["n_late"]
         if chunk_size * n_saved * 12 > MAX_CHUNK_FLOATS:
             key = "run.n_history" if run["history"] else "run.n_late"
-            raise ValueError(
+            raise _err(
+                key,
                 f"chunk_size x {key} = {chunk_size} x {n_saved} saved states per chunk is over "
-                f"the limit of {MAX_CHUNK_FLOATS // 12} (1 GiB); lower chunk_size or {key}"
+                f"the limit of {MAX_CHUNK_FLOATS // 12} (1 GiB); lower chunk_size or {key}",
             )
         if run["history"] and n_cases * run["n_history"] * 12 * 8 > MAX_STORE_BYTES:
-            raise ValueError(
+            raise _err(
+                "run.n_history",
                 f"the time histories of {n_cases} cases x run.n_history = {run['n_history']} "
                 f"would take {n_cases * run['n_history'] * 96 / 2**40:.1f} TiB; "
-                "the limit is 1 TiB"
+                "the limit is 1 TiB",
             )
         self.data = {
             "name": str(spec.get("name", "")),
@@ -385,9 +408,10 @@ class SweepSpec:
     @staticmethod
     def _check_name(where, name, names_ok, constructor):
         if name not in names_ok:
-            raise ValueError(
-                f"{where}: {name!r} is not a parameter of the {constructor!r} constructor "
-                f"or a disturbance; allowed: {', '.join(sorted(names_ok))}"
+            raise _err(
+                where,
+                f"not a parameter of the {constructor!r} constructor or a disturbance"
+                + suggest(str(name), sorted(names_ok)),
             )
 
     @property
@@ -416,10 +440,20 @@ class SweepSpec:
             else:
                 probe[n] = np.asarray([d["mean"]])
         first = {n: v[:1] for n, v in probe.items()}
+        # The fixed values with the first of each swept one (an error there
+        # names the parameter, which may be fixed or swept), then each swept
+        # variable's extremes in turn (an error names that variable).
+        tries = [(None, first)]
         for n, v in probe.items():
             params = {m: np.broadcast_to(f, v.shape) for m, f in first.items()}
             params[n] = v
-            build_case_inputs(self, params)
+            tries.append((f"grid.{n}" if n in self.grid_values else f"random.{n}", params))
+        for key, params in tries:
+            try:
+                build_case_inputs(self, params)
+            except ValueError as exc:
+                message = str(exc).splitlines()[0]
+                raise _err(key, message, line_key=None if key else "system") from None
 
 
 def _axis_values(ax) -> np.ndarray:
@@ -432,31 +466,32 @@ def load_spec(spec) -> SweepSpec:
     """A `SweepSpec` from a dict, a TOML file path, or a SweepSpec.
 
     A path is checked before it is read (`parajax._files.read_input_text`):
-    a device, FIFO, directory or oversized file is refused at once."""
+    a device, FIFO, directory or oversized file is refused at once. An error
+    of a spec file reads ``FILE:LINE: key 'x': message``, with the line of the
+    key (or of its table, for a missing key)."""
     import tomllib
 
-    from .._files import InputFileError, parse_toml, read_input_text
+    from .._files import parse_toml, read_input_text
 
     if isinstance(spec, SweepSpec):
         return spec
     if isinstance(spec, (str, os.PathLike)):
         path = os.fspath(spec)
         if path != "" and not os.path.lexists(path):
-            raise ValueError(f"spec file {path!r} does not exist")
+            raise SweepSpecError(path, 0, None, "sweep spec does not exist")
         text = read_input_text(path, what="sweep spec")
         try:
             data = parse_toml(text, path=path, what="sweep spec")
-        except InputFileError:
-            raise
-        except (tomllib.TOMLDecodeError, ValueError) as exc:
-            # ValueError: e.g. an integer of more digits than Python converts
-            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise ValueError(f"spec file {path!r} is not valid TOML: {msg}") from None
-        return SweepSpec(data)
+        except tomllib.TOMLDecodeError as exc:
+            raise SweepSpecError(path, *syntax_error(path, text, exc)) from None
+        try:
+            return SweepSpec(data)
+        except TomlKeyError as exc:
+            raise exc.at(path, KeyLines(text)) from None
     try:
         return SweepSpec(spec)
     except RecursionError:
-        raise ValueError("sweep spec: values nested too deeply") from None
+        raise _err(None, "a sweep spec: values nested too deeply") from None
 
 
 @functools.lru_cache(maxsize=8)
