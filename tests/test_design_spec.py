@@ -77,72 +77,124 @@ def test_load_spec_accepts_a_path_object(tmp_path):
 
 MARGIN = open(os.path.join(EXAMPLES, "design_margin.toml")).read()
 
-# (edit of design_margin.toml, the message after "PATH: ")
+# (edit of design_margin.toml, the text of the line the error names, the
+# message after "PATH:LINE: "): a wrong value, a wrong type, an unknown key
+# (with the nearest valid name), a missing key (the line of its table) ...
 BAD = [
     (
         ("line_length = [2.0, 25.0]", "line_lenght = [2.0, 25.0]"),
-        "key 'design.line_lenght': unknown key; allowed: line_length, porosity, slenderness",
+        "line_lenght",
+        "key 'design.line_lenght': unknown key; did you mean 'line_length'?",
+    ),
+    (
+        ("steps = 1000", "stepz = 1000"),
+        "stepz",
+        "key 'optimizer.stepz': unknown key; did you mean 'steps'?",
+    ),
+    (
+        ("seed = 0", "zzz = 0"),
+        "zzz",
+        "key 'optimizer.zzz': unknown key; allowed: learning_rate, name, outer, penalty, seed, "
+        "starts, steps",
     ),
     (
         ("[constraints]", "[constraint]"),
-        "unknown table 'constraint'; allowed: aero, atmosphere, canopy, constraints, design, "
-        "lines, objective, optimizer, payload",
+        "[constraint]",
+        "key 'constraint': unknown table; did you mean 'constraints'?",
     ),
-    (("mass = 50.0", "mass = -1.0"), "key 'payload.mass': must be > 0, got -1"),
-    (("mass = 50.0", 'mass = "heavy"'), "key 'payload.mass': expected a number, got 'heavy'"),
+    (("mass = 50.0", "mass = -1.0"), "mass = -1.0", "key 'payload.mass': must be > 0, got -1"),
+    (
+        ("mass = 50.0", 'mass = "heavy"'),
+        'mass = "heavy"',
+        "key 'payload.mass': expected a number, got 'heavy'",
+    ),
+    (
+        ("mass = 50.0", "mass = true"),
+        "mass = true",
+        "key 'payload.mass': expected a number, got true",
+    ),
+    (
+        ("mass = 50.0             # kg", "# no mass"),
+        "[payload]",
+        "key 'payload.mass': missing required key",
+    ),
+    (
+        ("C_Ta       = [-0.10, -0.15, -0.20, -0.25, -0.30]", ""),
+        "[aero.porosity_table]",
+        "key 'aero.porosity_table.C_Ta': missing required key",
+    ),
     (
         ("line_length = [2.0, 25.0]", "line_length = [2.0]"),
+        "line_length",
         "key 'design.line_length': expected [min, max], got [2.0]",
     ),
     (
         ("steps = 1000", "steps = 0"),
+        "steps = 0",
         "key 'optimizer.steps': expected an integer in [1, 100000], got 0",
     ),
     (
         ('name = "adam"', 'name = "lbfgs"'),
+        'name = "lbfgs"',
         "key 'optimizer.name': must be one of adam, sgd, adabelief, got 'lbfgs'",
     ),
     (
-        ("margin = 1.0", "stability = 1.0"),
-        "key 'objective.stability': unknown objective; allowed: margin, conservative_margin, "
-        "coning_angle, descent_speed, pitch_threshold",
+        ("margin = 1.0", "marjin = 1.0"),
+        "marjin",
+        "key 'objective.marjin': unknown objective; did you mean 'margin'?",
+    ),
+    (
+        ("margin = 1.0", "pitch_threshold = { t1 = [1] }"),
+        "pitch_threshold",
+        "key 'objective.pitch_threshold.t1': must be a number, got [1]",
     ),
     (
         (
             "porosity   = [0.0,   0.1,   0.2,   0.3,   0.4]",
             "porosity   = [0.0, 0.2, 0.1, 0.3, 0.4]",
         ),
-        "table [aero.porosity_table]: PorosityTable: porosity must be strictly increasing; "
+        "[aero.porosity_table]",
+        "PorosityTable: porosity must be strictly increasing; "
         "row 2 (0.1) does not exceed row 1 (0.2)",
     ),
     (
         ("V0_max = 8.0", "V0_max = 8.0\nV0_min = 9.0"),
-        "V0_min (9 m/s) must not exceed V0_max (8 m/s)",
+        "V0_min",
+        "key 'constraints.V0_min': must not exceed V0_max = 8 m/s, got 9",
     ),
     (
         ("[payload]\nmass = 50.0             # kg", ""),
-        "missing table [payload]",
+        None,
+        "key 'payload': missing table [payload]",
     ),
 ]
 
 
-@pytest.mark.parametrize("edit, message", BAD, ids=[m.split(":")[0][:30] for _, m in BAD])
-def test_bad_spec_raises_the_line_the_cli_prints(tmp_path, capsys, edit, message):
+def _line_of(text, anchor):
+    """1-based number of the first line of `text` that starts with `anchor`."""
+    if anchor is None:  # a missing top-level table: the document's first line
+        return 1
+    return next(n for n, s in enumerate(text.splitlines(), 1) if s.startswith(anchor))
+
+
+@pytest.mark.parametrize("edit, anchor, message", BAD, ids=[m[:40] for _, _, m in BAD])
+def test_bad_spec_raises_the_line_the_cli_prints(tmp_path, capsys, edit, anchor, message):
     old, new = edit
     assert old in MARGIN
     path = tmp_path / "bad.toml"
-    path.write_text(MARGIN.replace(old, new))
+    text = MARGIN.replace(old, new)
+    path.write_text(text)
     with pytest.raises(DesignSpecError) as info:
         d.load_spec(str(path))
-    text = str(info.value)
+    text_err = str(info.value)
     assert isinstance(info.value, ValueError)
-    assert text == f"{path}: {message}"
-    assert "\n" not in text
+    assert text_err == f"{path}:{_line_of(text, anchor)}: {message}"
+    assert "\n" not in text_err
     # the CLI prints exactly that line, exit code 2, before any optimisation
     assert cli_main(["design", str(path), "--json"]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
-    assert captured.err.splitlines() == [f"parajax design: error: {text}"]
+    assert captured.err.splitlines() == [f"parajax design: error: {text_err}"]
 
 
 def test_unreadable_spec_raises_the_library_error(tmp_path, capsys):
@@ -151,7 +203,14 @@ def test_unreadable_spec_raises_the_library_error(tmp_path, capsys):
         d.load_spec(missing)
     syntax = tmp_path / "syntax.toml"
     syntax.write_text("[canopy\nmass = 1\n")
-    with pytest.raises(DesignSpecError, match=re.escape(f"{syntax}: TOML syntax error")) as info:
+    with pytest.raises(DesignSpecError, match=re.escape(f"{syntax}:1: TOML syntax error")) as info:
         d.load_spec(syntax)
     assert cli_main(["design", str(syntax)]) == 2
     assert capsys.readouterr().err.strip() == f"parajax design: error: {info.value}"
+    # a bad value: the key being defined and its line, in TOML's own words
+    syntax.write_text("[canopy]\nmass = 1\ndiameter = = 5\n")
+    with pytest.raises(DesignSpecError) as info:
+        d.load_spec(syntax)
+    assert str(info.value) == (
+        f"{syntax}:3: key 'canopy.diameter': TOML syntax error: invalid value (column 12)"
+    )

@@ -5,21 +5,20 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
+from .._toml import TomlKeyError
+
 
 def as_float(x: ArrayLike) -> Array:
     """`x` as a floating-point JAX array (float64 with parajax's configuration)."""
     return jnp.asarray(x, dtype=float)
 
 
-def show_value(v) -> str:
-    """repr of a user value for a one-line message, cut to 40 characters.
+class DesignSpecError(TomlKeyError):
+    """A design spec that cannot be used. ``str(err)`` is one line:
+    ``FILE:LINE: key 'x': message`` for a spec file, ``key 'x': message`` for a
+    spec given as data (`objective_from_spec`)."""
 
-    An integer too long to print usefully is described by its digit count.
-    """
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**20:
-        return f"an integer of {len(str(abs(v)))} digits"
-    try:
-        s = repr(v)
-    except (RecursionError, ValueError):  # a deeply nested value, a huge int
-        s = f"a {type(v).__name__}"
-    return s if len(s) <= 40 else s[:37] + "..."
+
+def spec_error(key: str | None, message: str, line_key: str | None = None) -> DesignSpecError:
+    """An error of the spec's key `key`, not yet placed in a file (`load_spec` does)."""
+    return DesignSpecError(None, 0, key, message, line_key)

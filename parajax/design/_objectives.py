@@ -16,8 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._toml import show_value, suggest
 from .._validate import is_concrete
-from ._common import as_float, show_value
+from ._common import as_float, spec_error
 from ._problem import Evaluation
 
 
@@ -68,30 +69,40 @@ class AbstractObjective(eqx.Module):
         return self + (-other)
 
 
-class Margin(AbstractObjective):
+class _AbstractMargin(AbstractObjective):
+    """C_Na less the smallest stable C_Na of `cna_min`, larger is better."""
+
+    sense: ClassVar[str] = "max"
+    unit: ClassVar[str] = ""
+
+    @abc.abstractmethod
+    def cna_min(self, system) -> Array:
+        """The smallest C_Na for which `system`'s glide point is stable."""
+
+    def value(self, ev):
+        return ev.system.aero.C_Na - self.cna_min(ev.system)
+
+
+class Margin(_AbstractMargin):
     """Glide-stability margin C_Na - C_Na(min) (Eq. 24), larger is better."""
 
     name: ClassVar[str] = "margin"
-    sense: ClassVar[str] = "max"
-    unit: ClassVar[str] = ""
 
-    def value(self, ev):
+    def cna_min(self, system):
         from .._linear import cna_min
 
-        return ev.system.aero.C_Na - cna_min(ev.system)
+        return cna_min(system)
 
 
-class ConservativeMargin(AbstractObjective):
+class ConservativeMargin(_AbstractMargin):
     """Conservative margin C_Na - C_Na(min) with C_Ta = 0 (Eq. 29), larger is better."""
 
     name: ClassVar[str] = "conservative_margin"
-    sense: ClassVar[str] = "max"
-    unit: ClassVar[str] = ""
 
-    def value(self, ev):
+    def cna_min(self, system):
         from .._linear import cna_min_conservative
 
-        return ev.system.aero.C_Na - cna_min_conservative(ev.system)
+        return cna_min_conservative(system)
 
 
 class ConingAngle(AbstractObjective):
@@ -270,67 +281,70 @@ OBJECTIVES: dict[str, type[AbstractObjective]] = {
 }
 
 
+def _weight(key: str, w) -> float:
+    """The weight of the spec entry `key` as a finite float."""
+    try:
+        w = float(w)
+    except (TypeError, ValueError, OverflowError):
+        raise spec_error(key, f"weight must be a number, got {show_value(w)}") from None
+    if not math.isfinite(w):
+        raise spec_error(key, f"weight must be finite, got {w}")
+    return w
+
+
+_THRESHOLD_OPTIONS = ("direction", "max_deg", "t1", "weight", "xtol_deg")
+
+
+def _pitch_threshold(key: str, options: Mapping) -> PitchThreshold:
+    """A `PitchThreshold` from its spec table {"weight", "direction", "max_deg", ...}."""
+    for k in options:
+        if k not in _THRESHOLD_OPTIONS:
+            raise spec_error(f"{key}.{k}", "unknown option" + suggest(str(k), _THRESHOLD_OPTIONS))
+    opts = {k: v for k, v in options.items() if k != "weight"}
+    for k in ("max_deg", "xtol_deg", "t1"):
+        if k in opts:
+            try:
+                opts[k] = float(opts[k])
+            except (TypeError, ValueError, OverflowError):
+                raise spec_error(
+                    f"{key}.{k}", f"must be a number, got {show_value(opts[k])}"
+                ) from None
+    try:
+        return PitchThreshold(**opts)
+    except (TypeError, ValueError, OverflowError) as exc:  # e.g. a 400-digit direction component
+        raise spec_error(key, str(exc).splitlines()[0]) from None
+
+
 def objective_from_spec(spec: Any) -> AbstractObjective:
     """A `Weighted` objective from a name ("margin"), a mapping
     {name: weight}, or an `AbstractObjective` (a single one is wrapped with
     weight 1, so equal problems share one compilation whichever form is used).
     For "pitch_threshold" the weight may be a mapping {"weight", "direction",
-    "max_deg", "xtol_deg", "t1"} (the `PitchThreshold` options)."""
+    "max_deg", "xtol_deg", "t1"} (the `PitchThreshold` options).
+
+    Raises `DesignSpecError` (a ValueError) naming the entry, as
+    ``key 'objective.NAME': message``."""
     if isinstance(spec, AbstractObjective):
         return as_weighted(spec)
     if isinstance(spec, str):
         spec = {spec: 1.0}
     if not isinstance(spec, Mapping) or not spec:
-        raise ValueError(
-            "objective must be a name, a non-empty mapping {name: weight} or an objective; "
-            f"got {spec!r}"
+        raise spec_error(
+            "objective",
+            "must be a name, a non-empty mapping {name: weight} or an objective; "
+            f"got {show_value(spec)}",
         )
     terms, weights = [], []
     for name, w in spec.items():
-        if name == "pitch_threshold" and isinstance(w, Mapping):
-            # {"weight": 1.0, "direction": "-pitch", "max_deg": 60, "xtol_deg": 0.01}
-            allowed = {"weight", "direction", "max_deg", "xtol_deg", "t1"}
-            bad = sorted(set(w) - allowed)
-            if bad:
-                raise ValueError(
-                    f"objective 'pitch_threshold': unknown option {bad[0]!r}; allowed: "
-                    + ", ".join(sorted(allowed))
-                )
-            opts = {k: v for k, v in w.items() if k != "weight"}
-            for k in ("max_deg", "xtol_deg", "t1"):
-                if k in opts:
-                    try:
-                        opts[k] = float(opts[k])
-                    except (TypeError, ValueError, OverflowError):
-                        raise ValueError(
-                            f"objective 'pitch_threshold': {k} must be a number, "
-                            f"got {show_value(opts[k])}"
-                        ) from None
-            try:
-                terms.append(PitchThreshold(**opts))
-            except (TypeError, OverflowError) as exc:  # e.g. a 400-digit direction component
-                raise ValueError(f"objective 'pitch_threshold': {exc}") from None
-            w = w.get("weight", 1.0)
-            try:
-                w = float(w)
-            except (TypeError, ValueError, OverflowError):
-                raise ValueError(
-                    f"objective weight for {name!r} must be a number, got {show_value(w)}"
-                ) from None
-            if not math.isfinite(w):
-                raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
-            weights.append(w)
-            continue
+        key = f"objective.{name}"
         if name not in OBJECTIVES:
-            raise ValueError(f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}")
-        try:
-            w = float(w)
-        except (TypeError, ValueError, OverflowError):
-            raise ValueError(
-                f"objective weight for {name!r} must be a number, got {show_value(w)}"
-            ) from None
-        if not math.isfinite(w):
-            raise ValueError(f"objective weight for {name!r} must be finite, got {w}")
-        terms.append(OBJECTIVES[name]())
-        weights.append(w)
+            raise spec_error(
+                key, f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}"
+            )
+        if name == "pitch_threshold" and isinstance(w, Mapping):
+            terms.append(_pitch_threshold(key, w))
+            w = w.get("weight", 1.0)
+        else:
+            terms.append(OBJECTIVES[name]())
+        weights.append(_weight(key, w))
     return Weighted(tuple(terms), weights)
