@@ -26,6 +26,8 @@ from helpers import run_cli
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+from parajax import design as d
+
 SETTINGS = dict(
     deadline=None,
     derandomize=True,
@@ -389,6 +391,11 @@ OPTIMIZER_SIZE = st.tuples(
 def test_design_specs(workdir, edits, size, garbage, grid):
     path = workdir / "spec.toml"
     path.write_text(_render(_apply(SPEC_BASE, edits + size), garbage), encoding="utf-8")
+    try:
+        d.load_spec(path)
+    except d.DesignSpecError as exc:
+        # an error of a spec file names the file (and the key's line)
+        assert str(exc).startswith(f"{path}:") and "\n" not in str(exc), exc
     check_user_sees_no_traceback(["design", str(path), "--json", *grid], allow_infeasible=True)
 
 

@@ -163,7 +163,9 @@ def test_any_spec_exits_cleanly(spec):
 
         try:
             n = load_spec(path).n_cases
-        except ValueError:
+        except ValueError as exc:
+            # an error of a spec file names the file (and the key's line)
+            assert str(exc).startswith(f"{path}:") and "\n" not in str(exc), exc
             n = 0
         if n > 2:
             # valid, but more cases than this module's budget of solves: the
@@ -192,8 +194,8 @@ def test_any_spec_text_exits_cleanly(text):
         try:
             if load_spec(path).n_cases > 2:
                 return
-        except ValueError:
-            pass
+        except ValueError as exc:
+            assert str(exc).startswith(f"{path}:") and "\n" not in str(exc), exc
         check_outcome(*cli(argv), argv)
     finally:
         shutil.rmtree(d, ignore_errors=True)

@@ -272,15 +272,15 @@ def test_design_api_caps():
     [
         (
             "margin = " + "9" * 400,
-            r"objective weight for 'margin' must be a number, got an integer",
+            r"key 'objective.margin': weight must be a number, got an integer of 400 digits",
         ),
         (
             "pitch_threshold = { t1 = " + "9" * 400 + " }",
-            r"'pitch_threshold': t1 must be a number, got an integer of 400 digits",
+            r"key 'objective.pitch_threshold.t1': must be a number, got an integer of 400 digits",
         ),
         (
             "pitch_threshold = { direction = [" + "9" * 400 + ", 0, 0, 0] }",
-            r"'pitch_threshold': int too large to convert to float",
+            r"key 'objective.pitch_threshold': int too large to convert to float",
         ),
     ],
     ids=["weight", "t1", "direction"],
@@ -290,4 +290,6 @@ def test_design_objective_huge_integer_is_one_line(tmp_path, capsys, objective, 
     spec.write_text(SPEC + "\n[objective]\n" + objective + "\n")
     assert main(["design", str(spec)]) == 2
     line = _one_line(capsys.readouterr().err, "design")
-    assert "table [objective]" in line and re.search(message, line), line
+    # the line of the [objective] entry (the spec's last line)
+    n = (SPEC + "\n[objective]\n").count("\n") + 1
+    assert re.search(f"{re.escape(str(spec))}:{n}: " + message, line), line
