@@ -10,6 +10,7 @@ earth-axis position).
 from __future__ import annotations
 
 import math
+import os
 
 import equinox as eqx
 import jax
@@ -184,3 +185,85 @@ def run_cli(argv):
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 2
     return code, out.getvalue(), err.getvalue()
+
+
+# -- sweeps -----------------------------------------------------------------
+
+
+def grid_sweep_spec(*, run, chunk_size, n_pitch, pitch_stop, lateral, **extra) -> dict:
+    """A sweep spec: `n_pitch` pitch angles from -40 deg to `pitch_stop` by the
+    `lateral` angles (deg), with the run table `run`; `extra` adds or replaces
+    top-level keys."""
+    spec = {
+        "chunk_size": chunk_size,
+        "run": dict(run),
+        "grid": {
+            "pitch_deg": {"start": -40.0, "stop": pitch_stop, "num": n_pitch},
+            "lateral_deg": {"values": list(lateral)},
+        },
+    }
+    spec.update(extra)
+    return spec
+
+
+def sweep_spec_toml(spec: dict) -> str:
+    """The TOML text of a sweep spec dict (scalars, then tables, then axes)."""
+    import json
+
+    lines = [f"{key} = {spec[key]}" for key in ("chunk_size", "seed", "samples") if key in spec]
+    tables = [(t, spec[t]) for t in ("system", "disturbance", "run") if spec.get(t)]
+    tables += [
+        (f"{t}.{name}", d) for t in ("grid", "random") for name, d in spec.get(t, {}).items()
+    ]
+    for name, body in tables:
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in body.items()]
+    return "\n".join(lines) + "\n"
+
+
+def load_store(store):
+    """A sweep store read in full without parajax (plain xarray)."""
+    import xarray as xr
+
+    return xr.open_zarr(store, consolidated=False).load()
+
+
+def assert_same_store(a, b):
+    """Two sweep datasets hold the same variables, values and attributes."""
+    assert set(a.data_vars) == set(b.data_vars)
+    for name in a.data_vars:
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert a.attrs == b.attrs
+
+
+_CACHE_ENV = (
+    "JAX_COMPILATION_CACHE_DIR",
+    "PARAJAX_CACHE_DIR",
+    "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+)
+
+
+def shared_xla_cache(path: str):
+    """A generator for a module fixture: one persistent XLA cache at `path` for
+    this process and the worker processes it starts (subprocess CLI, local
+    workers, Dask workers), so the chunk solve is compiled once instead of once
+    per process. The environment and JAX's configuration are restored after."""
+    old_env = {k: os.environ.get(k) for k in _CACHE_ENV}
+    old_cfg = (
+        jax.config.jax_compilation_cache_dir,
+        jax.config.jax_persistent_cache_min_compile_time_secs,
+    )
+    os.environ.update(dict.fromkeys(_CACHE_ENV[:2], path))
+    os.environ[_CACHE_ENV[2]] = "0"
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    try:
+        yield path
+    finally:
+        for k, v in old_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        jax.config.update("jax_compilation_cache_dir", old_cfg[0])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])

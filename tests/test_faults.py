@@ -10,8 +10,14 @@ import sys
 
 import numpy as np
 import pytest
-import xarray as xr
-from helpers import run_cli
+from helpers import (
+    assert_same_store,
+    grid_sweep_spec,
+    load_store,
+    run_cli,
+    shared_xla_cache,
+    sweep_spec_toml,
+)
 
 import parajax as pj
 from parajax._sweep import SweepSpec, chunk_params, load_spec, open_sweep, sweep, verify_sweep
@@ -25,32 +31,10 @@ RUN = {"t1": 5.0, "n_late": 5}
 
 
 def tiny(n_pitch=4, n_lat=2, chunk_size=2, **extra):
-    spec = {
-        "chunk_size": chunk_size,
-        "run": dict(RUN),
-        "grid": {
-            "pitch_deg": {"start": -40.0, "stop": 40.0, "num": n_pitch},
-            "lateral_deg": {"values": [0.0, 30.0, 10.0][:n_lat]},
-        },
-    }
-    spec.update(extra)
-    return spec
-
-
-def toml(spec) -> str:
-    lines = []
-    for key in ("chunk_size", "seed", "samples"):
-        if key in spec:
-            lines.append(f"{key} = {spec[key]}")
-    for table in ("system", "disturbance", "run"):
-        if spec.get(table):
-            lines.append(f"[{table}]")
-            lines += [f"{k} = {json.dumps(v)}" for k, v in spec[table].items()]
-    for table in ("grid", "random"):
-        for name, d in spec.get(table, {}).items():
-            lines.append(f"[{table}.{name}]")
-            lines += [f"{k} = {json.dumps(v)}" for k, v in d.items()]
-    return "\n".join(lines) + "\n"
+    lateral = [0.0, 30.0, 10.0][:n_lat]
+    return grid_sweep_spec(
+        run=RUN, chunk_size=chunk_size, n_pitch=n_pitch, pitch_stop=40.0, lateral=lateral, **extra
+    )
 
 
 def cli(*argv):
@@ -67,41 +51,10 @@ def assert_one_line_error(code, err, match=None):
         assert match in lines[0], lines[0]
 
 
-def load(store):
-    return xr.open_zarr(store, consolidated=False).load()
-
-
-def assert_same(a, b):
-    assert set(a.data_vars) == set(b.data_vars)
-    for name in a.data_vars:
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    assert a.attrs == b.attrs
-
-
 @pytest.fixture(scope="module", autouse=True)
 def shared_compilation_cache(tmp_path_factory):
     """One persistent XLA cache for this process and every worker it starts."""
-    import jax
-
-    path = str(tmp_path_factory.mktemp("xla-cache"))
-    keys = ("JAX_COMPILATION_CACHE_DIR", "PARAJAX_CACHE_DIR")
-    old_env = {k: os.environ.get(k) for k in (*keys, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")}
-    old_cfg = (
-        jax.config.jax_compilation_cache_dir,
-        jax.config.jax_persistent_cache_min_compile_time_secs,
-    )
-    os.environ.update({k: path for k in keys})
-    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    yield path
-    for k, v in old_env.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
-    jax.config.update("jax_compilation_cache_dir", old_cfg[0])
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])
+    yield from shared_xla_cache(str(tmp_path_factory.mktemp("xla-cache")))
 
 
 # -- Dask: every chunk of a many-chunk sweep ----------------------------------
@@ -113,7 +66,7 @@ def many_chunks(tmp_path_factory):
     spec = tiny(n_pitch=14, n_lat=3, chunk_size=1)
     d = tmp_path_factory.mktemp("many")
     path = d / "spec.toml"
-    path.write_text(toml(spec))
+    path.write_text(sweep_spec_toml(spec))
     ref = sweep(spec, d / "ref.zarr", workers=1, progress=False).load()
     assert load_spec(spec).n_chunks == 42
     return path, ref
@@ -128,7 +81,7 @@ def test_dask_workers_compute_every_chunk(many_chunks, tmp_path):
     assert code == 0, err
     summary = json.loads(out)
     assert summary["chunks_done"] == summary["n_chunks"] == 42
-    assert_same(load(tmp_path / "d.zarr"), ref)
+    assert_same_store(load_store(tmp_path / "d.zarr"), ref)
 
 
 def test_dask_scheduler_computes_every_chunk(many_chunks, tmp_path):
@@ -149,7 +102,7 @@ def test_dask_scheduler_computes_every_chunk(many_chunks, tmp_path):
         )
     assert code == 0, err
     assert json.loads(out)["chunks_done"] == 42
-    assert_same(load(tmp_path / "s.zarr"), ref)
+    assert_same_store(load_store(tmp_path / "s.zarr"), ref)
 
 
 # -- damaged finished chunks ----------------------------------------------------
@@ -161,9 +114,9 @@ def finished(tmp_path_factory):
     d = tmp_path_factory.mktemp("finished")
     spec = tiny()
     path = d / "spec.toml"
-    path.write_text(toml(spec))
+    path.write_text(sweep_spec_toml(spec))
     sweep(spec, d / "ref.zarr", workers=1, progress=False)
-    return path, d / "ref.zarr", load(d / "ref.zarr")
+    return path, d / "ref.zarr", load_store(d / "ref.zarr")
 
 
 def _delete(f):
@@ -212,7 +165,7 @@ def test_damaged_chunk_is_detected_and_recomputed(finished, tmp_path, damage, re
         summary = json.loads(out)
         assert summary["damaged"] == ([1, 2] if damage is _flip else [2])
         assert summary["chunks_done"] == 4
-    assert_same(load(store), ref)
+    assert_same_store(load_store(store), ref)
     assert verify_sweep(store)["damaged"] == []
 
 
@@ -225,7 +178,7 @@ def test_unfinished_rows_read_as_no_class(tmp_path):
     assert np.isnan(ds.beta_deg.values[2:]).all()
     assert (ds.motion.values[:2] >= 0).all()
     # the raw store (read without parajax) holds the same fill values
-    raw = load(tmp_path / "u.zarr")
+    raw = load_store(tmp_path / "u.zarr")
     assert (raw.motion.values[2:] == -1).all() and (raw.result.values[2:] == -1).all()
     assert int(pj.class_fractions(ds)["n"][0]) == 2
 
@@ -489,7 +442,7 @@ def test_killed_local_worker_is_replaced(finished, tmp_path, monkeypatch):
     assert code == 0, err
     assert marker.exists(), "no worker was killed"
     assert json.loads(out)["chunks_done"] == 4
-    assert_same(load(tmp_path / "w.zarr"), ref)
+    assert_same_store(load_store(tmp_path / "w.zarr"), ref)
 
 
 def test_worker_that_keeps_dying_is_one_line_and_keeps_finished_chunks(
@@ -503,7 +456,7 @@ def test_worker_that_keeps_dying_is_one_line_and_keeps_finished_chunks(
     monkeypatch.setattr("parajax._sweep._exec.MAX_CHUNK_RETRIES", 1)
     code, _, err = cli("sweep", path, "--out", store, "--resume", "--workers", 2, "--no-progress")
     assert_one_line_error(code, err, "died 2 times (last: killed by SIGKILL)")
-    assert load(store).chunk_done.values.tolist() == [1, 0, 0, 0]
+    assert load_store(store).chunk_done.values.tolist() == [1, 0, 0, 0]
 
 
 # -- truncated normal draws in the far tail -------------------------------------------
@@ -552,4 +505,4 @@ def test_verification_reads_runs_of_finished_chunks(finished, tmp_path):
     assert summary["chunks_done"] == 3
     code, _, err = cli("sweep", path, "--out", store, "--resume", "--no-progress")
     assert code == 0, err
-    assert_same(load(store), ref)
+    assert_same_store(load_store(store), ref)

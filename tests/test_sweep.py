@@ -12,7 +12,14 @@ import time
 
 import numpy as np
 import pytest
-import xarray as xr
+from helpers import (
+    assert_same_store,
+    grid_sweep_spec,
+    load_store,
+    run_cli,
+    shared_xla_cache,
+    sweep_spec_toml,
+)
 
 import parajax as pj
 from parajax._sweep import SweepSpec, chunk_params, load_spec, open_sweep, sweep
@@ -28,65 +35,15 @@ CHUNK = 32
 
 @pytest.fixture(scope="module", autouse=True)
 def shared_compilation_cache(tmp_path_factory):
-    """A persistent XLA cache shared by this process and the worker processes
-    it starts (subprocess CLI, local workers, Dask workers): the chunk solve
-    is compiled once instead of once per process."""
-    import jax
-
-    path = str(tmp_path_factory.mktemp("xla-cache"))
-    old_env = {
-        k: os.environ.get(k)
-        for k in (
-            "JAX_COMPILATION_CACHE_DIR",
-            "PARAJAX_CACHE_DIR",
-            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
-        )
-    }
-    old_cfg = (
-        jax.config.jax_compilation_cache_dir,
-        jax.config.jax_persistent_cache_min_compile_time_secs,
-    )
-    os.environ.update(
-        {
-            "JAX_COMPILATION_CACHE_DIR": path,
-            "PARAJAX_CACHE_DIR": path,
-            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-        }
-    )
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    yield path
-    for k, v in old_env.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
-    jax.config.update("jax_compilation_cache_dir", old_cfg[0])
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])
+    """One persistent XLA cache for this process and every worker it starts."""
+    yield from shared_xla_cache(str(tmp_path_factory.mktemp("xla-cache")))
 
 
 def grid_spec(n_pitch=4, n_lat=3, **extra):
-    spec = {
-        "chunk_size": CHUNK,
-        "run": dict(RUN),
-        "grid": {
-            "pitch_deg": {"start": -40.0, "stop": 30.0, "num": n_pitch},
-            "lateral_deg": {"values": [0.0, 3.0, 40.0][:n_lat]},
-        },
-    }
-    spec.update(extra)
-    return spec
-
-
-def load(store):
-    return xr.open_zarr(store, consolidated=False).load()
-
-
-def assert_same(a, b):
-    assert set(a.data_vars) == set(b.data_vars)
-    for name in a.data_vars:
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    assert a.attrs == b.attrs
+    lateral = [0.0, 3.0, 40.0][:n_lat]
+    return grid_sweep_spec(
+        run=RUN, chunk_size=CHUNK, n_pitch=n_pitch, pitch_stop=30.0, lateral=lateral, **extra
+    )
 
 
 # -- spec -------------------------------------------------------------------
@@ -134,6 +91,91 @@ def test_bad_specs_are_refused(bad, key, match):
         SweepSpec(bad)
     # a spec given as a dict has no file: the message starts with the key
     assert str(info.value).startswith(f"key '{key}': ")
+
+
+SPEC_TEXT = """\
+seed = 3
+chunk_size = 8
+
+[run]
+t1 = 600.0
+n_late = 61
+
+[grid.pitch_deg]
+start = -40.0
+stop = 30.0
+num = 4
+
+[random.C_Na]
+dist = "uniform"
+low = 0.4
+high = 0.7
+"""
+
+
+# (edit of SPEC_TEXT, the start of the line the error names, the message
+# after "FILE:LINE: "): a wrong value, a wrong type, an unknown key (with its
+# suggestion, or the allowed keys), a missing key (the line of its table), ...
+BAD_FILES = [
+    (("t1 = 600.0", "t1 = -1.0"), "t1", "key 'run.t1': must be > 0, got -1"),
+    (("seed = 3", 'seed = "three"'), "seed", "key 'seed': expected a number, got 'three'"),
+    (("n_late = 61", "n_late = 6.5"), "n_late", "key 'run.n_late': must be an integer, got 6.5"),
+    (
+        ("t1 = 600.0", "t1 = 600.0\nrtl = 1e-6"),
+        "rtl",
+        "key 'run.rtl': unknown key; did you mean 'rtol'?",
+    ),
+    (
+        ("seed = 3", "seed = 3\nzzz = 1"),
+        "zzz",
+        "key 'zzz': unknown key; allowed: name, seed, chunk_size, samples, system, disturbance, "
+        "run, grid, random",
+    ),
+    (
+        ("[grid.pitch_deg]", "[grid.pitch_dg]"),
+        "[grid.pitch_dg]",
+        "key 'grid.pitch_dg': not a parameter of the 'preset' constructor or a disturbance; "
+        "did you mean 'pitch_deg'?",
+    ),
+    (("num = 4\n", ""), "[grid.pitch_deg]", "key 'grid.pitch_deg.num': missing required key"),
+    (
+        ('dist = "uniform"\n', ""),
+        "[random.C_Na]",
+        "key 'random.C_Na.dist': missing required key (one of choice, loguniform, normal, uniform)",
+    ),
+    (("high = 0.7", "high = 0.3"), "high", "key 'random.C_Na.high': need low < high"),
+    (
+        ("high = 0.7", "high = 0.7\n[system]\nk = -1.0"),
+        "[system]",
+        "k must be in (0, inf), got -1",
+    ),
+    (("seed = 3", "seed = = 3"), "seed", "key 'seed': TOML syntax error: invalid value (column 8)"),
+]
+
+
+@pytest.mark.parametrize("edit, anchor, message", BAD_FILES, ids=[m[:36] for _, _, m in BAD_FILES])
+def test_spec_file_errors_name_file_line_and_key(tmp_path, edit, anchor, message):
+    old, new = edit
+    assert old in SPEC_TEXT
+    text = SPEC_TEXT.replace(old, new)
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    line = next(n for n, s in enumerate(text.splitlines(), 1) if s.startswith(anchor))
+    with pytest.raises(ValueError) as info:
+        load_spec(path)
+    assert str(info.value).startswith(f"{path}:{line}: {message}"), str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_cli_prints_a_spec_file_error_as_one_line(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(SPEC_TEXT.replace("t1 = 600.0", "t1 = 600.0\nrtl = 1e-6"))
+    code, out, err = run_cli(["sweep", path, "--out", tmp_path / "x.zarr"])
+    assert (code, out) == (2, "")
+    assert err.splitlines() == [
+        f"parajax sweep: error: {path}:6: key 'run.rtl': unknown key; did you mean 'rtol'?"
+    ]
+    assert not (tmp_path / "x.zarr").exists()
 
 
 def test_case_numbering_and_random_draws_depend_on_case_only():
@@ -268,7 +310,7 @@ def test_same_seed_bit_identical_and_finished_sweep_does_nothing(tmp_path):
     spec["grid"] = {"lateral_deg": {"values": [0.0]}}
     a = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
     b = sweep(spec, tmp_path / "b", workers=1, progress=False).load()
-    assert_same(a, b)
+    assert_same_store(a, b)
     assert a.sizes["case"] == 40 and int(a.chunk_done.sum()) == 2
     # re-running a finished store runs nothing and rewrites nothing
     files = {}
@@ -278,7 +320,7 @@ def test_same_seed_bit_identical_and_finished_sweep_does_nothing(tmp_path):
     t = time.perf_counter()
     c = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
     assert time.perf_counter() - t < 30
-    assert_same(a, c)
+    assert_same_store(a, c)
     for path, mt in files.items():
         assert os.stat(path).st_mtime_ns == mt, path
 
@@ -310,13 +352,13 @@ def test_mismatched_corrupt_and_unfinished_stores_are_refused(tmp_path):
         sweep(spec, tmp_path / "junk", progress=False)
     # a chunk_done flag overwritten with garbage reads as "not done": the
     # chunk is recomputed by --resume (refused without it)
-    ref = load(store)
+    ref = load_store(store)
     done_dir = store / "chunk_done" / "c"
     flag = next(p for p in done_dir.rglob("*") if p.is_file())
     flag.write_bytes(b"\x07garbage")
     with pytest.raises(ValueError, match="unfinished.*resume"):
         sweep(spec, store, progress=False)
-    assert_same(sweep(spec, store, resume=True, workers=1, progress=False).load(), ref)
+    assert_same_store(sweep(spec, store, resume=True, workers=1, progress=False).load(), ref)
 
 
 # -- killed and resumed -------------------------------------------------------
@@ -326,7 +368,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
     spec = grid_spec(n_pitch=16, n_lat=3)  # 48 cases, 2 chunks of 32... make it more
     spec["grid"]["pitch_deg"]["num"] = 64  # 192 cases = 6 chunks
     path = tmp_path / "spec.toml"
-    path.write_text(_toml(spec))
+    path.write_text(sweep_spec_toml(spec))
     store = tmp_path / "killed"
     env = dict(os.environ)
     proc = subprocess.Popen(
@@ -367,31 +409,13 @@ def test_killed_sweep_resumes_to_the_uninterrupted_result(tmp_path):
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait()
-    done = load(store).chunk_done.values
+    done = load_store(store).chunk_done.values
     n_chunks = load_spec(spec).n_chunks
     assert 1 <= done.sum() < n_chunks, done
     resumed = sweep(spec, store, resume=True, workers=1, progress=False).load()
     assert int(resumed.chunk_done.sum()) == n_chunks
     ref = sweep(spec, tmp_path / "ref", workers=1, progress=False).load()
-    assert_same(resumed, ref)
-
-
-def _toml(spec):
-    lines = []
-    for key in ("chunk_size", "seed", "samples"):
-        if key in spec:
-            lines.append(f"{key} = {spec[key]}")
-    for table in ("system", "disturbance", "run"):
-        if spec.get(table):
-            lines.append(f"[{table}]")
-            for k, v in spec[table].items():
-                lines.append(f"{k} = {json.dumps(v)}")
-    for table in ("grid", "random"):
-        for name, d in spec.get(table, {}).items():
-            lines.append(f"[{table}.{name}]")
-            for k, v in d.items():
-                lines.append(f"{k} = {json.dumps(v)}")
-    return "\n".join(lines) + "\n"
+    assert_same_store(resumed, ref)
 
 
 def test_toml_spec_equals_dict_spec(tmp_path):
@@ -399,7 +423,7 @@ def test_toml_spec_equals_dict_spec(tmp_path):
         seed=5, random={"C_Na": {"dist": "uniform", "low": 0.4, "high": 0.8}}, samples=2
     )
     path = tmp_path / "s.toml"
-    path.write_text(_toml(spec))
+    path.write_text(sweep_spec_toml(spec))
     assert load_spec(path).to_json() == load_spec(spec).to_json()
     with pytest.raises(ValueError, match="does not exist"):
         load_spec(tmp_path / "nope.toml")
@@ -413,7 +437,7 @@ def test_dask_local_cluster_equals_local(tmp_path):
     spec = grid_spec(n_pitch=16, n_lat=3)  # 48 cases, 2 chunks
     local = sweep(spec, tmp_path / "local", workers=1, progress=False).load()
     dask = sweep(spec, tmp_path / "dask", dask_workers=2, progress=False).load()
-    assert_same(local, dask)
+    assert_same_store(local, dask)
     assert set(np.unique(local.motion.values)) >= {pj.Motion.glide, pj.Motion.coning}
 
 
@@ -451,14 +475,14 @@ def test_dask_worker_killed_mid_chunk_is_retried(tmp_path):
         killer.join()
         assert killed, "no worker was seen processing a chunk"
         assert killed["pid"] not in client.run(os.getpid).values()  # it really died
-    assert_same(local, ds)
+    assert_same_store(local, ds)
 
 
 def test_local_worker_processes_equal_in_process(tmp_path):
     spec = grid_spec(n_pitch=16, n_lat=3)
     a = sweep(spec, tmp_path / "a", workers=1, progress=False).load()
     b = sweep(spec, tmp_path / "b", workers=2, progress=False).load()
-    assert_same(a, b)
+    assert_same_store(a, b)
 
 
 def test_open_sweep_refuses_non_store(tmp_path):
