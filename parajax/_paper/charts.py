@@ -28,9 +28,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._aero import PolynomialAero
-from .._figures import LABELS, coincident, place_legend, save_figure, style
+from .._figures import LABELS, coincident, place_legend
 from .._linear import cna_min, cna_min_conservative
 from .._system import System, apparent_mass
+from .figures import agg_pyplot, save_figures
 
 __all__ = [
     "fig3_data",
@@ -111,6 +112,31 @@ def fig5_data(C_T0s=(0.5, 0.7, 1.0), porosities=(0.0, 0.2, 0.4)):
 COINCIDE_FRACTION = 0.005
 
 
+def _coinciding(curves: dict) -> list:
+    """The groups of two or more `curves` that coincide within `COINCIDE_FRACTION`
+    of the axis span (`coincident`)."""
+    span = max(float(np.nanmax(y)) for y in curves.values())
+    return [g for g in coincident(curves, rtol=0.0, atol=COINCIDE_FRACTION * span) if len(g) > 1]
+
+
+def _ramp(values) -> dict:
+    """A colour for each of `values`, in order, from the lower 85 % of viridis."""
+    from matplotlib import colormaps
+
+    ramp = colormaps["viridis"]
+    return {v: ramp(0.85 * i / max(len(values) - 1, 1)) for i, v in enumerate(values)}
+
+
+def _finish_axes(fig, ax, title: str) -> None:
+    """The axes of every chart: C_Na(min) from 0 against the mass ratio."""
+    ax.set_xlabel(LABELS["mass_ratio"])
+    ax.set_ylabel(LABELS["cna_min"])
+    ax.set_title(title)
+    ax.set_xlim(0, MASS_RATIO[-1])
+    ax.set_ylim(bottom=0)
+    fig.tight_layout()
+
+
 def _family_figure(name, curves, color_of, style_of, color_label, style_label, title):
     """One chart of a two-parameter family (Figs. 4 and 5).
 
@@ -124,8 +150,6 @@ def _family_figure(name, curves, color_of, style_of, color_label, style_label, t
     from matplotlib.lines import Line2D
 
     fig, ax = plt.subplots(figsize=(6.6, 4.0))
-    span = max(float(np.nanmax(y)) for y in curves.values())
-    groups = coincident(curves, rtol=0.0, atol=COINCIDE_FRACTION * span)
     lines = {}
     for key, y in curves.items():
         (lines[key],) = ax.plot(MASS_RATIO, y, color=color_of[key[0]], ls=style_of[key[1]], lw=1.3)
@@ -134,16 +158,10 @@ def _family_figure(name, curves, color_of, style_of, color_label, style_label, t
     handles += [Line2D([], [], color="0.25", ls=ls, lw=1.3) for ls in style_of.values()]
     labels += [style_label(v) for v in style_of]
     pair = f"({color_label(None, short=True)}, {style_label(None, short=True)})"
-    for g in groups:
-        if len(g) > 1:
-            handles.append(tuple(lines[k] for k in g))
-            labels.append(f"coincide {pair}:\n" + ", ".join(f"({k[0]:g}, {k[1]:g})" for k in g))
-    ax.set_xlabel(LABELS["mass_ratio"])
-    ax.set_ylabel(LABELS["cna_min"])
-    ax.set_title(title)
-    ax.set_xlim(0, MASS_RATIO[-1])
-    ax.set_ylim(bottom=0)
-    fig.tight_layout()
+    for g in _coinciding(curves):
+        handles.append(tuple(lines[k] for k in g))
+        labels.append(f"coincide {pair}:\n" + ", ".join(f"({k[0]:g}, {k[1]:g})" for k in g))
+    _finish_axes(fig, ax, title)
     place_legend(
         ax,
         handles,
@@ -155,97 +173,93 @@ def _family_figure(name, curves, color_of, style_of, color_label, style_label, t
     return fig
 
 
+def _label(symbol: str, value_format: str):
+    """A legend label of one family parameter: ``symbol = value``, or the symbol
+    alone (``short``) for the heading of the coinciding pairs."""
+    return lambda v, short=False: symbol + ("" if short else value_format.format(v))
+
+
+#: the two-parameter families: (file stem, data, (colour label, style label),
+#: CSV column name of a curve, title)
+_FAMILIES = (
+    (
+        "fig4",
+        fig4_data,
+        (_label(r"$V_0^2/gL$", " = {:g}"), _label(r"$D_0/L$", " = {:g}")),
+        "Fr_{:g}_DL_{:g}",
+        "Fig. 4: effect of Froude number and slenderness ratio on stability\n"
+        r"(Eq. 29, $C_{T0}$ = 0.7, zero porosity)",
+    ),
+    (
+        "fig5",
+        fig5_data,
+        (_label(r"$C_{T0}$", " = {:g}"), _label("porosity", " {:.0%}")),
+        "CT0_{:g}_porosity_{:g}",
+        "Fig. 5: effect of tangent force and porosity on stability\n"
+        r"(Eq. 29, $V_0^2/gL$ = $D_0/L$ = 1, apparent mass from the porosity)",
+    ),
+)
+
+
 def chart_figures() -> dict:
     """Figs. 3-5 as (Figure, CSV header, CSV columns), by file stem."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = agg_pyplot()
     out = {}
     mr, c3 = fig3_data()
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
-    ramp = plt.get_cmap("viridis")
-    for n, (a, y) in enumerate(c3.items()):
-        ax.plot(
-            mr,
-            y,
-            color=ramp(0.85 * n / max(len(c3) - 1, 1)),
-            label=rf"$\alpha_0$ = {a:g}°" + (" (Eq. 29)" if a == 0 else ""),
-        )
-    ax.set_xlabel(LABELS["mass_ratio"])
-    ax.set_ylabel(LABELS["cna_min"])
-    ax.set_title(
+    for a, y in c3.items():
+        label = rf"$\alpha_0$ = {a:g}°" + (" (Eq. 29)" if a == 0 else "")
+        ax.plot(mr, y, color=_ramp(list(c3))[a], label=label)
+    _finish_axes(
+        fig,
+        ax,
         "Fig. 3: effect of glide angle on stability (Eq. 24)\n"
-        r"$C_{T\alpha}$ = -0.4, $C_{T0}$ = 0.7, $V_0^2/gL$ = $D_0/L$ = 1, zero porosity"
+        r"$C_{T\alpha}$ = -0.4, $C_{T0}$ = 0.7, $V_0^2/gL$ = $D_0/L$ = 1, zero porosity",
     )
-    ax.set_xlim(0, MASS_RATIO[-1])
-    ax.set_ylim(bottom=0)
-    fig.tight_layout()
-    span = max(float(np.nanmax(y)) for y in c3.values())
-    groups = coincident(c3, rtol=0.0, atol=COINCIDE_FRACTION * span)
     handles, labels = ax.get_legend_handles_labels()
-    for g in groups:
-        if len(g) > 1:
-            for k in g:
-                i = list(c3).index(k)
-                labels[i] += " (coincides with " + ", ".join(f"{o:g}°" for o in g if o != k) + ")"
+    for g in _coinciding(c3):
+        for k in g:
+            i = list(c3).index(k)
+            labels[i] += " (coincides with " + ", ".join(f"{o:g}°" for o in g if o != k) + ")"
     place_legend(ax, handles, labels, title="stable above the curve")
     out["fig3"] = (fig, [f"alpha0_{a:g}deg" for a in c3], list(c3.values()))
 
-    cmap = plt.get_cmap("viridis")
-    mr, c4 = fig4_data()
-    fr = sorted({k[0] for k in c4})
-    sl = sorted({k[1] for k in c4})
-    fig = _family_figure(
-        "fig4",
-        c4,
-        {f: cmap(0.85 * i / max(len(fr) - 1, 1)) for i, f in enumerate(fr)},
-        dict(zip(sl, ("-", "--", ":", "-."))),
-        lambda f, short=False: r"$V_0^2/gL$" + ("" if short else f" = {f:g}"),
-        lambda s, short=False: r"$D_0/L$" + ("" if short else f" = {s:g}"),
-        "Fig. 4: effect of Froude number and slenderness ratio on stability\n"
-        r"(Eq. 29, $C_{T0}$ = 0.7, zero porosity)",
-    )
-    out["fig4"] = (fig, [f"Fr_{f:g}_DL_{s:g}" for (f, s) in c4], list(c4.values()))
-
-    mr, c5 = fig5_data()
-    ct = sorted({k[0] for k in c5})
-    po = sorted({k[1] for k in c5})
-    fig = _family_figure(
-        "fig5",
-        c5,
-        {c: cmap(0.85 * i / max(len(ct) - 1, 1)) for i, c in enumerate(ct)},
-        dict(zip(po, ("-", "--", ":", "-."))),
-        lambda c, short=False: r"$C_{T0}$" + ("" if short else f" = {c:g}"),
-        lambda p, short=False: "porosity" + ("" if short else f" {p:.0%}"),
-        "Fig. 5: effect of tangent force and porosity on stability\n"
-        r"(Eq. 29, $V_0^2/gL$ = $D_0/L$ = 1, apparent mass from the porosity)",
-    )
-    out["fig5"] = (fig, [f"CT0_{c:g}_porosity_{p:g}" for (c, p) in c5], list(c5.values()))
+    for name, data, legend, column, title in _FAMILIES:
+        _, curves = data()
+        fig = _family_figure(
+            name,
+            curves,
+            _ramp(sorted({k[0] for k in curves})),
+            dict(zip(sorted({k[1] for k in curves}), ("-", "--", ":", "-."))),
+            *legend,
+            title,
+        )
+        out[name] = (fig, [column.format(*k) for k in curves], list(curves.values()))
     return out
 
 
 def write_charts(outdir: str) -> list[str]:
     """Write fig3.png, fig4.png, fig5.png (each with an SVG twin beside it) and
     the curves as CSV into outdir. Returns the PNG and CSV paths."""
-    import matplotlib.pyplot as plt
-
     os.makedirs(outdir, exist_ok=True)
+    columns = {}
+
+    def make():
+        charts = chart_figures()
+        columns.update({name: (header, cols) for name, (_, header, cols) in charts.items()})
+        return {name: fig for name, (fig, _, _) in charts.items()}
+
     files = []
-    with style():
-        for name, (fig, header, cols) in chart_figures().items():
-            png = os.path.join(outdir, f"{name}.png")
-            save_figure(fig, png)
-            plt.close(fig)
-            csv = os.path.join(outdir, f"{name}.csv")
-            np.savetxt(
-                csv,
-                np.column_stack([MASS_RATIO, *cols]),
-                delimiter=",",
-                header=",".join(["mass_ratio", *header]),
-                comments="",
-                fmt="%.8g",
-            )
-            files.extend([png, csv])
+    for name, png in save_figures(make, outdir).items():
+        header, cols = columns[name]
+        csv = os.path.join(outdir, f"{name}.csv")
+        np.savetxt(
+            csv,
+            np.column_stack([MASS_RATIO, *cols]),
+            delimiter=",",
+            header=",".join(["mass_ratio", *header]),
+            comments="",
+            fmt="%.8g",
+        )
+        files.extend([png, csv])
     return files

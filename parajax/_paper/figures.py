@@ -8,6 +8,7 @@ only used as the comparison column of the report. See docs/large-disturbance.md
 from __future__ import annotations
 
 import math
+import os
 
 import jax.numpy as jnp
 import numpy as np
@@ -22,13 +23,27 @@ from .verdict import report_row
 SECTION = "large disturbances (Figs. 6-9)"
 
 
-def _plt():
+def agg_pyplot():
+    """pyplot on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figures(make, outdir: str) -> dict[str, str]:
+    """Draw `make()`'s figures ({file stem: Figure}) in the paper style, write each
+    as ``outdir/STEM.png`` with an SVG twin and close it; returns {stem: PNG path}."""
+    plt = agg_pyplot()
+    paths = {}
+    with style():
+        for name, fig in make().items():
+            paths[name] = os.path.join(outdir, f"{name}.png")
+            save_figure(fig, paths[name])
+            plt.close(fig)
+    return paths
 
 
 def fig2_figure():
@@ -39,7 +54,7 @@ def fig2_figure():
     antisymmetric, C_N(-alpha) = -C_N(alpha), and C_T symmetric. Both glide
     points +-alpha0 and the Eq. 12 slopes through them are marked.
     """
-    plt = _plt()
+    plt = agg_pyplot()
     deg = np.linspace(-70.0, 70.0, 561)
     mag = jnp.deg2rad(np.abs(deg))
     sgn = np.sign(deg)
@@ -98,7 +113,7 @@ def fig2_figure():
 
 def fig2(path: str) -> str:
     """Write Fig. 2 (`fig2_figure`) as a PNG with an SVG twin; returns the PNG path."""
-    plt = _plt()
+    plt = agg_pyplot()
     with style():
         fig = fig2_figure()
         save_figure(fig, path)
@@ -163,7 +178,7 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         return float(np.asarray(getattr(summ, field))[ix[n]])
 
     def motion(n):
-        return Motion(int(np.asarray(summ.motion)[ix[n]])).name.replace("_", " ")
+        return _motion_name(np.asarray(summ.motion)[ix[n]])
 
     def peaks(n, t_lo, t_hi):
         """|theta| peaks (deg) between t_lo and t_hi, as 'value (t*)'."""
@@ -241,17 +256,8 @@ def figs_6_to_9(outdir: str, run=None) -> tuple[list[str], list[dict]]:
         "still grows; we read the paper's 65° as taken off Fig. 7 before it settled",
         source="figure",
     )
-    files = []
-    import os
-
-    plt = _plt()
-    with style():
-        for name, fig in large_figures(names, traj, summ, rows).items():
-            path = os.path.join(outdir, f"{name}.png")
-            save_figure(fig, path)
-            plt.close(fig)
-            files.append(path)
-    return files, rows
+    files = save_figures(lambda: large_figures(names, traj, summ, rows), outdir)
+    return list(files.values()), rows
 
 
 def _printed(rows, *words):
@@ -264,6 +270,17 @@ def _printed(rows, *words):
         if all(w in r["name"] for w in words):
             return float(r["paper"])
     raise LookupError(f"no comparison row names all of {words!r}")
+
+
+def _motion_name(code) -> str:
+    """The final motion of a `Motion` code, in words ("pitching oscillation")."""
+    return Motion(int(code)).name.replace("_", " ")
+
+
+def _mirror(ax, v, **line):
+    """Horizontal lines at +v and -v (an amplitude about zero)."""
+    for w in (v, -v):
+        ax.axhline(w, **line)
 
 
 def _legend_below(fig, handles, ncol=3):
@@ -291,7 +308,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     from .coning import paper_comparison as coning_rows
     from .stability import paper_comparison as linear_rows
 
-    plt = _plt()
+    plt = agg_pyplot()
     ts = np.asarray(traj.ts)
     th = np.degrees(np.asarray(traj.theta))
     ph = np.degrees(np.asarray(traj.phi))
@@ -308,6 +325,21 @@ def large_figures(names, traj, summ, rows) -> dict:
 
     def q(name, **kw):
         return Line2D([], [], color=COLORS[name], **kw)
+
+    def angles(ax, m, j, beta=False):
+        """phi and theta of case j over the times m (and beta), about a zero line."""
+        ax.plot(ts[m], ph[j][m], color=COLORS["phi"])
+        ax.plot(ts[m], th[j][m], color=COLORS["theta"])
+        if beta:
+            ax.plot(ts[m], be[j][m], color=COLORS["beta"], lw=1.0)
+        ax.axhline(0, color="k", lw=0.4)
+
+    def angle_handles():
+        return [
+            q("phi", label=r"$\phi$"),
+            q("theta", label=r"$\theta$"),
+            q("beta", label=r"coning angle $\beta$"),
+        ]
 
     # ---- Fig. 6: stable system, pitch displacements of both signs
     fig, axs = plt.subplots(3, 2, figsize=(7.2, 7.6), sharex=True, sharey="row")
@@ -332,7 +364,7 @@ def large_figures(names, traj, summ, rows) -> dict:
             ax.plot(ts, al[j] - (a0 if d == 1 else 0.0), color=COLORS["alpha"], lw=1.0)
             ax.axhline(0, color="k", lw=0.4)
             title = rf"$\theta'$ = {sgn * d:+d}°: $\alpha(0)$ = {al[j][0]:.0f}°"
-            title += f", {Motion(int(motion[j])).name.replace('_', ' ')}"
+            title += f", {_motion_name(motion[j])}"
             if d == 20 and sgn in osc and len(osc) == 1:
                 title += '\n= the paper\'s "20°" case'
             ax.set_title(title, fontsize=8.5)
@@ -408,16 +440,14 @@ def large_figures(names, traj, summ, rows) -> dict:
     ax.axhline(0, color="k", lw=0.4)
     p65 = _printed(rows, "Fig. 7", "amplitude of the pitching oscillation")
     if p65 is not None:
-        for v in (p65, -p65):
-            ax.axhline(v, **PAPER_STYLE)
-    for v in (amp_th[j], -amp_th[j]):
-        ax.axhline(v, color=COLORS["theta"], ls=":", lw=1.0)
+        _mirror(ax, p65, **PAPER_STYLE)
+    _mirror(ax, amp_th[j], color=COLORS["theta"], ls=":", lw=1.0)
     ax.set_xlabel(LABELS["t"])
     ax.set_ylabel(LABELS["angle"])
     ax.set_xlim(ts[0], ts[-1])
     ax.set_title(
         r"Fig. 7: unstable system ($C_{N\alpha}$ = 0.152), 1° pitch displacement: "
-        + Motion(int(motion[j])).name.replace("_", " ")
+        + _motion_name(motion[j])
     )
     fig.tight_layout()
     h = [q("theta", label=r"$\theta$"), q("alpha", label=r"$\alpha$")]
@@ -433,20 +463,15 @@ def large_figures(names, traj, summ, rows) -> dict:
     T_paper = _printed(rows, "Fig. 8", "period")
     for ax, n in zip(axs, ("stable_lateral_1", "stable_lateral_40")):
         j = ix[n]
-        ax.plot(ts, ph[j], color=COLORS["phi"])
-        ax.plot(ts, th[j], color=COLORS["theta"])
-        ax.axhline(0, color="k", lw=0.4)
+        angles(ax, slice(None), j)
         d = n.split("_")[-1]
-        t = rf"$\phi'$ = {d}°: " + Motion(int(motion[j])).name.replace("_", " ")
+        t = rf"$\phi'$ = {d}°: " + _motion_name(motion[j])
         if n == "stable_lateral_40":
             ax.plot(ts, be[j], color=COLORS["beta"], lw=1.0)
             if p387 is not None:
-                for v in (p387, -p387):
-                    ax.axhline(v, **PAPER_STYLE)
-            for v in (amp_ph[j], -amp_ph[j]):
-                ax.axhline(v, color=COLORS["phi"], ls=":", lw=1.0)
-            for v in (amp_th[j], -amp_th[j]):
-                ax.axhline(v, color=COLORS["theta"], ls=":", lw=1.0)
+                _mirror(ax, p387, **PAPER_STYLE)
+            _mirror(ax, amp_ph[j], color=COLORS["phi"], ls=":", lw=1.0)
+            _mirror(ax, amp_th[j], color=COLORS["theta"], ls=":", lw=1.0)
             t += (
                 rf"; parajax $\beta$ = {cone[j]:.1f}°, $\phi$ ±{amp_ph[j]:.1f}°, "
                 rf"$\theta$ ±{amp_th[j]:.1f}°"
@@ -468,11 +493,7 @@ def large_figures(names, traj, summ, rows) -> dict:
         ha="left",
     )
     fig.tight_layout()
-    h = [
-        q("phi", label=r"$\phi$"),
-        q("theta", label=r"$\theta$"),
-        q("beta", label=r"coning angle $\beta$"),
-    ]
+    h = angle_handles()
     if p387 is not None:
         h.append(Line2D([], [], **PAPER_STYLE, label=f"paper: ±{p387:g}°"))
     h += [
@@ -486,10 +507,7 @@ def large_figures(names, traj, summ, rows) -> dict:
     fig, ax = plt.subplots(figsize=(7.2, 3.6))
     j = ix["unstable_lateral_1"]
     m = ts >= min(80.0, ts[-1] / 2)
-    ax.plot(ts[m], ph[j][m], color=COLORS["phi"])
-    ax.plot(ts[m], th[j][m], color=COLORS["theta"])
-    ax.plot(ts[m], be[j][m], color=COLORS["beta"], lw=1.0)
-    ax.axhline(0, color="k", lw=0.4)
+    angles(ax, m, j, beta=True)
     p586 = _printed(coning_rows(), "coning angle β, C_Nα = 0.152")
     if p586 is not None:
         ax.axhline(p586, **PAPER_STYLE)
@@ -500,15 +518,10 @@ def large_figures(names, traj, summ, rows) -> dict:
     ax.set_title(
         rf"Fig. 9: unstable system ($C_{{N\alpha}}$ = 0.152), 1° lateral displacement;"
         "\n"
-        rf"from $t^*$ = {ts[m][0]:g} as in the paper: "
-        + Motion(int(motion[j])).name.replace("_", " ")
+        rf"from $t^*$ = {ts[m][0]:g} as in the paper: " + _motion_name(motion[j])
     )
     fig.tight_layout()
-    h = [
-        q("phi", label=r"$\phi$"),
-        q("theta", label=r"$\theta$"),
-        q("beta", label=r"coning angle $\beta$"),
-    ]
+    h = angle_handles()
     if p586 is not None:
         h.append(Line2D([], [], **PAPER_STYLE, label=rf"paper: $\beta$ = {p586:g}°"))
     h.append(q("beta", ls=":", lw=1.0, label=rf"parajax: $\beta$ = {cone[j]:.1f}°"))
