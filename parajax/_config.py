@@ -24,17 +24,9 @@ from __future__ import annotations
 import math
 import os
 
-import tomllib
-
 from . import _atmosphere
 from ._aero import PolynomialAero, TabulatedAero
-from ._files import (
-    MAX_INPUT_BYTES,
-    InputFileError,
-    check_input_file,
-    parse_toml,
-    read_input_text,
-)
+from ._files import InputFileError, check_input_file
 from ._system import System, apparent_mass
 from ._toml import (
     Interval,
@@ -42,9 +34,9 @@ from ._toml import (
     NotANumber,
     TomlKeyError,
     finite_number,
+    read_toml,
     show_value,
     suggest,
-    syntax_error,
 )
 
 #: Largest aero table (CSV) a config may name, checked before it is read.
@@ -218,20 +210,6 @@ def _check_unknown(doc: _Doc) -> None:
 # ---------------------------------------------------------------------------
 
 
-def _read(path: str | os.PathLike) -> tuple[str, str, dict]:
-    path = os.fspath(path)
-    try:
-        # a regular file under the cap, checked before reading: /dev/zero, a
-        # FIFO or a huge file is refused at once instead of read into memory
-        text = read_input_text(path, what="config file", max_bytes=MAX_INPUT_BYTES)
-        data = parse_toml(text, path=path, what="config file")
-    except InputFileError as exc:
-        raise ConfigError(exc.path, exc.line, None, exc.message) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, *syntax_error(path, text, exc)) from None
-    return path, text, data
-
-
 def load_config(path: str | os.PathLike):
     """Build a `System` from a TOML config file (schema: docs/config.md).
 
@@ -252,7 +230,10 @@ def load_config(path: str | os.PathLike):
         >>> system = parajax.load_config("parajax/examples/personnel.toml")
     """
 
-    path, text, data = _read(path)
+    path = os.fspath(path)
+    # a regular file under the cap, checked before reading: /dev/zero, a
+    # FIFO or a huge file is refused at once instead of read into memory
+    text, data = read_toml(path, what="config file", error=ConfigError)
     doc = _Doc(path, text, data)
     _check_unknown(doc)
     doc.get("", "name")

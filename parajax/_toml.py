@@ -10,6 +10,7 @@ error for a file TOML refuses. The bounded reads and the parse itself are in
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import math
 import re
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 
 import tomllib
 
-from ._files import one_line
+from ._files import InputFileError, one_line, parse_toml, read_input_text
 
 __all__ = [
     "KeyLines",
@@ -25,6 +26,8 @@ __all__ = [
     "TomlKeyError",
     "key_message",
     "syntax_error",
+    "read_toml",
+    "placed_in",
     "show_value",
     "suggest",
     "finite_number",
@@ -100,7 +103,7 @@ class TomlKeyError(ValueError):
         return type(self)(path, line, self.key, self.message, self.line_key)
 
 
-def syntax_error(path: str, text: str, exc: Exception) -> tuple[int, str | None, str]:
+def syntax_error(text: str, exc: Exception) -> tuple[int, str | None, str]:
     """(line, key, message) of a file that TOML refuses: the line TOML names, the
     key being defined on it (if any) and TOML's own message, without Python's
     position wording."""
@@ -145,6 +148,38 @@ def finite_number(value) -> float:
     if not math.isfinite(x):
         raise NotANumber("nonfinite", value)
     return x
+
+
+def read_toml(path: str, *, what: str, error: type[TomlKeyError]) -> tuple[str, dict]:
+    """The text and the parsed data of the TOML file `path` (a `what`, for messages).
+
+    The file is checked before it is read (`parajax._files.read_input_text`).
+    A file that cannot be read raises `error` of the whole file (``FILE:
+    message``); a file TOML refuses raises `error` at TOML's line
+    (`syntax_error`).
+    """
+    try:
+        text = read_input_text(path, what=what)
+    except InputFileError as exc:
+        raise error(exc.path, exc.line, None, exc.message) from None
+    try:
+        return text, parse_toml(text, path=path, what=what)
+    except InputFileError as exc:  # nested too deeply, an integer of too many digits
+        raise error(exc.path, exc.line, None, exc.message) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(path, *syntax_error(text, exc)) from None
+
+
+@contextlib.contextmanager
+def placed_in(path: str, text: str):
+    """Place a `TomlKeyError` that the block raises without a file (``path=None``)
+    in the file `path` whose text is `text`: at the line of its key (`TomlKeyError.at`)."""
+    try:
+        yield
+    except TomlKeyError as exc:
+        if exc.path is not None:
+            raise
+        raise exc.at(path, KeyLines(text)) from None
 
 
 # ---------------------------------------------------------------------------

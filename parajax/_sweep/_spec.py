@@ -13,13 +13,13 @@ from typing import Any
 import numpy as np
 
 from .._toml import (
-    KeyLines,
     NotANumber,
     TomlKeyError,
     finite_number,
+    placed_in,
+    read_toml,
     show_value,
     suggest,
-    syntax_error,
 )
 from ._cases import build_case_inputs
 
@@ -469,25 +469,15 @@ def load_spec(spec) -> SweepSpec:
     a device, FIFO, directory or oversized file is refused at once. An error
     of a spec file reads ``FILE:LINE: key 'x': message``, with the line of the
     key (or of its table, for a missing key)."""
-    import tomllib
-
-    from .._files import parse_toml, read_input_text
-
     if isinstance(spec, SweepSpec):
         return spec
     if isinstance(spec, (str, os.PathLike)):
         path = os.fspath(spec)
         if path != "" and not os.path.lexists(path):
             raise SweepSpecError(path, 0, None, "sweep spec does not exist")
-        text = read_input_text(path, what="sweep spec")
-        try:
-            data = parse_toml(text, path=path, what="sweep spec")
-        except tomllib.TOMLDecodeError as exc:
-            raise SweepSpecError(path, *syntax_error(path, text, exc)) from None
-        try:
+        text, data = read_toml(path, what="sweep spec", error=SweepSpecError)
+        with placed_in(path, text):
             return SweepSpec(data)
-        except TomlKeyError as exc:
-            raise exc.at(path, KeyLines(text)) from None
     try:
         return SweepSpec(spec)
     except RecursionError:

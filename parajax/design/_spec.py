@@ -12,19 +12,16 @@ from typing import Any
 
 import numpy as np
 import optax
-import tomllib
 
 from .._aero import PolynomialAero
-from .._files import InputFileError, parse_toml, read_input_text
 from .._toml import (
     Interval,
-    KeyLines,
     NotANumber,
-    TomlKeyError,
     finite_number,
+    placed_in,
+    read_toml,
     show_value,
     suggest,
-    syntax_error,
 )
 from ._common import DesignSpecError, spec_error
 from ._limits import MAX_SEED, MAX_STARTS, MAX_STEPS, check_optimizer_size
@@ -109,18 +106,10 @@ def load_spec(path: str | os.PathLike) -> tuple[Problem, Weighted, dict[str, Any
         >>> result = optimize(problem, objective, **options)
     """
     path = os.fspath(path)
-    try:
-        # a regular file under the size cap, checked before reading
-        text = read_input_text(path, what="design spec")
-        doc = parse_toml(text, path=path, what="design spec")
-    except InputFileError as exc:
-        raise DesignSpecError(exc.path, exc.line, None, exc.message) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DesignSpecError(path, *syntax_error(path, text, exc)) from None
-    try:
+    # a regular file under the size cap, checked before reading
+    text, doc = read_toml(path, what="design spec", error=DesignSpecError)
+    with placed_in(path, text):
         return _from_doc(doc)
-    except TomlKeyError as exc:
-        raise exc.at(path, KeyLines(text)) from None
 
 
 def _from_doc(doc: dict) -> tuple[Problem, Weighted, dict[str, Any]]:
