@@ -215,6 +215,7 @@ class KeyLines:
     # -- the scanner -----------------------------------------------------
     def _scan(self, text: str) -> None:
         table: tuple[str, ...] = ()
+        implicit: set[tuple[str, ...]] = set()  # tables defined only by [a.b] headers
         depth = 0  # bracket/brace depth of a value still open from earlier lines
         ml_delim: str | None = None  # open multi-line string delimiter
         for lineno, line in enumerate(text.splitlines(), start=1):
@@ -239,7 +240,16 @@ class KeyLines:
                 parts, rest = self.parse_key(body, 0)
                 if parts is not None:
                     table = tuple(parts)
+                    if table in implicit:  # [a] after [a.b]: the header itself
+                        implicit.discard(table)
+                        self.lines[table] = lineno
                     self.lines.setdefault(table, lineno)
+                    # [a.b] defines table a implicitly: a's line is its first
+                    # mention, until a header [a] of its own
+                    for n in range(1, len(table)):
+                        if table[:n] not in self.lines:
+                            self.lines[table[:n]] = lineno
+                            implicit.add(table[:n])
                 continue
             parts, rest = self.parse_key(line, 0)
             if parts is None or rest >= len(line) or line[rest] != "=":

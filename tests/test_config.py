@@ -341,3 +341,53 @@ def test_shared_toml_helpers():
     assert pos.interval() == "(0, inf)" and not pos.ok(0.0) and pos.ok(1e-300)
     assert not pos.ok(math.inf) and not pos.ok(math.nan)
     assert Interval(0.0, 1.0, hi_open=True).interval() == "[0, 1)"
+
+
+def test_one_value_display_for_all_loaders():
+    from parajax._toml import show_value
+
+    assert show_value("x") == "'x'" and show_value(1.5) == "1.5"
+    assert show_value(True) == "true" and show_value(False) == "false"  # TOML's spelling
+    assert show_value([1, 2]) == "[1, 2]" and show_value(None) == "None"
+    assert show_value(10**19) == str(10**19)
+    assert show_value(10**400) == "an integer of 401 digits"
+    assert show_value(10**5000) == "an integer of over 4000 digits"
+    long = show_value("a" * 100)
+    assert len(long) == 40 and long == "'" + "a" * 36 + "..."
+    assert len(show_value(list(range(100)), limit=20)) == 20
+    nested = []
+    for _ in range(100_000):
+        nested = [nested]
+    assert show_value(nested) == "a list"  # repr would overflow the stack
+
+
+def test_key_error_is_placed_at_its_line():
+    from parajax._toml import KeyLines, TomlKeyError, placed_in
+
+    text = "[run]\nt1 = 5\n\n[grid.k]\nvalues = [1]\n"
+    err = TomlKeyError(None, 0, "run.t1", "must be > 0")
+    assert str(err) == "key 'run.t1': must be > 0"  # no file yet
+    placed = err.at("s.toml", KeyLines(text))
+    assert str(placed) == "s.toml:2: key 'run.t1': must be > 0"
+    # a missing key points at its table; an error without a key at its line_key
+    missing = TomlKeyError(None, 0, "grid.k.num", "missing required key").at(
+        "s.toml", KeyLines(text)
+    )
+    assert (missing.line, missing.key) == (4, "grid.k.num")
+    table = TomlKeyError(None, 0, None, "too many", line_key="grid").at("s.toml", KeyLines(text))
+    assert str(table) == "s.toml:4: too many"
+    # a table named first by [a.b] and then by its own header [a] is at its header
+    kl = KeyLines("[a.b]\nx = 1\n[a]\ny = 2\n[c.d.e]\n")
+    assert (kl.line_of(("a",)), kl.line_of(("a", "b")), kl.line_of(("a", "y"))) == (3, 1, 4)
+    assert kl.line_of(("c",)) == kl.line_of(("c", "d")) == 5
+
+    class Sub(TomlKeyError):
+        pass
+
+    with pytest.raises(Sub) as info, placed_in("s.toml", text):
+        raise Sub(None, 0, "grid.k.values", "bad")
+    assert str(info.value) == "s.toml:5: key 'grid.k.values': bad"
+    # an error already placed in a file passes unchanged
+    with pytest.raises(Sub) as info, placed_in("s.toml", text):
+        raise Sub("other.toml", 9, "x", "bad")
+    assert str(info.value) == "other.toml:9: key 'x': bad"
