@@ -54,9 +54,10 @@ def show_value(v, limit: int = 40) -> str:
 
 def suggest(word: str, choices: list[str]) -> str:
     """``; did you mean 'x'?`` with the nearest of `choices`, else ``; allowed: ...``."""
-    near = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
+    # the same name in other case first ('C_na' is 'C_Na', not the closer 'C_Ta')
+    near = [c for c in choices if c.lower() == word.lower()]
     if not near:
-        near = [c for c in choices if c.lower() == word.lower()]
+        near = difflib.get_close_matches(word, choices, n=1, cutoff=0.5)
     if near:
         return f"; did you mean '{near[0]}'?"
     return f"; allowed: {', '.join(choices)}"
