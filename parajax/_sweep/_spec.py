@@ -154,8 +154,18 @@ def _check_keys(where: str, table: Mapping, allowed, required=(), what: str = ""
             raise _err(f"{where}.{key}", "missing required key" + what)
 
 
-_TOP_KEYS = ("name", "seed", "chunk_size", "samples", "system", "disturbance", "run", "grid")
-_TOP_KEYS += ("random",)
+#: the top-level keys and tables of a spec, in the order the docs list them
+_TOP_KEYS = (
+    "name",
+    "seed",
+    "chunk_size",
+    "samples",
+    "system",
+    "disturbance",
+    "run",
+    "grid",
+    "random",
+)
 
 
 class SweepSpec:
