@@ -98,6 +98,11 @@ BAD = [
         "starts, steps",
     ),
     (
+        ('name = "50 kg', 'nme = "50 kg'),
+        "nme",
+        "key 'nme': unknown key; did you mean 'name'?",
+    ),
+    (
         ("[constraints]", "[constraint]"),
         "[constraint]",
         "key 'constraint': unknown table; did you mean 'constraints'?",

@@ -118,7 +118,10 @@ def _from_doc(doc: dict) -> tuple[Problem, Weighted, dict[str, Any]]:
         if key in _TOP:
             continue
         if key not in _TABLES:
-            raise spec_error(key, "unknown table" + suggest(str(key), sorted(_TABLES)))
+            kind = "table" if isinstance(val, dict) else "key"
+            raise spec_error(
+                key, f"unknown {kind}" + suggest(str(key), [*sorted(_TABLES), *sorted(_TOP)])
+            )
         if not isinstance(val, dict):
             raise spec_error(key, f"expected a table [{key}], got {show_value(val)}")
         if _TABLES[key] is not None:
