@@ -51,12 +51,15 @@ def cli(*argv):
 @pytest.mark.parametrize(
     "run, match",
     [
-        ({"max_t1": 300.0}, "run.max_t1 must be >= run.t1 = 600"),
-        ({"max_t1": 600.0 * 2**10 + 1}, "run.max_t1 must be <= 1024 x run.t1"),
-        ({"max_t1": "long"}, "run.max_t1 must be a number"),
-        ({"max_t1": float("inf")}, "run.max_t1 must be finite"),
-        ({"max_t1": 1200.0, "history": True}, "run.max_t1 cannot be combined with run.history"),
-        ({"max_t1": 1200.0, "n_late": 3}, "run.n_late must be >= 4 with run.max_t1"),
+        ({"max_t1": 300.0}, "key 'run.max_t1': must be >= run.t1 = 600"),
+        ({"max_t1": 600.0 * 2**10 + 1}, "key 'run.max_t1': must be <= 1024 x run.t1"),
+        ({"max_t1": "long"}, "key 'run.max_t1': expected a number"),
+        ({"max_t1": float("inf")}, "key 'run.max_t1': must be finite"),
+        (
+            {"max_t1": 1200.0, "history": True},
+            "key 'run.max_t1': cannot be combined with run.history",
+        ),
+        ({"max_t1": 1200.0, "n_late": 3}, "key 'run.n_late': must be >= 4 with run.max_t1"),
     ],
 )
 def test_bad_max_t1_is_refused(run, match):
@@ -71,7 +74,7 @@ def test_bad_max_t1_is_one_line_from_the_cli(tmp_path):
     assert code == 2, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
-    assert "run.max_t1 must be >= run.t1 = 600" in lines[0]
+    assert f"{path}:3: key 'run.max_t1': must be >= run.t1 = 600" in lines[0]
     assert not os.path.exists(tmp_path / "s.zarr")
 
 
