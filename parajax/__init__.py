@@ -53,6 +53,7 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._state import glide_state as glide_state
     from ._state import quat_to_euler as quat_to_euler
     from ._sweep import SweepError as SweepError
+    from ._sweep import SweepSpecError as SweepSpecError
     from ._sweep import open_sweep as open_sweep
     from ._sweep import sweep as sweep
     from ._sweep import verify_sweep as verify_sweep
@@ -117,6 +118,7 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "glide_state": ("_state", "glide_state"),
     "quat_to_euler": ("_state", "quat_to_euler"),
     "SweepError": ("_sweep", "SweepError"),
+    "SweepSpecError": ("_sweep", "SweepSpecError"),
     "open_sweep": ("_sweep", "open_sweep"),
     "sweep": ("_sweep", "sweep"),
     "verify_sweep": ("_sweep", "verify_sweep"),
