@@ -192,18 +192,30 @@ T_AIR = 65536.0
 AIR_TOL = 2.0**-10
 
 
-def _air(turb: DrydenTurbulence, stationary):
+NOISES = ("tree", "steps")
+
+
+def _air(turb: DrydenTurbulence, stationary, noise):
     """The seeded air of one member: its filters, its Brownian path and its
-    initial filter states. Everything random comes from `turb.seed`, so a
-    flight and `sample_turbulence` see the same air."""
+    initial filter states, and the adjoint the path allows. Everything random
+    comes from `turb.seed`, so a flight and `sample_turbulence` see the same
+    air. "tree": diffrax's VirtualBrownianTree on [0, T_AIR], the same air
+    whatever the step; "steps": diffrax's UnsafeBrownianPath, one draw per
+    step (about 50x cheaper; the air then depends on the step too, and only
+    forward-mode derivatives are available)."""
     k_path, k_start = jax.random.split(jax.random.key(turb.seed))
-    bm = diffrax.VirtualBrownianTree(0.0, T_AIR, tol=AIR_TOL, shape=(3,), key=k_path)
+    if noise == "tree":
+        bm = diffrax.VirtualBrownianTree(0.0, T_AIR, tol=AIR_TOL, shape=(3,), key=k_path)
+        adjoint = diffrax.RecursiveCheckpointAdjoint()
+    else:
+        bm = diffrax.UnsafeBrownianPath(shape=(3,), key=k_path)
+        adjoint = diffrax.ForwardMode()
     xi0 = turb.stationary_state(k_start) if stationary else jnp.zeros(N_FILTER)
-    return turb.filters(), bm, xi0
+    return turb.filters(), bm, xi0, adjoint
 
 
-def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, stationary):
-    (F, G, H), bm, xi0 = _air(turb, stationary)
+def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, opts):
+    (F, G, H), bm, xi0, adjoint = _air(turb, *opts)
     Y0 = jnp.concatenate([y0, xi0])
     m_frac, mom = apparent_mass_drive(sys)
     B_earth = H @ G  # wind increment per dB, earth axes (3, 3)
@@ -245,6 +257,7 @@ def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, stationary):
         Y0,
         saveat=diffrax.SaveAt(ts=ts),
         event=event,
+        adjoint=adjoint,
         max_steps=max_steps,
         throw=False,
     )
@@ -257,6 +270,12 @@ def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, stationary):
         code == Result.success, t1, jnp.max(jnp.where(jnp.isfinite(ys[:, 0]), ts, t0))
     )
     return ys[:, :N_STATE], W, code, t_end, sol.stats["num_steps"]
+
+
+def _check_noise(noise) -> str:
+    if noise not in NOISES:
+        raise ValueError(f'noise must be "tree" or "steps", got {noise!r}')
+    return noise
 
 
 def _budget(t0, t1, dt) -> int:
@@ -290,9 +309,9 @@ def _check_times(t0, t1, dt, ts):
 
 
 @eqx.filter_jit
-def _solve_flat(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, stationary):
+def _solve_flat(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, opts):
     def one(s, w, tb, y):
-        return _solve_one(s, w, tb, y, ts, t0, t1, dt, max_steps, stationary)
+        return _solve_one(s, w, tb, y, ts, t0, t1, dt, max_steps, opts)
 
     return jax.vmap(one)(sys, wind, turb, y0)
 
@@ -308,6 +327,7 @@ def simulate_turbulence(
     t0: float = 0.0,
     dt: float = 0.05,
     stationary: bool = True,
+    noise: str = "tree",
     max_steps: int | None = None,
 ) -> TurbulentFlight:
     """Fly through Dryden turbulence (on top of an optional mean `wind`).
@@ -328,6 +348,10 @@ def simulate_turbulence(
             scale, scale/airspeed, by several steps).
         stationary: start the filters from their stationary distribution
             (True) or from calm air (False).
+        noise: "tree" (default): the air depends on the seed alone, and
+            reverse-mode gradients (`jax.grad`) are available; "steps": one
+            noise draw per step, about 50x cheaper, for Monte Carlo studies
+            (the air then also depends on `dt`; forward-mode derivatives only).
         max_steps: step budget (default: enough for [t0, t1] at `dt`).
 
     Returns:
@@ -365,7 +389,7 @@ def simulate_turbulence(
         jnp.asarray(ts),
         *_times(t0, t1, dt),
         max_steps,
-        bool(stationary),
+        (bool(stationary), _check_noise(noise)),
     )
     traj = Trajectory(
         jnp.asarray(ts),
@@ -379,9 +403,9 @@ def simulate_turbulence(
 
 
 @eqx.filter_jit
-def _sample_flat(turb, ts, t0, t1, dt, max_steps, stationary):
+def _sample_flat(turb, ts, t0, t1, dt, max_steps, opts):
     def one(tb):
-        (F, G, H), bm, xi0 = _air(tb, stationary)
+        (F, G, H), bm, xi0, adjoint = _air(tb, *opts)
         terms = diffrax.MultiTerm(
             diffrax.ODETerm(lambda t, xi, a: F @ xi),
             diffrax.ControlTerm(lambda t, xi, a: G, bm),
@@ -395,6 +419,7 @@ def _sample_flat(turb, ts, t0, t1, dt, max_steps, stationary):
             xi0,
             saveat=diffrax.SaveAt(ts=ts),
             max_steps=max_steps,
+            adjoint=adjoint,
         )
         return sol.ys @ H.T
 
@@ -409,10 +434,11 @@ def sample_turbulence(
     t0: float = 0.0,
     dt: float = 0.05,
     stationary: bool = True,
+    noise: str = "tree",
 ) -> Float[Array, "... n 3"]:
     """The turbulent wind (x1, y1, z1, in V0) at the save times `ts`: the
     filters alone, driven by the same seeded noise as `simulate_turbulence`
-    over the same [t0, t1] and `dt`, so it is the air a flight meets."""
+    with the same `dt` and `noise`, so it is the air a flight meets."""
     t0, t1, dt, ts = _check_times(t0, t1, dt, ts)
     shape = tree_batch_shape(turbulence)
     W = _sample_flat(
@@ -420,6 +446,6 @@ def sample_turbulence(
         jnp.asarray(ts),
         *_times(t0, t1, dt),
         _budget(t0, t1, dt),
-        bool(stationary),
+        (bool(stationary), _check_noise(noise)),
     )
     return W.reshape(tuple(shape) + W.shape[1:])
