@@ -68,6 +68,9 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._wind.models import PowerLawWind as PowerLawWind
     from ._wind.models import TableWind as TableWind
     from ._wind.models import UniformWind as UniformWind
+    from ._wind.study import TurbulenceStudy as TurbulenceStudy
+    from ._wind.study import plot_turbulence_study as plot_turbulence_study
+    from ._wind.study import turbulence_study as turbulence_study
     from ._wind.turbulence import DrydenTurbulence as DrydenTurbulence
     from ._wind.turbulence import TurbulentFlight as TurbulentFlight
     from ._wind.turbulence import dryden_psd as dryden_psd
@@ -133,6 +136,9 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "PowerLawWind": ("_wind.models", "PowerLawWind"),
     "TableWind": ("_wind.models", "TableWind"),
     "UniformWind": ("_wind.models", "UniformWind"),
+    "TurbulenceStudy": ("_wind.study", "TurbulenceStudy"),
+    "plot_turbulence_study": ("_wind.study", "plot_turbulence_study"),
+    "turbulence_study": ("_wind.study", "turbulence_study"),
     "DrydenTurbulence": ("_wind.turbulence", "DrydenTurbulence"),
     "TurbulentFlight": ("_wind.turbulence", "TurbulentFlight"),
     "dryden_psd": ("_wind.turbulence", "dryden_psd"),

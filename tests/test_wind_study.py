@@ -8,7 +8,7 @@ import pytest
 from helpers import run_cli
 
 import parajax as pj
-from parajax._wind.study import turbulence_study, wilson_interval
+from parajax._wind.study import wilson_interval
 
 
 def test_wilson_interval_known_values():
@@ -35,7 +35,7 @@ def test_study_counts_and_resumes(tmp_path):
     s = pj.presets.white_wolf()
     path = tmp_path / "study.csv"
     kw = dict(t_turb=60.0, t_settle=300.0, max_t1=1200.0, csv_path=path)
-    a = turbulence_study(s, [0.0, 0.15], 24, **kw)
+    a = pj.turbulence_study(s, [0.0, 0.15], 24, **kw)
     assert a.counts.sum(axis=1).tolist() == [24, 24]
     assert a.counts[0, int(pj.Motion.glide)] == 24
     assert a.counts[1, int(pj.Motion.coning)] > 0
@@ -44,11 +44,11 @@ def test_study_counts_and_resumes(tmp_path):
     assert np.all(lo <= f) and np.all(f <= hi)
     rows = list(csv.DictReader(open(path)))
     assert [float(r["intensity"]) for r in rows] == [0.0, 0.15]
-    b = turbulence_study(s, [0.0, 0.15], 24, **kw)
+    b = pj.turbulence_study(s, [0.0, 0.15], 24, **kw)
     np.testing.assert_array_equal(b.counts, a.counts)
     np.testing.assert_allclose(b.seconds, a.seconds, atol=5e-4)  # read back, not recomputed
     with pytest.raises(ValueError, match="other settings"):
-        turbulence_study(s, [0.0], 24, **{**kw, "t_turb": 30.0})
+        pj.turbulence_study(s, [0.0], 24, **{**kw, "t_turb": 30.0})
 
 
 @pytest.mark.parametrize(
