@@ -38,6 +38,7 @@ from ._objectives import ConservativeMargin as ConservativeMargin
 from ._objectives import DescentSpeed as DescentSpeed
 from ._objectives import Margin as Margin
 from ._objectives import PitchThreshold as PitchThreshold
+from ._objectives import TurbulenceResponse as TurbulenceResponse
 from ._objectives import Weighted as Weighted
 from ._objectives import objective_from_spec as objective_from_spec
 from ._optimize import DesignResult as DesignResult
@@ -62,6 +63,7 @@ __all__ = [
     "Margin",
     "ConservativeMargin",
     "ConingAngle",
+    "TurbulenceResponse",
     "DescentSpeed",
     "PitchThreshold",
     "Weighted",

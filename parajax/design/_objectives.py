@@ -241,6 +241,56 @@ class PitchThreshold(AbstractObjective):
         return jnp.asarray(np.where(np.isfinite(thr), thr, float(self.max_deg)))
 
 
+class TurbulenceResponse(AbstractObjective):
+    """How much Dryden turbulence stirs the canopy: the mean over `seeds`
+    flights, and over the second half of each, of (alpha - alpha0)^2 in
+    deg^2; smaller is better ("stable in this turbulence").
+
+    The flights start from the glide and cross isotropic Dryden turbulence
+    of RMS speed `sigma` (m/s) and longitudinal scale `scale` (m), for
+    `duration` in units of L/V0 (`parajax.simulate_turbulence`, step `dt`).
+    The same seeds at every design point: common random numbers, so the
+    value is a smooth function of the design, and its gradient is the
+    pathwise gradient through the SDE solve (docs/wind.md).
+    """
+
+    sigma: float = eqx.field(static=True, default=0.5)
+    scale: float = eqx.field(static=True, default=300.0)
+    duration: float = eqx.field(static=True, default=100.0)
+    seeds: int = eqx.field(static=True, default=8)
+    dt: float = eqx.field(static=True, default=0.1)
+    name: ClassVar[str] = "turbulence_response"
+    sense: ClassVar[str] = "min"
+    unit: ClassVar[str] = "deg^2"
+
+    def __check_init__(self):
+        for key, hi in (("sigma", 100.0), ("scale", 1e5), ("duration", 1e4), ("dt", 1.0)):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and 0 < v <= hi):
+                raise ValueError(f"TurbulenceResponse: {key} must be in (0, {hi:g}], got {v!r}")
+        if not (isinstance(self.seeds, int) and 1 <= self.seeds <= 4096):
+            raise ValueError(
+                f"TurbulenceResponse: seeds must be an integer in [1, 4096], got {self.seeds!r}"
+            )
+        if self.dt > self.duration:
+            raise ValueError("TurbulenceResponse: dt must not exceed duration")
+
+    def value(self, ev):
+        from .._state import glide_state
+        from .._wind.turbulence import DrydenTurbulence, simulate_turbulence
+
+        turb = DrydenTurbulence.isotropic(
+            self.sigma / ev.V0, self.scale / ev.L, seed=jnp.arange(self.seeds, dtype=jnp.uint32)
+        )
+        t1 = float(self.duration)
+        ts = jnp.linspace(0.5 * t1, t1, 21)
+        traj = simulate_turbulence(
+            ev.system, glide_state(ev.system), t1, turb, ts=ts, dt=self.dt
+        ).trajectory
+        dev = jnp.degrees(traj.alpha - ev.system.alpha0)
+        return jnp.mean(jnp.where(jnp.isfinite(dev), dev, jnp.nan) ** 2)
+
+
 def as_weighted(objective: AbstractObjective) -> Weighted:
     """`objective` itself if it is a `Weighted` sum, else the sum of it alone with weight 1."""
     if isinstance(objective, Weighted):
@@ -278,6 +328,7 @@ OBJECTIVES: dict[str, type[AbstractObjective]] = {
     "coning_angle": ConingAngle,
     "descent_speed": DescentSpeed,
     "pitch_threshold": PitchThreshold,
+    "turbulence_response": TurbulenceResponse,
 }
 
 
@@ -315,6 +366,32 @@ def _pitch_threshold(key: str, options: Mapping) -> PitchThreshold:
         raise spec_error(key, str(exc).splitlines()[0]) from None
 
 
+_TURBULENCE_OPTIONS = ("dt", "duration", "scale", "seeds", "sigma", "weight")
+
+
+def _turbulence_response(key: str, options: Mapping) -> TurbulenceResponse:
+    """A `TurbulenceResponse` from its spec table {"weight", "sigma", "scale", ...}."""
+    opts = {}
+    for k, v in options.items():
+        if k not in _TURBULENCE_OPTIONS:
+            raise spec_error(f"{key}.{k}", "unknown option" + suggest(str(k), _TURBULENCE_OPTIONS))
+        if k == "weight":
+            continue
+        if k == "seeds":
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise spec_error(f"{key}.{k}", f"must be an integer, got {show_value(v)}")
+            opts[k] = v
+            continue
+        try:
+            opts[k] = float(v)
+        except (TypeError, ValueError, OverflowError):
+            raise spec_error(f"{key}.{k}", f"must be a number, got {show_value(v)}") from None
+    try:
+        return TurbulenceResponse(**opts)
+    except ValueError as exc:
+        raise spec_error(key, str(exc).splitlines()[0]) from None
+
+
 def objective_from_spec(spec: Any) -> AbstractObjective:
     """A `Weighted` objective from a name ("margin"), a mapping
     {name: weight}, or an `AbstractObjective` (a single one is wrapped with
@@ -343,6 +420,9 @@ def objective_from_spec(spec: Any) -> AbstractObjective:
             )
         if name == "pitch_threshold" and isinstance(w, Mapping):
             terms.append(_pitch_threshold(key, w))
+            w = w.get("weight", 1.0)
+        elif name == "turbulence_response" and isinstance(w, Mapping):
+            terms.append(_turbulence_response(key, w))
             w = w.get("weight", 1.0)
         else:
             terms.append(OBJECTIVES[name]())
