@@ -129,13 +129,13 @@ BAD_FILES = [
         ("seed = 3", "seed = 3\nzzz = 1"),
         "zzz",
         "key 'zzz': unknown key; allowed: name, seed, chunk_size, samples, system, disturbance, "
-        "run, grid, random",
+        "run, grid, random, wind",
     ),
     (
         ("[grid.pitch_deg]", "[grid.pitch_dg]"),
         "[grid.pitch_dg]",
-        "key 'grid.pitch_dg': not a parameter of the 'preset' constructor or a disturbance; "
-        "did you mean 'pitch_deg'?",
+        "key 'grid.pitch_dg': not a parameter of the 'preset' constructor, a disturbance or "
+        "a wind parameter; did you mean 'pitch_deg'?",
     ),
     (("num = 4\n", ""), "[grid.pitch_deg]", "key 'grid.pitch_deg.num': missing required key"),
     (

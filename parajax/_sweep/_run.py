@@ -13,6 +13,7 @@ from ._cases import build_case_inputs, chunk_params
 from ._exec import SweepError, default_workers
 from ._spec import OUTPUTS, SweepSpec, load_spec, save_times, spec_from_json
 from ._store import STORE_FORMAT
+from ._wind import build_case_wind, wind_start
 
 __all__ = ["sweep", "verify_sweep", "run_chunk"]
 
@@ -38,11 +39,15 @@ def _outputs(s, q_rms, t_end, num_steps, t_settled):
     }
 
 
-def _solve_classify(system, y0, run):
+def _solve_classify(system, y0, run, gust=None):
+    """Solve and classify a chunk's cases; with a `gust`, in that gust over
+    [0, t1] with `simulate` (a turbulent case arrives here with the state it
+    settles from, `_wind.wind_start`, and no gust)."""
     import jax.numpy as jnp
 
     from .._classify import Motion, classify, simulate_until_settled
     from .._ensemble import simulate_ensemble
+    from .._simulate import simulate
 
     if "max_t1" in run:
         # History is refused with max_t1 (SweepSpec), so only the late
@@ -68,8 +73,10 @@ def _solve_classify(system, y0, run):
 
     ts, lf = save_times(run)
     # The fast ensemble path (benchmarks/README.md): a sweep needs no
-    # gradients, and it is 2-3x faster per chunk than the diffrax path.
-    traj = simulate_ensemble(
+    # gradients, and it is 2-3x faster per chunk than the diffrax path. In a
+    # gust the air moves, which only `simulate` integrates.
+    solve = simulate_ensemble if gust is None else simulate
+    traj = solve(
         system,
         y0,
         run["t1"],
@@ -77,6 +84,7 @@ def _solve_classify(system, y0, run):
         rtol=run["rtol"],
         atol=run["atol"],
         max_steps=run["max_steps"],
+        **({} if gust is None else {"wind": gust}),
     )
     s = classify(traj, late_fraction=lf)
     t_end = traj.t_end[..., None]
@@ -100,7 +108,10 @@ def run_chunk(spec_json: str, chunk_index: int) -> dict[str, np.ndarray]:
     spec = spec_from_json(spec_json)
     params, n_valid = chunk_params(spec, chunk_index)
     system, y0 = build_case_inputs(spec, params)
-    out, hist = _solve_classify(system, y0, spec.data["run"])
+    gust, turb, opts = build_case_wind(spec.wind, params, y0.shape[0])
+    if turb is not None:
+        y0, gust = wind_start(system, y0, gust, turb, opts), None
+    out, hist = _solve_classify(system, y0, spec.data["run"], gust)
     res = {k: np.asarray(v)[:n_valid].astype(OUTPUTS[k][0]) for k, v in out.items()}
     for name, v in params.items():
         res[name] = np.asarray(v, dtype=np.float64)[:n_valid]

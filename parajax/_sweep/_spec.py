@@ -22,6 +22,7 @@ from .._toml import (
     suggest,
 )
 from ._cases import build_case_inputs
+from ._wind import WIND_KEYS, build_case_wind, has_wind, parse_wind_table
 
 __all__ = [
     "SweepSpec",
@@ -165,6 +166,7 @@ _TOP_KEYS = (
     "run",
     "grid",
     "random",
+    "wind",
 )
 
 
@@ -196,7 +198,7 @@ class SweepSpec:
         if samples > MAX_CASES:
             raise _err("samples", f"must be <= {MAX_CASES} (the case limit), got {samples}")
 
-        for key in ("system", "disturbance", "run", "grid", "random"):
+        for key in ("system", "disturbance", "run", "grid", "random", "wind"):
             _table(key, spec.get(key, {}))
         if not isinstance(spec.get("name", ""), str):
             raise _err("name", f"expected a string, got {show_value(spec['name'])}")
@@ -270,7 +272,8 @@ class SweepSpec:
             if run["n_late"] < 4:
                 raise _err("run.n_late", f"must be >= 4 with run.max_t1, got {run['n_late']}")
 
-        names_ok = set(sys_keys) | set(DISTURBANCE_KEYS)
+        wind = parse_wind_table(dict(spec.get("wind", {})), _err, _num)
+        names_ok = set(sys_keys) | set(DISTURBANCE_KEYS) | set(WIND_KEYS)
         grid = {}
         for name, ax in dict(spec.get("grid", {})).items():
             where = f"grid.{name}"
@@ -348,10 +351,27 @@ class SweepSpec:
                 raise _err(f"{where}.std", f"must be > 0, got {out['std']:g}")
             rand[name] = out
         for name in list(grid) + list(rand):
-            if name in system or name in disturbance:
+            if name in system or name in disturbance or name in wind:
                 where = f"grid.{name}" if name in grid else f"random.{name}"
                 raise _err(where, f"{name} is both fixed and swept; give it in one place only")
 
+        gusty, turbulent = has_wind([*wind, *grid, *rand])
+        if gusty and not turbulent and "max_t1" in run:
+            raise _err(
+                "run.max_t1",
+                "cannot settle a case in a gust (the continuation past t1 assumes still air); "
+                "drop run.max_t1, or fly the gust inside turbulence",
+            )
+        if turbulent and run["history"]:
+            raise _err(
+                "run.history",
+                "cannot be combined with turbulence (the history would cover the settling "
+                "in still air only); drop one of them",
+            )
+        for name in ("turbulence_time", "turbulence_dt"):
+            if name in grid or name in rand:
+                where = f"grid.{name}" if name in grid else f"random.{name}"
+                raise _err(where, f"{name} is fixed for a sweep: give it in [wind]")
         if rand and "samples" not in spec and not grid:
             raise _err(
                 "samples",
@@ -403,6 +423,8 @@ class SweepSpec:
             "grid": grid,
             "random": rand,
         }
+        if wind:  # absent when empty: stores written without wind keep their spec
+            self.data["wind"] = wind
         self.seed = seed
         self.chunk_size = chunk_size
         self.samples = samples
@@ -420,9 +442,14 @@ class SweepSpec:
         if name not in names_ok:
             raise _err(
                 where,
-                f"not a parameter of the {constructor!r} constructor or a disturbance"
-                + suggest(str(name), sorted(names_ok)),
+                f"not a parameter of the {constructor!r} constructor, a disturbance or a wind "
+                "parameter" + suggest(str(name), sorted(names_ok)),
             )
+
+    @property
+    def wind(self) -> dict:
+        """The fixed [wind] values (empty: still air unless a wind parameter is swept)."""
+        return self.data.get("wind", {})
 
     @property
     def inputs(self) -> list[str]:
@@ -461,6 +488,8 @@ class SweepSpec:
         for key, params in tries:
             try:
                 build_case_inputs(self, params)
+                n = max([np.size(v) for v in params.values()] + [1])
+                build_case_wind(self.wind, params, n)
             except ValueError as exc:
                 message = str(exc).splitlines()[0]
                 raise _err(key, message, line_key=None if key else "system") from None

@@ -1,0 +1,161 @@
+"""Wind in a sweep: the `[wind]` table, wind parameters as sweep dimensions,
+and the solve of a case in a gust or in turbulence (docs/sweeps.md, "Wind").
+
+A case with a gust is flown through it with `simulate` (the air is not still,
+so the ensemble kernel's still-air equations do not apply) and classified
+over the run's late window. A case with turbulence crosses
+`turbulence_time` of it (`simulate_turbulence`, one noise draw per step),
+then meets air that stops fluctuating, which leaves the attitude dynamics
+those of still air (docs/wind.md), and settles and is classified from there
+exactly as a still-air case is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+__all__ = ["WIND_KEYS", "build_case_wind", "parse_wind_table", "has_wind", "wind_start"]
+
+#: numeric wind parameters (fixed in [wind], or swept in [grid.*]/[random.*])
+#: -> (allowed range, open below, meaning)
+WIND_KEYS = {
+    "gust_amplitude": ((-10.0, 10.0), False, "peak gust speed, in V0"),
+    "gust_length": ((0.0, 1e5), True, "gust length (depth, L) or duration (time, t*)"),
+    "gust_start": ((-1e5, 1e5), False, "where the gust begins: depth z1 (L) or time t*"),
+    "gust_heading_deg": ((-360.0, 360.0), False, "direction of the gust air, from x1 to y1"),
+    "gust_elevation_deg": ((-90.0, 90.0), False, "gust air's angle above the horizontal"),
+    "turbulence_intensity": ((0.0, 1.0), False, "RMS gust speed sigma, in V0"),
+    "turbulence_scale": ((0.0, 1e6), True, "longitudinal scale length, in L"),
+    "turbulence_seed": ((0.0, 2.0**32 - 1), False, "noise seed (an integer)"),
+    "turbulence_time": ((0.0, 1e5), True, "time in turbulence before settling, t*"),
+    "turbulence_dt": ((0.0, 1.0), True, "SDE step, t*"),
+}
+#: defaults of the wind parameters that have one
+WIND_DEFAULTS = {
+    "gust_length": 10.0,
+    "gust_start": 0.0,
+    "gust_heading_deg": 0.0,
+    "gust_elevation_deg": 0.0,
+    "turbulence_scale": 30.0,
+    "turbulence_seed": 0.0,
+    "turbulence_time": 200.0,
+    "turbulence_dt": 0.1,
+}
+ALONG = ("depth", "time")
+
+
+def check_wind_value(name: str, value) -> str | None:
+    """A one-line reason why `value` is not allowed for `name`, or None."""
+    (lo, hi), lo_open, _ = WIND_KEYS[name]
+    v = np.asarray(value, dtype=float)
+    ok = np.isfinite(v) & (v <= hi) & ((v > lo) if lo_open else (v >= lo))
+    if name == "turbulence_seed":
+        ok &= v == np.round(v)
+    if not np.all(ok):
+        bad = v[~ok].flat[0]
+        lb = "(" if lo_open else "["
+        kind = "an integer " if name == "turbulence_seed" else ""
+        return f"must be {kind}in {lb}{lo:g}, {hi:g}], got {bad:g}"
+    return None
+
+
+def parse_wind_table(table: Mapping, err, number) -> dict:
+    """The canonical [wind] table: numbers checked against `WIND_KEYS`, and
+    `gust_along` one of "depth" or "time". `err(key, message)` builds the
+    spec's error and `number(where, value)` reads a number."""
+    out = {}
+    for key, val in table.items():
+        where = f"wind.{key}"
+        if key == "gust_along":
+            if val not in ALONG:
+                raise err(where, f'must be "depth" or "time", got {val!r}')
+            out[key] = val
+            continue
+        if key not in WIND_KEYS:
+            from .._toml import suggest
+
+            raise err(where, "unknown key" + suggest(str(key), [*WIND_KEYS, "gust_along"]))
+        v = number(where, val)
+        reason = check_wind_value(key, v)
+        if reason:
+            raise err(where, reason)
+        out[key] = v
+    return dict(sorted(out.items()))
+
+
+def has_wind(names) -> tuple[bool, bool]:
+    """(a gust, turbulence) among the given parameter names: a gust is set
+    by its amplitude, turbulence by its intensity."""
+    names = set(names)
+    return "gust_amplitude" in names, "turbulence_intensity" in names
+
+
+def build_case_wind(wind_table: Mapping, params: Mapping, n: int):
+    """(gust or None, turbulence or None, options) for a batch of `n` cases:
+    the fixed [wind] values with the swept ones in `params` (1-D arrays)."""
+    import jax.numpy as jnp
+
+    from .._wind.models import Gust
+    from .._wind.turbulence import DrydenTurbulence
+
+    vals = {**WIND_DEFAULTS, **{k: v for k, v in wind_table.items() if k != "gust_along"}}
+    vals.update({k: v for k, v in params.items() if k in WIND_KEYS})
+    for k, v in vals.items():
+        reason = check_wind_value(k, v)
+        if reason:
+            raise ValueError(f"{k} {reason}")
+    gusty, turbulent = has_wind(list(wind_table) + list(params))
+
+    def get(name):
+        return jnp.broadcast_to(jnp.asarray(vals[name], dtype=float), (n,))
+
+    gust = None
+    if gusty:
+        h = get("gust_heading_deg") * (math.pi / 180.0)
+        e = get("gust_elevation_deg") * (math.pi / 180.0)
+        direction = jnp.stack([jnp.cos(h) * jnp.cos(e), jnp.sin(h) * jnp.cos(e), -jnp.sin(e)], -1)
+        gust = Gust(
+            get("gust_amplitude"),
+            get("gust_length"),
+            get("gust_start"),
+            direction,
+            along=wind_table.get("gust_along", "depth"),
+        )
+    turb = None
+    if turbulent:
+        seed = jnp.asarray(np.broadcast_to(np.asarray(vals["turbulence_seed"]), (n,)), jnp.uint32)
+        turb = DrydenTurbulence.isotropic(
+            get("turbulence_intensity"), get("turbulence_scale"), seed=seed
+        )
+    opts = {k: float(np.max(vals[k])) for k in ("turbulence_time", "turbulence_dt")}
+    if turbulent and (np.size(vals["turbulence_time"]) > 1 or np.size(vals["turbulence_dt"]) > 1):
+        raise ValueError("turbulence_time and turbulence_dt must be fixed ([wind]), not swept")
+    return gust, turb, opts
+
+
+def wind_start(system, y0, gust, turb, opts):
+    """The state each case starts its still-air settling from, and whether
+    the case is flown in a gust instead (then `y0` is returned unchanged):
+    after turbulence, the state at the end of `turbulence_time`; cases that
+    tumbled or diverged in the turbulence come back non-finite."""
+    import jax.numpy as jnp
+
+    from .._wind.turbulence import simulate_turbulence
+
+    if turb is None:
+        return y0
+    t1 = opts["turbulence_time"]
+    flight = simulate_turbulence(
+        system,
+        y0,
+        t1,
+        turb,
+        wind=gust,
+        ts=jnp.array([t1]),
+        dt=opts["turbulence_dt"],
+        noise="steps",
+    )
+    return flight.trajectory.state[:, -1]
