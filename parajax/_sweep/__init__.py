@@ -52,6 +52,14 @@ Parameter names. The system comes from one *constructor*
 Disturbances (see `disturb`): pitch_deg, lateral_deg, psi_deg (degrees) and
 the dimensionless rates p, q.
 
+Wind (`parajax._sweep._wind`, docs/sweeps.md "Wind"): fixed values in a
+``[wind]`` table, or swept like any parameter: gust_amplitude (V0),
+gust_length, gust_start, gust_heading_deg, gust_elevation_deg (with
+``gust_along = "depth" | "time"`` fixed), turbulence_intensity (V0),
+turbulence_scale (L), turbulence_seed; turbulence_time and turbulence_dt are
+fixed only. A gust is present when gust_amplitude is given, turbulence when
+turbulence_intensity is.
+
 Cases are numbered in C order over (grid axes..., sample). The random draws
 of case ``c`` for variable ``v`` use the key
 ``fold_in(fold_in(PRNGKey(seed), index of v), c)``: they depend on the seed
