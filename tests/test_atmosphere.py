@@ -75,3 +75,42 @@ def test_ranges_named():
         _atmosphere.density("high")
     with pytest.raises(ValueError, match="altitude_range"):
         _atmosphere.density(0.0, (-10_000.0, 0.0))
+
+
+def test_traceable_density_equals_the_float_version():
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    lo, hi = _atmosphere.ALTITUDE_RANGE
+    # many altitudes, the layer bases (as geometric altitudes) among them
+    bases = [geometric(hb) for hb, *_ in _atmosphere.LAYER_BASES]
+    zs = np.concatenate([np.linspace(lo, hi, 2001), bases, [lo, hi]])
+    T, P = _atmosphere.temperature_pressure_jnp(zs)
+    rho = _atmosphere.density_jnp(zs)
+    ref = np.array([_atmosphere.temperature_pressure(float(z)) for z in zs])
+    ref_rho = np.array([_atmosphere.density(float(z)) for z in zs])
+    np.testing.assert_allclose(T, ref[:, 0], rtol=1e-12)
+    np.testing.assert_allclose(P, ref[:, 1], rtol=1e-12)
+    np.testing.assert_allclose(rho, ref_rho, rtol=1e-12)
+    # jittable and elementwise over any shape
+    rho2 = jax.jit(_atmosphere.density_jnp)(zs.reshape(-1, 1))
+    np.testing.assert_allclose(rho2[:, 0], ref_rho, rtol=1e-12)
+
+
+def test_traceable_density_gradient_against_finite_differences():
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    grad = jax.vmap(jax.grad(_atmosphere.density_jnp))
+    # inside the layers (central differences straddle no base)
+    zs = np.array([-4000.0, 0.0, 1500.0, 3000.0, 9000.0, 15000.0, 25000.0, 40000.0, 60000.0])
+    zs = np.concatenate([zs, [75000.0, 85000.0]])
+    d = 1e-2
+    fd = np.array([(_atmosphere.density(z + d) - _atmosphere.density(z - d)) / (2 * d) for z in zs])
+    g = np.asarray(grad(zs))
+    assert np.all(np.isfinite(g)) and np.all(g < 0)
+    np.testing.assert_allclose(g, fd, rtol=1e-7)
+    # the density scale height near the ground is about 10 km
+    assert -_atmosphere.density(0.0) / g[1] == pytest.approx(1.04e4, rel=0.02)
