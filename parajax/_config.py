@@ -42,7 +42,13 @@ from ._toml import (
 #: Largest aero table (CSV) a config may name, checked before it is read.
 MAX_TABLE_BYTES = 16 * 1024 * 1024
 
-__all__ = ["ConfigError", "load_config", "standard_atmosphere_density", "EXAMPLE_CONFIG"]
+__all__ = [
+    "ConfigError",
+    "load_config",
+    "read_physical",
+    "standard_atmosphere_density",
+    "EXAMPLE_CONFIG",
+]
 
 
 class ConfigError(TomlKeyError):
@@ -229,7 +235,39 @@ def load_config(path: str | os.PathLike):
     Example:
         >>> system = parajax.load_config("parajax/examples/personnel.toml")
     """
+    doc, aero = _read(path)
+    if "system" in doc.data:
+        vals = {k: doc.get("system", k, required=True) for k in SCHEMA["system"]}
+        return _build(doc, "system", lambda: System(aero=aero, **vals))
+    kwargs = _physical(doc, aero)
+    return _build(doc, "canopy", lambda: System.from_physical(**kwargs))
 
+
+def read_physical(path: str | os.PathLike) -> dict:
+    """The physical parameters of a TOML config file, as keyword arguments of
+    `System.from_physical` (canopy_mass, payload_mass, diameter, line_length,
+    density, V0 or C_T0, B_m, B_i, aero and g when the file gives it).
+
+    The file is read and checked exactly as by `load_config` (the same
+    messages), and the parameters are checked by building the `System` once,
+    so `System.from_physical(**read_physical(path))` is `load_config(path)`.
+    A config that gives the dimensionless ``[system]`` groups has no physical
+    parameters: a `ConfigError` on its ``[system]`` line says so.
+    """
+    doc, aero = _read(path)
+    if "system" in doc.data:
+        raise doc.error(
+            "system",
+            "gives dimensionless groups; physical parameters need [canopy], [payload], "
+            "[lines], [atmosphere] and [descent] instead",
+        )
+    kwargs = _physical(doc, aero)
+    _build(doc, "canopy", lambda: System.from_physical(**kwargs))
+    return kwargs
+
+
+def _read(path):
+    """The checked document and its aero model."""
     path = os.fspath(path)
     # a regular file under the cap, checked before reading: /dev/zero, a
     # FIFO or a huge file is refused at once instead of read into memory
@@ -249,9 +287,7 @@ def load_config(path: str | os.PathLike):
                 "cannot be combined with [system]: give either the dimensionless "
                 "[system] groups or the physical tables",
             )
-        vals = {k: doc.get("system", k, required=True) for k in SCHEMA["system"]}
-        return _build(doc, "system", lambda: System(aero=aero, **vals))
-
+        return doc, aero
     if not physical:
         raise doc.error(
             None,
@@ -259,6 +295,11 @@ def load_config(path: str | os.PathLike):
             "[atmosphere], [descent] (or give [system] with k, i, r_c, r_ch, C_T0)",
             line_key="",
         )
+    return doc, aero
+
+
+def _physical(doc: _Doc, aero) -> dict:
+    """The keyword arguments of `System.from_physical` given by the physical tables."""
     m_c = doc.get("canopy", "mass", required=True)
     D0 = doc.get("canopy", "diameter", required=True)
     porosity = doc.get("canopy", "porosity")
@@ -308,7 +349,7 @@ def load_config(path: str | os.PathLike):
     )
     if g is not None:
         kwargs["g"] = g
-    return _build(doc, "canopy", lambda: System.from_physical(**kwargs))
+    return kwargs
 
 
 def _build(doc: _Doc, table: str, make):
