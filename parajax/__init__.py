@@ -62,6 +62,10 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._threshold import find_threshold as find_threshold
     from ._threshold import minimal_seed as minimal_seed
     from ._threshold import threshold_value_and_grad as threshold_value_and_grad
+    from ._wind.descent import Descent as Descent
+    from ._wind.descent import SIWind as SIWind
+    from ._wind.descent import descend as descend
+    from ._wind.descent import wind_si as wind_si
     from ._wind.models import AbstractWind as AbstractWind
     from ._wind.models import CombinedWind as CombinedWind
     from ._wind.models import Gust as Gust
@@ -133,6 +137,10 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "PowerLawWind": ("_wind.models", "PowerLawWind"),
     "TableWind": ("_wind.models", "TableWind"),
     "UniformWind": ("_wind.models", "UniformWind"),
+    "Descent": ("_wind.descent", "Descent"),
+    "SIWind": ("_wind.descent", "SIWind"),
+    "descend": ("_wind.descent", "descend"),
+    "wind_si": ("_wind.descent", "wind_si"),
     "DrydenTurbulence": ("_wind.turbulence", "DrydenTurbulence"),
     "TurbulentFlight": ("_wind.turbulence", "TurbulentFlight"),
     "dryden_psd": ("_wind.turbulence", "dryden_psd"),

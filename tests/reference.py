@@ -50,6 +50,10 @@ __all__ = [
     "rhs_inertial",
     "solve_inertial",
     "air_relative",
+    "RefParachute",
+    "troposphere_density",
+    "rhs_descent_si",
+    "solve_descent_si",
 ]
 
 
@@ -319,3 +323,143 @@ def air_relative(s: RefSystem, gust: RefGust, t: float, y) -> np.ndarray:
     R = dcm(y[5], y[6], y[7])
     x_c = np.asarray(y[8:11]) + R @ np.array([0.0, 0.0, -1.0 / (1.0 + s.r_c)])
     return np.asarray(y[:3]) - R.T @ gust.wind(x_c, t)
+
+
+# ---------------------------------------------------------------------------
+# A descent through the atmosphere, dimensional (SI), from Eqs. 1.
+#
+# The state is the paper's own dimensional variables, [U, V, W (m/s), P, Q
+# (rad/s), theta, phi, psi, x1, y1, z1 (m)], and the right-hand side is
+# Eqs. 1 as printed, with the masses, lengths and inertia of the system
+# centroid recomputed at every instant from the air density at the current
+# altitude (the apparent mass m_ch and inertia I_ch of Eqs. 25-26 scale with
+# rho). The atmosphere is the troposphere of the 1976 U.S. Standard
+# Atmosphere, written here from the standard's defining constants.
+# ---------------------------------------------------------------------------
+
+_R_STAR, _M0, _G0, _R0 = 8.31432, 0.0289644, 9.80665, 6_356_766.0
+
+
+def troposphere_density(z: float) -> float:
+    """Density (kg/m^3) of the 1976 standard's lowest layer (geometric
+    altitude z in m, below 11 km): T = 288.15 K - 6.5 K/km H, hydrostatic."""
+    H = _R0 * z / (_R0 + z)  # geopotential height
+    if H > 11_000.0:
+        raise ValueError("troposphere_density: only the lowest layer (H <= 11 km)")
+    T = 288.15 - 0.0065 * H
+    p = 101_325.0 * (T / 288.15) ** (_G0 * _M0 / (_R_STAR * 0.0065))
+    return p * _M0 / (_R_STAR * T)
+
+
+@dataclass(frozen=True)
+class RefParachute:
+    """A parachute system in SI: masses (kg), nominal diameter and line
+    length (m), apparent-mass coefficients B_m, B_i (Eqs. 25-26), the
+    weight coefficient C_T0 of the canopy and the Eq. 32 curves (radians)."""
+
+    m_c: float
+    m_p: float
+    D0: float
+    L: float
+    B_m: float
+    B_i: float
+    C_T0: float
+    alpha0: float
+    C_Na: float
+    C_Ta: float
+    g: float = 9.80665
+
+    @property
+    def area(self) -> float:
+        return math.pi * self.D0**2 / 4.0
+
+    def masses(self, rho: float):
+        """(m, I, L_c, L_p) at density rho: m = m_c + m_p + m_ch, the canopy
+        (with m_ch) L_c above and the payload L_p below the system centroid."""
+        m_ch = self.B_m * math.pi * rho * self.D0**3 / 6.0
+        I_ch = self.B_i * math.pi * rho * self.D0**5 / 60.0
+        m = self.m_c + self.m_p + m_ch
+        L_c = self.L * self.m_p / m
+        L_p = self.L * (self.m_c + m_ch) / m
+        I = (self.m_c + m_ch) * L_c**2 + self.m_p * L_p**2 + I_ch
+        return m, I, L_c, L_p
+
+    def glide_speed(self, rho: float) -> float:
+        """V0 of Eq. 6 at density rho."""
+        return math.sqrt((self.m_c + self.m_p) * self.g / (0.5 * rho * self.C_T0 * self.area))
+
+
+def rhs_descent_si(t: float, y, s: RefParachute, h0: float, density) -> list[float]:
+    """d/dt of the dimensional state (see the block comment): Eqs. 1, 2, 3
+    at the density `density(h)` of the altitude h = h0 - z1."""
+    U, V, W, P, Q, th, ph, ps = y[:8]
+    rho = density(h0 - y[10])
+    m, I, L_c, L_p = s.masses(rho)
+    # canopy-centroid velocity: V + (P, Q, 0) x (0, 0, -L_c)
+    uc = U - Q * L_c
+    vc = V + P * L_c
+    Vc2 = W * W + uc * uc + vc * vc
+    cross = math.hypot(uc, vc)
+    a = math.atan2(cross, W)
+    x = a / s.alpha0
+    CN = s.alpha0 * s.C_Na * x * (x - 1.0)
+    CT = s.C_T0 + 0.5 * s.C_Ta * s.alpha0 * (x * x - 1.0)
+    qA = 0.5 * rho * Vc2 * s.area
+    X = -qA * CN * uc / cross
+    Y = -qA * CN * vc / cross
+    Z = -qA * CT
+    # aerodynamic moments of the force at the canopy centroid (0, 0, -L_c)
+    M = L_c * Y
+    N = -L_c * X
+    sth, cth = math.sin(th), math.cos(th)
+    sph, cph = math.sin(ph), math.cos(ph)
+    Wt = (s.m_p + s.m_c) * s.g
+    dU = (X - Wt * sth) / m - Q * W
+    dV = (Y + Wt * cth * sph) / m + P * W
+    dW = (Z + Wt * cth * cph) / m - P * V + Q * U
+    dP = (M - s.m_p * s.g * L_p * cth * sph + s.m_c * s.g * L_c * cth * sph) / I
+    dQ = (N + sth * (s.m_c * s.g * L_c - s.m_p * s.g * L_p)) / I
+    dth = Q * cph
+    dph = P + Q * sph * math.tan(th)
+    dps = Q * sph / cth
+    dx1, dy1, dz1 = dcm(th, ph, ps) @ np.array([U, V, W])
+    return [dU, dV, dW, dP, dQ, dth, dph, dps, dx1, dy1, dz1]
+
+
+def solve_descent_si(
+    s: RefParachute,
+    h0: float,
+    pitch: float,
+    t_max: float,
+    *,
+    to_altitude: float = 0.0,
+    density=troposphere_density,
+    t_eval=None,
+    rtol: float = 1e-11,
+    atol: float = 1e-11,
+):
+    """Release at altitude h0 (m) with the glide velocity at its density,
+    the axis pitched by `pitch` (rad), and integrate until the altitude
+    h0 - z1 reaches `to_altitude` (a terminal event, root-found by
+    solve_ivp). Returns the OdeResult; `t_events[0]` is the time to ground."""
+    V0 = s.glide_speed(density(h0))
+    v_earth = V0 * np.array([math.sin(s.alpha0), 0.0, math.cos(s.alpha0)])
+    u, v, w = dcm(pitch, 0.0, 0.0).T @ v_earth
+    y0 = np.array([u, v, w, 0.0, 0.0, pitch, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+    def ground(t, y, *args):
+        return (h0 - y[10]) - to_altitude
+
+    ground.terminal = True
+    ground.direction = -1.0
+    return solve_ivp(
+        rhs_descent_si,
+        (0.0, float(t_max)),
+        y0,
+        method="DOP853",
+        t_eval=t_eval,
+        args=(s, h0, density),
+        rtol=rtol,
+        atol=atol,
+        events=[ground],
+    )
