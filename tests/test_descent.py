@@ -105,21 +105,35 @@ def test_time_to_ground_matches_an_independent_si_integration(descent):
 
 
 def test_constant_density_is_the_dimensional_model_of_simulate():
+    """With a constant density the descent is `simulate` of the System at that
+    density; a wind given in SI (m/s) is `simulate`'s wind in units of V0."""
     rho = 1.0
+    wind_si = np.array([3.0, -1.0, 0.5])  # m/s
     d = pj.descend(
-        PERSONNEL, 1000.0, to_altitude=700.0, pitch=-0.3, atmosphere=lambda h: 0.0 * h + rho
+        PERSONNEL,
+        1000.0,
+        to_altitude=700.0,
+        pitch=-0.3,
+        wind=pj.UniformWind(wind_si),
+        atmosphere=lambda h: 0.0 * h + rho,
     )
     assert bool(d.landed) and float(d.density0) == rho
     params = pj._config.read_physical(PERSONNEL)
     C_T0 = pj.System.from_physical(**params).C_T0
     params.update(density=rho, V0=None, C_T0=C_T0)
     system = pj.System.from_physical(**params)
-    assert float(d.V0) == pytest.approx(
-        math.sqrt(108 * 9.80665 / (0.5 * rho * float(C_T0) * math.pi * 8.5**2 / 4)), rel=1e-12
+    V0 = math.sqrt(108 * 9.80665 / (0.5 * rho * float(C_T0) * math.pi * 8.5**2 / 4))
+    assert float(d.V0) == pytest.approx(V0, rel=1e-12)
+    traj = pj.simulate(
+        system,
+        pj.disturb(system, -0.3),
+        float(d.t_star[-1]),
+        ts=d.t_star[:-1],
+        wind=pj.UniformWind(wind_si / V0),
     )
-    traj = pj.simulate(system, pj.disturb(system, -0.3), float(d.t_star[-1]), ts=d.t_star[:-1])
-    np.testing.assert_allclose(np.asarray(d.state[:-1]), np.asarray(traj.state), atol=1e-12)
     assert int(traj.result) == pj.Result.success
+    np.testing.assert_allclose(np.asarray(d.state[:-1]), np.asarray(traj.state), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(d.x[:-1]), np.asarray(traj.x) * 9.0, rtol=1e-12)
 
 
 def test_wind_si_is_the_dimensionless_wind():
@@ -168,7 +182,8 @@ def test_bad_input_names_the_argument(kwargs, match):
 def test_bad_configs(tmp_path):
     cfg = tmp_path / "dimless.toml"
     cfg.write_text(
-        '[system]\nk = 1.0\ni = 1.0\nr_c = 0.1\nr_ch = 0.1\nC_T0 = 0.7\n[aero]\npreset = "white-wolf"\n'
+        "[system]\nk = 1.0\ni = 1.0\nr_c = 0.1\nr_ch = 0.1\nC_T0 = 0.7\n"
+        '[aero]\npreset = "white-wolf"\n'
     )
     with pytest.raises(pj.ConfigError, match=r"dimless.toml:1: key 'system': gives dimensionless"):
         pj.descend(cfg, 3000.0)
