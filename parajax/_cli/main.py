@@ -31,6 +31,7 @@ COMMANDS = {
     "stability": "parajax._cli.stability",
     "charts": "parajax._cli.stability",
     "coning": "parajax._cli.coning",
+    "descend": "parajax._cli.descend",
 }
 
 
