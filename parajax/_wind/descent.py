@@ -33,6 +33,9 @@ from .models import AbstractWind
 
 __all__ = ["Descent", "SIWind", "descend", "plot_descent", "wind_si"]
 
+#: most save times of one descent (the histories are held in memory)
+MAX_SAVES = 1_000_000
+
 _PHYSICAL_KEYS = (
     "canopy_mass",
     "payload_mass",
@@ -427,6 +430,11 @@ def descend(
         v_slow = float(V0) * math.sqrt(float(rho_ref) / max(rho_end, float(rho_ref)))
         max_time = 4.0 * (h0 - h1) / (v_slow * math.cos(float(system0.alpha0)))
     t_scale = float(L / V0)  # seconds per unit t*
+    if max_time / save_every > MAX_SAVES:
+        raise ValueError(
+            f"save_every must be at least max_time / {MAX_SAVES} = {max_time / MAX_SAVES:g} s, "
+            f"got {save_every:g}"
+        )
     times = np.arange(0.0, max_time, save_every)
     y0 = disturb(system0, pitch, lateral)
     wind_d = None if wind is None else SIWind(wind, V0, L)
