@@ -109,14 +109,19 @@ def test_constant_density_is_the_dimensional_model_of_simulate():
     density; a wind given in SI (m/s) is `simulate`'s wind in units of V0."""
     rho = 1.0
     wind_si = np.array([3.0, -1.0, 0.5])  # m/s
-    d = pj.descend(
-        PERSONNEL,
-        1000.0,
-        to_altitude=700.0,
-        pitch=-0.3,
-        wind=pj.UniformWind(wind_si),
-        atmosphere=lambda h: 0.0 * h + rho,
-    )
+
+    def constant(h):
+        return 0.0 * h + rho
+
+    kw = dict(to_altitude=700.0, pitch=-0.3, wind=pj.UniformWind(wind_si), atmosphere=constant)
+    d = pj.descend(PERSONNEL, 1000.0, max_time=100.0, save_every=0.5, **kw)
+    # too short a flight: not landed, and no time to ground (the same save
+    # count, so the same compiled solve)
+    short = pj.descend(PERSONNEL, 1000.0, max_time=20.0, save_every=0.1, **kw)
+    assert not bool(short.landed) and int(short.result) == pj.Result.success
+    assert math.isnan(float(short.time_to_ground))
+    assert float(short.time[-1]) == pytest.approx(20.0, rel=1e-12)
+    assert 800.0 < float(short.altitude[-1]) < 950.0
     assert bool(d.landed) and float(d.density0) == rho
     params = pj._config.read_physical(PERSONNEL)
     C_T0 = pj.System.from_physical(**params).C_T0
