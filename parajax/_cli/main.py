@@ -32,6 +32,7 @@ COMMANDS = {
     "charts": "parajax._cli.stability",
     "coning": "parajax._cli.coning",
     "gust": "parajax._cli.gust",
+    "descend": "parajax._cli.descend",
 }
 
 
