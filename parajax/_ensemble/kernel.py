@@ -1,12 +1,17 @@
 """The lane kernel: Tsit5 with diffrax's PIDController rule (constants from
 `parajax._solve`) on W lanes of a (12, W) state, every lane stepping
-independently inside one vectorised while loop (benchmarks/README.md)."""
+independently inside one vectorised while loop (benchmarks/README.md).
+
+As diffrax with `SaveAt(ts=...)`, a step is never shortened for a save time
+(only the last one, to t1, is clipped); the save times an accepted step
+covers are filled from diffrax's own Tsit5 dense-output interpolant."""
 
 from __future__ import annotations
 
 import functools
 
 import diffrax
+import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -35,6 +40,31 @@ _A = [np.asarray(a, dtype=float) for a in _TAB.a_lower]
 _B = np.asarray(_TAB.b_sol, dtype=float)
 _E = np.asarray(_TAB.b_error, dtype=float)
 _SAFETY, _FMIN, _FMAX, _ERR_ORDER = SAFETY, FACTOR_MIN, FACTOR_MAX, ERROR_ORDER
+# Tsit5's dense output (Tsitouras 2011), diffrax's own class: y(t_prev + theta h)
+# = y_prev + sum_i b_i(theta) h K_i.
+_INTERPOLATION = diffrax.Tsit5.interpolation_cls
+
+
+def _dense_weights(theta):
+    """The interpolant's weights b_i(theta), (7, W), for theta (W,) in [0, 1].
+
+    diffrax's interpolant evaluated with y_prev = 0 and the unit vectors as
+    the 7 increments returns exactly its weights, so the polynomials are
+    diffrax's, not a copy."""
+    dtype = theta.dtype
+    unit = jnp.eye(7, dtype=dtype)
+
+    def one(th):
+        interp = _INTERPOLATION(t0=0.0, t1=1.0, y0=jnp.zeros((7,), dtype), y1=None, k=unit)
+        return interp.evaluate(th)
+
+    return jax.vmap(one, out_axes=1)(theta)
+
+
+def _t1_clip_floor(t1):
+    """t1 less 100 ulp: a proposed step end above it is moved to t1 (diffrax's
+    `_clip_to_end`, which so avoids a last step of a few ulp)."""
+    return jax.lax.fori_loop(0, 100, lambda _, x: eqxi.prevbefore(x), t1)
 
 
 def _events(y, system):
@@ -61,17 +91,24 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
     A = [[float(x) for x in a] for a in _A]
     B_arr = jnp.asarray(np.append(_B[:6], 0.0), dtype)
     E_arr = jnp.asarray(_E, dtype)
+    t1_floor = _t1_clip_floor(t1)
 
     t = jnp.full((W,), t0, dtype)
     f0 = vf(y0)
     out = jnp.full((S, N_STATE, W), jnp.inf, dtype)
-    # a save time equal to t0 is the initial state
+    # a save time equal to t0 is the initial state (diffrax's interpolant at
+    # theta = 0 returns it exactly)
     j = jnp.where(ts[0] <= t0, 1, 0) * jnp.ones((W,), jnp.int32)
     out = out.at[0].set(jnp.where(ts[0] <= t0, y0, out[0]))
     if dt0 is None:
         dt = initial_step(vf, y0, f0, rtol, atol).astype(dtype)
+        dt = jnp.where(jnp.isfinite(dt) & (dt > 0), dt, 0.01)  # as `simulate`
     else:
         dt = jnp.full((W,), dt0, dtype)
+    # As diffrax, the loop carries the end of the next step, tn, not its
+    # size: the step is tn - t and the controller's proposal is added to the
+    # new t, so both integrators round the times alike.
+    tn = jnp.minimum(t + dt, t1)
     # As diffrax's Event, the stopping conditions are tested at t0 too: such a
     # member takes no step; like in `simulate`, a save time at t0 still holds
     # its (finite) initial state. A non-finite vector field at y0 (a zero
@@ -86,15 +123,32 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
     nsteps = jnp.zeros((W,), jnp.int32)
     lanes = jnp.arange(W)
 
+    def save_covered(t, t_new, h, y, K, keep, j, out):
+        """Write every save time in (t, t_new] of each accepted lane from the
+        interpolant of its step; a step may cover several save times, or none."""
+
+        def pending(j):
+            return keep & (j < S) & (ts[jnp.minimum(j, S - 1)] <= t_new)
+
+        def save_one(c):
+            j, out = c
+            p = pending(j)
+            # diffrax's linear_rescale: (ts - t) / (t_new - t)
+            theta = (ts[jnp.minimum(j, S - 1)] - t) / jnp.where(h == 0, 1.0, h)
+            b = _dense_weights(jnp.where(p & (h != 0), theta, 0.0))
+            ys = y + jnp.sum(b[:, None, :] * (K * h), axis=0)
+            out = out.at[jnp.where(p, j, S), :, lanes].set(ys.T, mode="drop")
+            return j + p.astype(jnp.int32), out
+
+        return jax.lax.while_loop(lambda c: jnp.any(pending(c[0])), save_one, (j, out))
+
     def cond(c):
         return jnp.any(c[5] == _RUNNING)
 
     def body(c):
-        t, dt, y, f, j, code, nsteps, out = c
+        t, tn, y, f, j, code, nsteps, out = c
         run = code == _RUNNING
-        target = jnp.where(j < S, ts[jnp.minimum(j, S - 1)], t1)
-        clip = t + dt >= target
-        h = jnp.where(run, jnp.where(clip, target - t, dt), 0.0)
+        h = jnp.where(run, tn - t, 0.0)
         # Stages in a loop: the vector field is traced once, which keeps the
         # compiled program (and its compile time) small. Stage m's sum is
         # written out with its m nonzero coefficients, chosen by lax.switch:
@@ -132,18 +186,22 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
             jnp.where(keep, 1.0, _FMIN),
             jnp.where(keep, _FMAX, _SAFETY),
         )
-        # an unclipped step's size is the controller's base; a clipped step
-        # that was accepted keeps the controller's proposal for dt.
-        dt_new = jnp.where(keep & clip, jnp.maximum(dt, h * factor), h * factor)
-        dt_new = jnp.where(run & jnp.isfinite(dt_new), dt_new, dt)
-        t_new = jnp.where(keep, jnp.where(clip, target, t + h), t)
+        dt_new = h * factor
+        t_new = jnp.where(keep, tn, t)
+        # diffrax's `_clip_to_end`: a proposed end within 100 ulp of t1, or
+        # past it, becomes t1 after an accepted step and halfway to t1 after
+        # a rejected one. Only this last step is clipped: a save time never
+        # shortens a step.
+        tn_prop = t_new + dt_new
+        tn_new = jnp.where(
+            tn_prop > t1_floor, jnp.where(keep, t1, t_new + 0.5 * (t1 - t_new)), tn_prop
+        )
+        tn_new = jnp.where(run & jnp.isfinite(tn_new), tn_new, tn)
         y_new = jnp.where(keep, y1, y)
         f_new = jnp.where(keep, k_last, f)
         nsteps = nsteps + run.astype(jnp.int32)
-        saved = keep & clip & (j < S)
         if not final_only:
-            out = out.at[jnp.where(saved, j, S), :, lanes].set(y1.T, mode="drop")
-        j = j + saved.astype(jnp.int32)
+            j, out = save_covered(t, t_new, h, y, K, keep, j, out)
         alpha_hit, div_hit = _events(y_new, system)
         done_t = keep & (t_new >= t1)
         new_code = jnp.where(
@@ -161,9 +219,9 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
             (new_code == _RUNNING) & (nsteps >= max_steps), Result.max_steps, new_code
         )
         code = jnp.where(run, new_code, code).astype(jnp.int32)
-        return t_new, dt_new, y_new, f_new, j, code, nsteps, out
+        return t_new, tn_new, y_new, f_new, j, code, nsteps, out
 
-    c = (t, dt, y0, f0, j, code, nsteps, out)
+    c = (t, tn, y0, f0, j, code, nsteps, out)
     c = jax.lax.while_loop(cond, body, c)
     out, code, nsteps, t_stop = c[7], c[5], c[6], c[0]
     if final_only:
