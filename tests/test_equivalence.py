@@ -2,6 +2,8 @@
 contract: same initial step, same controller, same stopping events, so the
 same steps and result codes."""
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -38,38 +40,72 @@ def _y0(system):
         )
     )
     y0[5] = 0.0  # a zero quaternion: stopped at t0, diverged
-    return y0
+    # a violent one: leaves the alpha range of the linear and tabulated
+    # models (0.03 < t* - t0 < 0.06), so its later saves are +inf
+    big = np.array(pj.disturb(system, np.radians(89.0), np.radians(80.0), p=2.0))
+    return np.concatenate([y0, big[None]])
 
 
-def _pair(kind, dt0, t0, ts):
+def _dense_ts(t0):
+    """Save times at t0 and t1, several inside one step (a few 1e-7 after t0,
+    and every 0.005 up to the violent member's event, where its steps are
+    ~0.01) and several steps apart (every ~2.5 units). The same count for
+    every t0: one compiled solve."""
+    return t0 + np.concatenate(
+        [
+            [0.0, 1e-7, 2e-7, 3e-7],
+            np.arange(1, 13) * 0.005,
+            np.linspace(1.0, T1 - t0 - 1.0, 10),
+            [T1 - t0],
+        ]
+    )
+
+
+_KW = dict(rtol=1e-8, atol=1e-10)
+
+
+@functools.lru_cache(maxsize=None)
+def _reference(kind, dt0, t0):
+    """`simulate` with the dense save times (diffrax's steps do not depend on
+    them; its last save is at t1)."""
     system = _system(kind)
-    y0 = _y0(system)
-    kw = dict(ts=ts, t0=t0, dt0=dt0, rtol=1e-8, atol=1e-10)
-    return pj.simulate(system, y0, T1, **kw), pj.simulate_ensemble(system, y0, T1, **kw)
+    return pj.simulate(system, _y0(system), T1, ts=_dense_ts(t0), t0=t0, dt0=dt0, **_KW)
 
 
+@pytest.mark.parametrize("save", ["final", "dense"])
 @pytest.mark.parametrize("t0", [0.0, 5.0])
 @pytest.mark.parametrize("dt0", [0.01, None])
 @pytest.mark.parametrize("kind", ["polynomial", "linear", "table"])
-def test_same_steps_final_save(kind, dt0, t0):
-    ref, out = _pair(kind, dt0, t0, np.array([T1]))
-    np.testing.assert_array_equal(out.result, ref.result)
-    assert int(np.sum(np.asarray(ref.result) == pj.Result.success)) >= 4
-    assert int(ref.result[5]) == pj.Result.diverged
-    np.testing.assert_array_equal(out.num_steps, ref.num_steps)
-    np.testing.assert_allclose(out.state, ref.state, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(out.t_end, ref.t_end)
-
-
-@pytest.mark.parametrize("kind, dt0, t0", [("polynomial", 0.01, 0.0), ("table", None, 5.0)])
-def test_dense_saves(kind, dt0, t0):
-    """Dense save times: diffrax interpolates them, the kernel shortens the
-    step that would cross one, so it takes extra (clipped) steps; result
-    codes agree and the states agree to the tolerances' level."""
-    ref, out = _pair(kind, dt0, t0, None)
+def test_same_steps(kind, dt0, t0, save):
+    """Final or dense save times: the kernel fills dense ones from Tsit5's
+    interpolant, as diffrax does, without shortening a step; so the same
+    steps, codes and states."""
+    ref = _reference(kind, dt0, t0)
+    system = _system(kind)
+    y0 = _y0(system)
+    dense = save == "dense"
+    ts = _dense_ts(t0) if dense else np.array([T1])
+    out = pj.simulate_ensemble(system, y0, T1, ts=ts, t0=t0, dt0=dt0, **_KW)
     np.testing.assert_array_equal(out.result, ref.result)
     ok = np.asarray(ref.result) == pj.Result.success
-    assert np.all(np.asarray(out.num_steps)[ok] > np.asarray(ref.num_steps)[ok])
-    np.testing.assert_array_equal(np.isfinite(out.state), np.isfinite(ref.state))
-    fin = np.isfinite(np.asarray(ref.state))
-    np.testing.assert_allclose(np.asarray(out.state)[fin], np.asarray(ref.state)[fin], atol=1e-7)
+    assert int(np.sum(ok)) >= 4
+    assert int(ref.result[5]) == pj.Result.diverged
+    if kind != "polynomial":  # its alpha range holds the violent member
+        assert int(ref.result[6]) == pj.Result.left_alpha_range
+        assert t0 + 0.03 < float(ref.t_end[6]) < t0 + 0.06
+    np.testing.assert_array_equal(out.num_steps, ref.num_steps)
+    r = np.asarray(ref.state) if dense else np.asarray(ref.state)[:, -1:]
+    o = np.asarray(out.state)
+    np.testing.assert_array_equal(np.isfinite(o), np.isfinite(r))
+    fin = np.isfinite(r)
+    np.testing.assert_allclose(o[fin], r[fin], rtol=0, atol=1e-9)
+    if dense:  # the save at t0 is the initial state
+        np.testing.assert_array_equal(o[:, 0], y0)
+    # t_end is t1 on success. An event ends at a step's end, and step sizes
+    # agree to ~1e-7 of a step only: the embedded error estimate is a sum that
+    # cancels to ~1e-12 of its terms here, so the stages' rounding moves
+    # err^(-1/5) at that level (3e-7 on the violent member's second step).
+    np.testing.assert_array_equal(np.asarray(out.t_end)[ok], T1)
+    np.testing.assert_allclose(
+        np.asarray(out.t_end) - t0, np.asarray(ref.t_end) - t0, rtol=1e-6, atol=0
+    )
