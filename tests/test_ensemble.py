@@ -82,10 +82,11 @@ def test_dense_save_times_match_simulate(basic):
     ref = pj.simulate(basic, y0, 30.0, ts=ts, rtol=1e-9, atol=1e-11)
     out = pj.simulate_ensemble(basic, y0, 30.0, ts=ts, rtol=1e-9, atol=1e-11)
     np.testing.assert_array_equal(out.ts, ts)
-    np.testing.assert_allclose(out.state[:, 0], y0)
-    # steps are shortened to land on save times, so only tolerance-level agreement
-    np.testing.assert_allclose(out.state, ref.state, atol=1e-6)
-    np.testing.assert_allclose(out.theta, ref.theta, atol=1e-6)
+    np.testing.assert_array_equal(out.state[:, 0], y0)
+    # both interpolate the save times with Tsit5's dense output: same steps
+    np.testing.assert_array_equal(out.num_steps, ref.num_steps)
+    np.testing.assert_allclose(out.state, ref.state, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.theta, ref.theta, rtol=0, atol=1e-9)
 
 
 def test_broadcasting_and_batched_system(basic):

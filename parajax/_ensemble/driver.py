@@ -115,6 +115,9 @@ def simulate_ensemble(
 
     Arguments (as `simulate`): system, y0 (..., 12), t1, ts, t0, rtol, atol,
     dt0, max_steps. Tsit5 with the PID controller's default rule is the solver.
+    As diffrax, it never shortens a step for a save time: the times a step
+    covers are filled from Tsit5's dense-output interpolant, so the steps
+    (and `num_steps`) do not depend on `ts`, and match `simulate`'s.
     Performance options:
         chunk_size: lanes integrated together (per call of the compiled
             kernel). Bounds memory (about 1.2 kB + 96 B per save time per lane)

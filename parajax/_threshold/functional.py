@@ -187,8 +187,8 @@ def make_solvers(fast: bool = True) -> ThresholdSolvers:
     Arguments:
         fast: run the classification solves (bracket scan, verification
             probes, bisection fallback), which need no derivatives, on
-            `simulate_ensemble` (same Tsit5 steps as diffrax, save times hit
-            exactly instead of interpolated); False: on the vmapped diffrax
+            `simulate_ensemble` (same Tsit5 steps and interpolated save
+            times as diffrax); False: on the vmapped diffrax
             path. Measured in benchmarks/README.md ("Thresholds").
     """
     from .._classify import classify, simulate_until_settled
