@@ -286,3 +286,27 @@ def test_fast_vector_field_at_vertical_descent_under_jit(basic):
     np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-13)
     fd = (fast[:5] - fast[5:10]).T / 2e-7  # d f / d (u, v, w, p, q)
     assert np.all(np.abs(fd) < 10.0)
+
+
+def test_dense_output_weights_are_diffraxs():
+    """The kernel's Tsit5 interpolant weights equal diffrax's `_Tsit5Interpolation`
+    (evaluated on unit increments) to rounding, and at theta = 1 they are the
+    tableau's b (the interpolant ends at the step's end)."""
+    import diffrax
+
+    from parajax._ensemble.kernel import _dense_weights
+
+    theta = np.concatenate([[0.0, 1.0], np.random.default_rng(0).uniform(0.0, 1.0, 500)])
+    ours = np.asarray(_dense_weights(jnp.asarray(theta)))
+
+    def ref(th):
+        interp = diffrax.Tsit5.interpolation_cls(
+            t0=0.0, t1=1.0, y0=jnp.zeros(7), y1=None, k=jnp.eye(7)
+        )
+        return interp.evaluate(th)
+
+    theirs = np.asarray(jax.vmap(ref, out_axes=1)(jnp.asarray(theta)))
+    assert ours.shape == (7, theta.size)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=5e-14)
+    np.testing.assert_array_equal(ours[:, 0], 0.0)
+    np.testing.assert_allclose(ours[:, 1], diffrax.Tsit5.tableau.b_sol, rtol=0, atol=5e-14)

@@ -4,7 +4,8 @@ independently inside one vectorised while loop (benchmarks/README.md).
 
 As diffrax with `SaveAt(ts=...)`, a step is never shortened for a save time
 (only the last one, to t1, is clipped); the save times an accepted step
-covers are filled from diffrax's own Tsit5 dense-output interpolant."""
+covers are filled from Tsit5's dense-output interpolant, whose polynomials
+are read from diffrax's."""
 
 from __future__ import annotations
 
@@ -40,25 +41,41 @@ _A = [np.asarray(a, dtype=float) for a in _TAB.a_lower]
 _B = np.asarray(_TAB.b_sol, dtype=float)
 _E = np.asarray(_TAB.b_error, dtype=float)
 _SAFETY, _FMIN, _FMAX, _ERR_ORDER = SAFETY, FACTOR_MIN, FACTOR_MAX, ERROR_ORDER
-# Tsit5's dense output (Tsitouras 2011), diffrax's own class: y(t_prev + theta h)
-# = y_prev + sum_i b_i(theta) h K_i.
+# Tsit5's dense output (Tsitouras 2011), as diffrax computes it:
+# y(t_prev + theta h) = y_prev + sum_i b_i(theta) h K_i, b_i of degree 4 in
+# theta with b_i(0) = 0.
 _INTERPOLATION = diffrax.Tsit5.interpolation_cls
+_THETA_FIT = np.array([0.25, 0.5, 0.75, 1.0])
+
+
+@functools.cache
+def _dense_coefficients():
+    """c (4, 7) with b_i(theta) = sum_p c[p, i] theta^(p+1), read from diffrax.
+
+    diffrax's interpolant, evaluated with y_prev = 0 and the unit vectors as
+    the 7 increments, returns its weights b_i(theta); four values of theta
+    fix each polynomial. So the weights are diffrax's own (to 2e-14, the
+    rounding of the fit; tests/test_ensemble.py), in monomial form, which the
+    kernel evaluates by Horner's rule in one fused vector op."""
+    with jax.ensure_compile_time_eval(), jax.default_device(jax.devices("cpu")[0]):
+        interp = _INTERPOLATION(
+            t0=0.0, t1=1.0, y0=jnp.zeros((7,), jnp.float64), y1=None, k=jnp.eye(7)
+        )
+        b = np.stack([np.asarray(interp.evaluate(jnp.float64(th))) for th in _THETA_FIT])
+    vander = _THETA_FIT[:, None] ** np.arange(1, 5)[None]
+    return np.linalg.solve(vander, b.astype(np.float64))
 
 
 def _dense_weights(theta):
-    """The interpolant's weights b_i(theta), (7, W), for theta (W,) in [0, 1].
-
-    diffrax's interpolant evaluated with y_prev = 0 and the unit vectors as
-    the 7 increments returns exactly its weights, so the polynomials are
-    diffrax's, not a copy."""
-    dtype = theta.dtype
-    unit = jnp.eye(7, dtype=dtype)
-
-    def one(th):
-        interp = _INTERPOLATION(t0=0.0, t1=1.0, y0=jnp.zeros((7,), dtype), y1=None, k=unit)
-        return interp.evaluate(th)
-
-    return jax.vmap(one, out_axes=1)(theta)
+    """The interpolant's weights b_i(theta), (7, W), for theta (W,) in [0, 1]."""
+    c = _dense_coefficients()
+    rows = []
+    for i in range(7):
+        r = float(c[3, i])
+        for p in (2, 1, 0):
+            r = r * theta + float(c[p, i])
+        rows.append(r * theta)
+    return jnp.stack(rows)
 
 
 def _t1_clip_floor(t1):
@@ -95,11 +112,14 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
 
     t = jnp.full((W,), t0, dtype)
     f0 = vf(y0)
-    out = jnp.full((S, N_STATE, W), jnp.inf, dtype)
+    # The save buffer is (W, S, 12) while the loop runs: a lane's save is
+    # then one contiguous row, a scatter measured 2.4x faster than into
+    # (S, 12, W).
+    out = jnp.full((W, S, N_STATE), jnp.inf, dtype)
     # a save time equal to t0 is the initial state (diffrax's interpolant at
     # theta = 0 returns it exactly)
     j = jnp.where(ts[0] <= t0, 1, 0) * jnp.ones((W,), jnp.int32)
-    out = out.at[0].set(jnp.where(ts[0] <= t0, y0, out[0]))
+    out = out.at[:, 0].set(jnp.where(ts[0] <= t0, y0.T, out[:, 0]))
     if dt0 is None:
         dt = initial_step(vf, y0, f0, rtol, atol).astype(dtype)
         dt = jnp.where(jnp.isfinite(dt) & (dt > 0), dt, 0.01)  # as `simulate`
@@ -119,7 +139,7 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
         div0_hit, Result.diverged, jnp.where(alpha0_hit, Result.left_alpha_range, _RUNNING)
     ).astype(jnp.int32)
     y0_finite = jnp.all(jnp.isfinite(y0), axis=0)
-    out = out.at[0].set(jnp.where(((code == _RUNNING) | y0_finite)[None], out[0], jnp.inf))
+    out = out.at[:, 0].set(jnp.where(((code == _RUNNING) | y0_finite)[:, None], out[:, 0], jnp.inf))
     nsteps = jnp.zeros((W,), jnp.int32)
     lanes = jnp.arange(W)
 
@@ -135,9 +155,11 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
             p = pending(j)
             # diffrax's linear_rescale: (ts - t) / (t_new - t)
             theta = (ts[jnp.minimum(j, S - 1)] - t) / jnp.where(h == 0, 1.0, h)
-            b = _dense_weights(jnp.where(p & (h != 0), theta, 0.0))
-            ys = y + jnp.sum(b[:, None, :] * (K * h), axis=0)
-            out = out.at[jnp.where(p, j, S), :, lanes].set(ys.T, mode="drop")
+            hb = h * _dense_weights(jnp.where(p, theta, 0.0))
+            # the 7 terms written out: one fused op, where a reduction over the
+            # stage axis measured 9x slower
+            ys = y + sum(hb[i] * K[i] for i in range(7))
+            out = out.at[lanes, jnp.where(p, j, S)].set(ys.T, mode="drop")
             return j + p.astype(jnp.int32), out
 
         return jax.lax.while_loop(lambda c: jnp.any(pending(c[0])), save_one, (j, out))
@@ -227,4 +249,6 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
     if final_only:
         # the one save time is t1: the final state of every lane that got there
         out = jnp.where((code == Result.success)[None, None], c[2][None], jnp.inf)
+    else:
+        out = jnp.transpose(out, (1, 2, 0))
     return out, code, nsteps, t_stop
