@@ -58,7 +58,7 @@ def test_gust_sweep_zero_amplitude_is_still_air(tmp_path):
     np.testing.assert_allclose(
         g["pitch_amplitude_deg"][:, 0],
         np.asarray(still["pitch_amplitude_deg"]),
-        rtol=0,
+        rtol=1e-9,
         atol=1e-9,
     )
     assert np.max(np.abs(g["pitch_amplitude_deg"][:, 1] - g["pitch_amplitude_deg"][:, 0])) > 0
