@@ -100,7 +100,7 @@ def test_late_response_is_differentiable_in_the_design():
     ts = jnp.linspace(20.0, 40.0, 21)
 
     def measure(C_Na):
-        s = pj.presets.white_wolf(C_Na=C_Na)
+        s = pj.presets.white_wolf().replace(C_Na=C_Na)
         traj = pj.simulate_turbulence(s, pj.glide_state(s), 40.0, turb, ts=ts, dt=0.1).trajectory
         return jnp.mean((traj.alpha - s.alpha0) ** 2)
 

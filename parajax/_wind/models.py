@@ -13,6 +13,7 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import ClassVar, Literal
 
 import equinox as eqx
@@ -32,11 +33,11 @@ __all__ = [
 ]
 
 
-def _f(x: ArrayLike) -> Array:
+def _f(x: ArrayLike | Sequence[ArrayLike]) -> Array:
     return jnp.asarray(x, dtype=float)
 
 
-def _vec3(name: str, x: ArrayLike) -> Array:
+def _vec3(name: str, x: ArrayLike | Sequence[ArrayLike]) -> Array:
     a = _f(x)
     if a.ndim < 1 or a.shape[-1] != 3:
         raise ValueError(f"{name} must have a last axis of length 3 (x1, y1, z1), got {a.shape}")
@@ -86,7 +87,7 @@ class UniformWind(AbstractWind):
     wind: Float[Array, "... 3"]
     _core: ClassVar[dict[str, int]] = {"wind": 1}
 
-    def __init__(self, wind: Float[ArrayLike, "... 3"]):
+    def __init__(self, wind: ArrayLike | Sequence[ArrayLike]):
         self.wind = _vec3("wind", wind)
 
     def velocity(self, x, t):

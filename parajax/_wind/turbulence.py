@@ -10,6 +10,7 @@ spectrum are in docs/wind.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import diffrax
 import equinox as eqx
@@ -38,7 +39,7 @@ __all__ = [
 N_FILTER = 5  # filter states: z1 (first order), x1 and y1 (second order each)
 
 
-def _f(x: ArrayLike) -> Array:
+def _f(x: ArrayLike | Sequence[ArrayLike]) -> Array:
     return jnp.asarray(x, dtype=float)
 
 
