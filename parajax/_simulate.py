@@ -37,11 +37,12 @@ class Trajectory(eqx.Module):
     (beta of Eq. 33) and `valid`, a mask of the entries reached.
     """
 
-    ts: Float[Array, " n"]
-    state: Float[Array, "... n 12"]
-    result: Int[Array, "..."]
-    t_end: Float[Array, "..."]
-    num_steps: Int[Array, "..."]
+    # JAX arrays from the solvers; NumPy arrays where a caller builds one
+    ts: Float[Array | np.ndarray, " n"]
+    state: Float[Array | np.ndarray, "... n 12"]
+    result: Int[Array | np.ndarray, "..."]
+    t_end: Float[Array | np.ndarray, "..."]
+    num_steps: Int[Array | np.ndarray, "..."]
     system: System
 
     @property

@@ -59,7 +59,7 @@ def euler_to_quat(psi: ArrayLike, theta: ArrayLike, phi: ArrayLike) -> Float[Arr
     return jnp.stack(jnp.broadcast_arrays(q0, q1, q2, q3), axis=-1)
 
 
-def quat_to_dcm(quat: Float[Array, "... 4"]) -> Float[Array, "... 3 3"]:
+def quat_to_dcm(quat: Float[ArrayLike, "... 4"]) -> Float[Array, "... 3 3"]:
     """Body -> earth rotation matrix R (v_earth = R v_body) of a (normalised) quaternion."""
     q = quat / jnp.linalg.norm(quat, axis=-1, keepdims=True)
     q0, q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -83,7 +83,7 @@ def quat_to_dcm(quat: Float[Array, "... 4"]) -> Float[Array, "... 3 3"]:
     return r
 
 
-def quat_to_euler(quat: Float[Array, "... 4"]):
+def quat_to_euler(quat: Float[ArrayLike, "... 4"]):
     """(psi, theta, phi) of a quaternion, theta in [-pi/2, pi/2]."""
     q = quat / jnp.linalg.norm(quat, axis=-1, keepdims=True)
     q0, q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
@@ -161,7 +161,7 @@ def disturb(
     return jnp.concatenate([v_body, p[..., None], q[..., None], quat, zeros3], axis=-1)
 
 
-def canopy_kinematics(y: Float[Array, "... 12"], r_c: ArrayLike):
+def canopy_kinematics(y: Float[ArrayLike, "... 12"], r_c: ArrayLike):
     """Canopy-centroid velocity quantities (Eqs. 8-9).
 
     Returns (u_c, v_c, w, Vc, alpha), where u_c = u - q/(1+r_c) and

@@ -185,7 +185,7 @@ def _run_chunks(
 
 def sweep(
     spec,
-    store: str,
+    store: str | os.PathLike,
     *,
     resume: bool = False,
     workers: int | None = None,

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import jax.numpy as jnp
+from collections.abc import Sequence
+
 from jaxtyping import Array, ArrayLike
 
 
-def as_float(x: ArrayLike) -> Array:
+def as_float(x: ArrayLike | Sequence[ArrayLike]) -> Array:
     """`x` as a floating-point JAX array (float64 with parajax's configuration)."""
     return jnp.asarray(x, dtype=float)
 
