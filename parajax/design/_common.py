@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import jax.numpy as jnp
 from collections.abc import Sequence
 
+import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
 
