@@ -293,7 +293,9 @@ def _sweep_locked(
             )
 
 
-def verify_sweep(store: str, *, workers: int | None = 1, progress: bool = False) -> dict:
+def verify_sweep(
+    store: str | os.PathLike, *, workers: int | None = 1, progress: bool = False
+) -> dict:
     """Check every finished chunk of a store against its digest and recompute
     the ones that fail (missing, truncated, flipped or garbage chunk files).
 

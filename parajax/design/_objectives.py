@@ -8,7 +8,7 @@ See docs/design.md, "Objectives".
 
 import abc
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import equinox as eqx
@@ -189,7 +189,9 @@ class PitchThreshold(AbstractObjective):
         t1: horizon of the final-motion classification (default 600).
     """
 
-    direction: str = eqx.field(static=True, default="-pitch")
+    direction: str | Mapping[str, float] | Sequence[float] = eqx.field(
+        static=True, default="-pitch"
+    )
     max_deg: float = eqx.field(static=True, default=60.0)
     xtol_deg: float = eqx.field(static=True, default=0.01)
     t1: float = eqx.field(static=True, default=600.0)
