@@ -28,11 +28,13 @@ class ThresholdResult:
     verified: the final motions at threshold -+ xtol_deg are non-target /
         target at t1.
     method: "newton" or "bisection-fallback" per member.
+    direction: the unit direction as {component: value}; a list of them, one
+        per row, for a (k, 4) array of directions.
     """
 
     threshold_deg: np.ndarray
     mode: str
-    direction: dict
+    direction: dict[str, float] | list[dict[str, float]]
     bracket_deg: np.ndarray
     found: np.ndarray
     max_deg: float
