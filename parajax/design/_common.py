@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
 from .._toml import TomlKeyError
 
 
-def as_float(x: ArrayLike) -> Array:
+def as_float(x: ArrayLike | Sequence[ArrayLike]) -> Array:
     """`x` as a floating-point JAX array (float64 with parajax's configuration)."""
     return jnp.asarray(x, dtype=float)
 
