@@ -9,16 +9,32 @@ earth-axis position).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jaxtyping
 import numpy as np
 import reference as ref
 
 import parajax as pj
+
+
+@contextlib.contextmanager
+def unchecked():
+    """The block runs without the suite's run-time annotation checks: for a call
+    that passes a wrong type or shape on purpose, to reach parajax's own check
+    (the one a user without a type checker meets)."""
+    before = jaxtyping.config.jaxtyping_disable
+    jaxtyping.config.update("jaxtyping_disable", True)
+    try:
+        yield
+    finally:
+        jaxtyping.config.update("jaxtyping_disable", before)
+
 
 # Reference states are [u, v, w, p, q, theta, phi, psi, x, y, z].
 REF_NAMES = ("u", "v", "w", "p", "q", "theta", "phi", "psi", "x", "y", "z")

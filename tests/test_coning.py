@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import unchecked
 from scipy.optimize import brentq
 
 import parajax as pj
@@ -257,7 +258,7 @@ def test_stability_batch_equals_single():
     np.testing.assert_allclose(np.asarray(st.eigenvalues)[1], one.eigenvalues, rtol=1e-10)
     v = np.asarray(sol.valid)
     assert np.all(np.isnan(np.asarray(st.max_real)[~v]))
-    with pytest.raises(ValueError, match="ConingSolution"):
+    with unchecked(), pytest.raises(ValueError, match="ConingSolution"):
         _coning.coning_stability(systems, "x")
 
 
@@ -487,7 +488,7 @@ def test_errors():
         coning(system, n_grid=3)
     with pytest.raises(ValueError, match="max_roots"):
         coning(system, max_roots=0)
-    with pytest.raises(ValueError, match="System"):
+    with unchecked(), pytest.raises(ValueError, match="System"):
         coning("white-wolf")
     with pytest.raises(ValueError, match="sense"):
         coning_state(coning(system), sense=0)

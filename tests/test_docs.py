@@ -70,7 +70,8 @@ def test_api_reference_documents_every_public_name(site):
     import parajax
 
     html = "".join(p.read_text() for p in (site / "reference").glob("*.html"))
-    public = [n for n in dir(parajax) if not n.startswith("_")]
+    # (the suite's run-time type checks add `import jaxtyping` to every parajax module)
+    public = [n for n in dir(parajax) if not n.startswith("_") and n != "jaxtyping"]
     assert len(public) > 30
     for name in public:
         assert f'id="parajax.{name}"' in html, f"parajax.{name} is not in the API reference"

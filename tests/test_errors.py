@@ -10,6 +10,7 @@ import sys
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import unchecked
 
 import parajax as pj
 
@@ -60,7 +61,7 @@ def test_system_replace_checks_too():
 
 
 def test_system_needs_an_aero_model():
-    with pytest.raises(ValueError, match="aero must be an aerodynamic model"):
+    with unchecked(), pytest.raises(ValueError, match="aero must be an aerodynamic model"):
         pj.System(**GOOD, aero={"alpha0": 0.4})
 
 
@@ -194,8 +195,11 @@ def test_simulate_argument_errors():
         pj.simulate(system, y0, -1.0)
     with pytest.raises(ValueError, match=r"t1 must be finite"):
         pj.simulate(system, y0, math.inf)
-    with pytest.raises(
-        ValueError, match=r"y0 must have trailing axis of size 12, got shape \(11,\)"
+    with (
+        unchecked(),
+        pytest.raises(
+            ValueError, match=r"y0 must have trailing axis of size 12, got shape \(11,\)"
+        ),
     ):
         pj.simulate(system, y0[:11], 10.0)
     with pytest.raises(ValueError, match=r"max_steps must be a positive integer, got 0"):
