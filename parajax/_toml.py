@@ -14,6 +14,7 @@ import contextlib
 import difflib
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import tomllib
@@ -52,7 +53,7 @@ def show_value(v, limit: int = 40) -> str:
     return s if len(s) <= limit else s[: limit - 3] + "..."
 
 
-def suggest(word: str, choices: list[str]) -> str:
+def suggest(word: str, choices: Sequence[str]) -> str:
     """``; did you mean 'x'?`` with the nearest of `choices`, else ``; allowed: ...``."""
     # the same name in other case first ('C_na' is 'C_Na', not the closer 'C_Ta')
     near = [c for c in choices if c.lower() == word.lower()]

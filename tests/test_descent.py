@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import reference as ref
 import tomllib
+from helpers import unchecked
 
 import parajax as pj
 from parajax import _atmosphere
@@ -180,7 +181,8 @@ def test_wind_si_is_the_dimensionless_wind():
 def test_bad_input_names_the_argument(kwargs, match):
     args = dict(altitude0=3000.0)
     args.update(kwargs)
-    with pytest.raises(ValueError, match=match):
+    # a wrong type on purpose reaches parajax's own check, as without a type checker
+    with unchecked(), pytest.raises(ValueError, match=match):
         pj.descend(PERSONNEL, args.pop("altitude0"), **args)
 
 

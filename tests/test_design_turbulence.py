@@ -42,3 +42,6 @@ def test_turbulence_response_from_spec():
         d.objective_from_spec({"turbulence_response": {"sigma": -1.0}})
     with pytest.raises(ValueError, match="must be an integer"):
         d.objective_from_spec({"turbulence_response": {"seeds": 2.5}})
+    # the options tables of both host-level objectives suggest the nearest name
+    with pytest.raises(ValueError, match="did you mean 'direction'"):
+        d.objective_from_spec({"pitch_threshold": {"directon": "-pitch"}})

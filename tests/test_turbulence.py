@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import unchecked
 from scipy.signal import welch
 
 import parajax as pj
@@ -130,7 +131,7 @@ def test_bad_solve_arguments_name_the_argument():
     turb = pj.DrydenTurbulence.isotropic(0.1, 30.0)
     with pytest.raises(ValueError, match="dt must be in"):
         pj.simulate_turbulence(s, pj.glide_state(s), 10.0, turb, dt=0.0)
-    with pytest.raises(ValueError, match="turbulence must be a DrydenTurbulence"):
+    with unchecked(), pytest.raises(ValueError, match="turbulence must be a DrydenTurbulence"):
         pj.simulate_turbulence(s, pj.glide_state(s), 10.0, 0.1)
     with pytest.raises(ValueError, match="ts must be"):
         pj.sample_turbulence(turb, 10.0, ts=[0.0, 20.0])

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import reference as ref
+from helpers import unchecked
 
 import parajax as pj
 
@@ -216,5 +217,5 @@ def test_bad_wind_parameters_name_the_field(make, field):
 
 def test_simulate_rejects_a_non_wind():
     s, y0, _ = _y0()
-    with pytest.raises(ValueError, match="wind must be a wind model"):
+    with unchecked(), pytest.raises(ValueError, match="wind must be a wind model"):
         pj.simulate(s, y0, 10.0, wind=0.3)
