@@ -70,6 +70,23 @@ def test_isotropic_form_of_the_standards():
     np.testing.assert_allclose(jnp.diag(H @ Pxx @ H.T), 0.04, rtol=1e-12)
 
 
+def test_low_altitude_model_of_the_standard():
+    """MIL-F-8785C's low-altitude model is built so that at 1000 ft it meets the
+    medium-altitude one: equal intensities and L_u = L_v = L_w = 1000 ft."""
+    V0, L = 6.0, 9.0
+    top = pj.DrydenTurbulence.low_altitude(304.8, 15.0, V0, L)
+    np.testing.assert_allclose(top.intensity * V0, [1.5, 1.5, 1.5], rtol=1e-12)
+    # carried onto a vertical path: L_u/2, L_v, 2 L_w (docs/wind.md)
+    np.testing.assert_allclose(top.scale * L, [152.4, 304.8, 609.6], rtol=1e-12)
+    low = pj.DrydenTurbulence.low_altitude(30.48, 15.0, V0, L)  # 100 ft
+    c = 0.177 + 0.0823
+    np.testing.assert_allclose(low.intensity[:2] * V0, 1.5 / c**0.4, rtol=1e-12)
+    np.testing.assert_allclose(low.scale[2] * L, 2 * 30.48, rtol=1e-12)
+    assert low.intensity[0] > low.intensity[2]  # near the ground the horizontal gusts dominate
+    with pytest.raises(ValueError, match=r"altitude must be in \[3.048, 304.8\] m"):
+        pj.DrydenTurbulence.low_altitude(500.0, 15.0, V0, L)
+
+
 def test_flight_converges_with_the_step():
     """Strong convergence on one Brownian path (the air depends on the seed
     alone, not on the step): a 4x smaller step shrinks the error against a

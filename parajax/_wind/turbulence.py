@@ -116,6 +116,47 @@ class DrydenTurbulence(AbstractBatched):
             airspeed,
         )
 
+    @classmethod
+    def low_altitude(cls, altitude, wind20, V0, L, seed=0) -> DrydenTurbulence:
+        """The low-altitude Dryden model of MIL-F-8785C (section 3.7.2.3,
+        heights of 10 to 1000 ft), in SI in and dimensionless out.
+
+        The standard gives, with h in ft, the vertical scale L_w = h and the
+        horizontal ones L_u = L_v = h / (0.177 + 0.000823 h)^1.2, the vertical
+        intensity sigma_w = 0.1 W20 and the horizontal ones
+        sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4, where W20 is
+        the wind speed at 20 ft (about 7.7, 15 and 23 m/s for light, moderate
+        and severe turbulence). Those scales belong to the standard's own
+        spectral forms (longitudinal for u, transverse for v and w, for a
+        horizontal flight path). Here the path is vertical, so the vertical
+        component takes the longitudinal form and the horizontal ones the
+        transverse form. Each scale is carried over by the standard's
+        isotropic relation, longitudinal scale = 2 x transverse scale:
+        2 L_w for z1, and L_u / 2, L_v for x1, y1 (docs/wind.md). This
+        mapping is an assumption of parajax, not part of the standard.
+
+        Arguments:
+            altitude: height above ground, m (3.048 to 304.8, i.e. 10 to 1000 ft).
+            wind20: wind speed at 20 ft (6.1 m), m/s (>= 0).
+            V0, L: the glide speed (m/s) and line length (m) that make the
+                result dimensionless.
+            seed: the noise seed.
+        """
+        check_range("altitude", altitude, 3.048, 304.8, unit=" m")
+        check_range("wind20", wind20, 0.0, 100.0, unit=" m/s")
+        check_range("V0", V0, 0.0, math.inf, lo_open=True, hi_open=True, unit=" m/s")
+        check_range("L", L, 0.0, math.inf, lo_open=True, hi_open=True, unit=" m")
+        ft = 0.3048
+        h = _f(altitude) / ft
+        c = 0.177 + 0.000823 * h
+        L_w = h * ft
+        L_uv = h / c**1.2 * ft
+        s_w = 0.1 * _f(wind20)
+        s_uv = s_w / c**0.4
+        sigma = jnp.stack(jnp.broadcast_arrays(s_uv, s_uv, s_w), -1) / V0
+        scale = jnp.stack(jnp.broadcast_arrays(L_uv / 2.0, L_uv, 2.0 * L_w), -1) / L
+        return cls(sigma, scale, seed)
+
     def core_ndims(self):
         return [1, 1, 0, 0]
 
