@@ -9,12 +9,14 @@ earth-axis position).
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import math
 import os
 
 import equinox as eqx
 import jax
+import jax.monitoring
 import jax.numpy as jnp
 import jaxtyping
 import numpy as np
@@ -283,3 +285,24 @@ def shared_xla_cache(path: str):
                 os.environ[k] = v
         jax.config.update("jax_compilation_cache_dir", old_cfg[0])
         jax.config.update("jax_persistent_cache_min_compile_time_secs", old_cfg[1])
+
+
+# -- compile counts ----------------------------------------------------------
+
+TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"
+
+
+@contextlib.contextmanager
+def traces():
+    """Counter of jaxpr traces by function name while the block runs."""
+    seen = collections.Counter()
+
+    def listen(event, duration, **kw):
+        if event == TRACE_EVENT:
+            seen[kw.get("fun_name")] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield seen
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)

@@ -2,37 +2,17 @@
 size class: checked with `eqx.debug.assert_max_traces` on the padding and
 with a trace counter (JAX's tracing events) on the library's own solves."""
 
-import collections
-import contextlib
-
 import equinox as eqx
 import jax
 import jax.monitoring
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import traces
 
 import parajax as pj
 from parajax._threshold import make_solvers
 from parajax._threshold.functional import flat_system, padded
-
-TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"
-
-
-@contextlib.contextmanager
-def traces():
-    """Counter of jaxpr traces by function name while the block runs."""
-    seen = collections.Counter()
-
-    def listen(event, duration, **kw):
-        if event == TRACE_EVENT:
-            seen[kw.get("fun_name")] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
-        yield seen
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
 
 
 @pytest.fixture(scope="module")

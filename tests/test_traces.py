@@ -4,8 +4,6 @@ jitted classification (the threshold size classes are in
 tests/test_threshold_traces.py, the design grid and optimiser in
 tests/test_design.py)."""
 
-import collections
-import contextlib
 import functools
 
 import jax
@@ -13,28 +11,11 @@ import jax.monitoring
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import traces
 
 import parajax as pj
 from parajax import _linear
 from parajax._ensemble import bucket_size, driver
-
-TRACE_EVENT = "/jax/core/compile/jaxpr_trace_duration"
-
-
-@contextlib.contextmanager
-def traces():
-    """Counter of jaxpr traces by function name while the block runs."""
-    seen = collections.Counter()
-
-    def listen(event, duration, **kw):
-        if event == TRACE_EVENT:
-            seen[kw.get("fun_name")] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
-        yield seen
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
 
 
 def compiled(fn):

@@ -1,10 +1,10 @@
 """Dryden turbulence (docs/wind.md): the generated air has the Dryden spectrum,
-the same seed gives the same air, and flights through it are converged,
-reproducible and differentiable SDE solves."""
+the same seed gives the same air, and flights through it are converged and
+reproducible SDE solves (their pathwise gradient is checked through the
+design objective, tests/test_design_turbulence.py)."""
 
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -108,25 +108,6 @@ def test_flight_converges_with_the_step():
     moved = np.abs(fine - np.asarray(pj.simulate(s, y0, 30.0, ts=ts).state[:, :5])).max()
     assert moved > 0.05, moved
     assert err_mid < 0.5 * err_coarse and err_mid < 0.02 * moved, (err_coarse, err_mid, moved)
-
-
-def test_late_response_is_differentiable_in_the_design():
-    """A smooth measure of the response (mean squared late alpha deviation
-    over a batch of seeds) has a pathwise gradient in the design parameters
-    that matches central differences on the same air."""
-    turb = pj.DrydenTurbulence.isotropic(0.1, 30.0, seed=jnp.arange(4))
-    ts = jnp.linspace(20.0, 40.0, 21)
-
-    def measure(C_Na):
-        s = pj.presets.white_wolf().replace(C_Na=C_Na)
-        traj = pj.simulate_turbulence(s, pj.glide_state(s), 40.0, turb, ts=ts, dt=0.1).trajectory
-        return jnp.mean((traj.alpha - s.alpha0) ** 2)
-
-    g = float(jax.grad(measure)(0.6))
-    h = 1e-4
-    fd = (float(measure(0.6 + h)) - float(measure(0.6 - h))) / (2 * h)
-    assert abs(g) > 1e-5
-    assert abs(g - fd) < 1e-4 * abs(fd) + 1e-9
 
 
 @pytest.mark.parametrize(

@@ -256,6 +256,25 @@ def _air(turb: DrydenTurbulence, stationary, noise):
     return turb.filters(), bm, xi0, adjoint
 
 
+def _heun(terms, t0, t1, dt, y0, ts, adjoint, max_steps, event=None):
+    """The one integration rule of every turbulent solve: Heun's method at the
+    fixed step `dt` from t0, so a flight and the sampled air take the very
+    same steps through the same noise."""
+    return diffrax.diffeqsolve(
+        terms,
+        diffrax.Heun(),
+        t0,
+        t1,
+        dt,
+        y0,
+        saveat=diffrax.SaveAt(ts=ts),
+        event=event,
+        adjoint=adjoint,
+        max_steps=max_steps,
+        throw=event is None,
+    )
+
+
 def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, opts):
     (F, G, H), bm, xi0, adjoint = _air(turb, *opts)
     Y0 = jnp.concatenate([y0, xi0])
@@ -290,19 +309,7 @@ def _solve_one(sys, wind, turb, y0, ts, t0, t1, dt, max_steps, opts):
             lambda t, Y, args, **kw: diverged(Y[:N_STATE]),
         )
     )
-    sol = diffrax.diffeqsolve(
-        terms,
-        diffrax.Heun(),
-        t0,
-        t1,
-        dt,
-        Y0,
-        saveat=diffrax.SaveAt(ts=ts),
-        event=event,
-        adjoint=adjoint,
-        max_steps=max_steps,
-        throw=False,
-    )
+    sol = _heun(terms, t0, t1, dt, Y0, ts, adjoint, max_steps, event=event)
     alpha_hit, div_hit = sol.event_mask
     code = from_diffrax(sol.result, alpha_hit, div_hit).astype(jnp.int32)
     ys = jnp.where(jnp.isfinite(sol.ys), sol.ys, jnp.inf)
@@ -452,17 +459,7 @@ def _sample_flat(turb, ts, t0, t1, dt, max_steps, opts):
             diffrax.ODETerm(lambda t, xi, a: F @ xi),
             diffrax.ControlTerm(lambda t, xi, a: G, bm),
         )
-        sol = diffrax.diffeqsolve(
-            terms,
-            diffrax.Heun(),
-            t0,
-            t1,
-            dt,
-            xi0,
-            saveat=diffrax.SaveAt(ts=ts),
-            max_steps=max_steps,
-            adjoint=adjoint,
-        )
+        sol = _heun(terms, t0, t1, dt, xi0, ts, adjoint, max_steps)
         return sol.ys @ H.T
 
     return jax.vmap(one)(turb)
