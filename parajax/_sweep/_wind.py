@@ -130,17 +130,15 @@ def build_case_wind(wind_table: Mapping, params: Mapping, n: int):
         turb = DrydenTurbulence.isotropic(
             get("turbulence_intensity"), get("turbulence_scale"), seed=seed
         )
-    opts = {k: float(np.max(vals[k])) for k in ("turbulence_time", "turbulence_dt")}
-    if turbulent and (np.size(vals["turbulence_time"]) > 1 or np.size(vals["turbulence_dt"]) > 1):
-        raise ValueError("turbulence_time and turbulence_dt must be fixed ([wind]), not swept")
+    # fixed values only: the spec refuses them as sweep dimensions
+    opts = {k: float(vals[k]) for k in ("turbulence_time", "turbulence_dt")}
     return gust, turb, opts
 
 
 def wind_start(system, y0, gust, turb, opts):
-    """The state each case starts its still-air settling from, and whether
-    the case is flown in a gust instead (then `y0` is returned unchanged):
-    after turbulence, the state at the end of `turbulence_time`; cases that
-    tumbled or diverged in the turbulence come back non-finite."""
+    """The state each case starts its still-air settling from: `y0` without
+    turbulence; with it, the state at the end of `turbulence_time` (a case
+    that tumbled or diverged in the turbulence comes back non-finite)."""
     import jax.numpy as jnp
 
     from .._wind.turbulence import simulate_turbulence

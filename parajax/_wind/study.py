@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 import os
 import time
 
@@ -23,6 +22,7 @@ import numpy as np
 from .._classify import Motion, simulate_until_settled
 from .._state import glide_state
 from .._system import System
+from .._validate import check_range
 from .turbulence import DrydenTurbulence, simulate_turbulence
 
 __all__ = ["TurbulenceStudy", "turbulence_study", "wilson_interval", "plot_turbulence_study"]
@@ -88,18 +88,6 @@ class TurbulenceStudy:
         return out
 
 
-def _check(name, value, lo, hi, *, integer=False, lo_open=False):
-    ok = (value > lo if lo_open else value >= lo) and value <= hi and math.isfinite(value)
-    if integer and value != int(value):
-        ok = False
-    if not ok:
-        lb = "(" if lo_open else "["
-        raise ValueError(
-            f"{name} must be {'an integer ' if integer else ''}in {lb}{lo:g}, {hi:g}]"
-            f", got {value!r}"
-        )
-
-
 def turbulence_study(
     system: System,
     intensities,
@@ -142,14 +130,15 @@ def turbulence_study(
     intensities = np.atleast_1d(np.asarray(intensities, dtype=float))
     if intensities.ndim != 1 or intensities.size == 0 or intensities.size > 1000:
         raise ValueError("intensities must be a list of 1 to 1000 numbers")
-    for s in intensities:
-        _check("intensity", float(s), 0.0, 1.0)
-    _check("n_flights", n_flights, 1, 1e6, integer=True)
-    _check("scale", scale, 0.0, 1e6, lo_open=True)
-    _check("t_turb", t_turb, 0.0, 1e5, lo_open=True)
-    _check("dt", dt, 0.0, min(1.0, t_turb), lo_open=True)
-    _check("t_settle", t_settle, 0.0, 1e5, lo_open=True)
-    _check("max_t1", max_t1, t_settle, 1e6)
+    check_range("intensity", intensities, 0.0, 1.0)
+    if isinstance(n_flights, bool) or n_flights != int(n_flights):
+        raise ValueError(f"n_flights must be an integer, got {n_flights!r}")
+    check_range("n_flights", n_flights, 1, 1e6)
+    check_range("scale", scale, 0.0, 1e6, lo_open=True)
+    check_range("t_turb", t_turb, 0.0, 1e5, lo_open=True)
+    check_range("dt", dt, 0.0, min(1.0, t_turb), lo_open=True)
+    check_range("t_settle", t_settle, 0.0, 1e5, lo_open=True)
+    check_range("max_t1", max_t1, t_settle, 1e6)
     if system.batch_shape != ():
         raise ValueError("turbulence_study takes one system, not a batch")
     n_flights = int(n_flights)
