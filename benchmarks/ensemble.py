@@ -371,8 +371,8 @@ def effective_chunk():
     return (E.CPU_CHUNK if cpu else E.ACCEL_CHUNK) * ndev
 
 
-def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
-    """Cost split of the fast path on this machine.
+def profile(system, y0, steps, args, naive_tps, naive_steps_max):
+    """Cost split of the JAX kernel (`backend="jax"`) on this machine.
 
     vf_ns: one vector-field evaluation per member, (12, lanes) layout, timed
     alone (200 chained evaluations over the whole batch). lane_step_ns: wall
@@ -386,18 +386,18 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     import jax.numpy as jnp
 
     from parajax import _ensemble as E
+    from parajax._ensemble.vector_fields import lane_vector_field
 
     n = y0.shape[0]
     yT = jnp.asarray(y0.T)
     out = {}
-    for name, vf in (
-        ("vf_ns_fast", E.poly_vf(system)),
-        ("vf_ns_generic", E.generic_vf(system, None)),
-    ):
-        g = jax.jit(lambda x, vf=vf: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
-        jax.block_until_ready(g(yT))
-        d, _ = timed(lambda g=g: g(yT), reps=3)
-        out[name] = d / 200 / n * 1e9
+    vf = lane_vector_field(system, None)
+    g = jax.jit(lambda x: jax.lax.fori_loop(0, 200, lambda i, y: y + 1e-9 * vf(y), x))
+    jax.block_until_ready(g(yT))
+    d, _ = timed(lambda: g(yT), reps=3)
+    out["vf_ns"] = d / 200 / n * 1e9
+    fast_path(system, y0, chunk_size=args.chunk, backend="jax")
+    dt_fast, _ = timed(lambda: fast_path(system, y0, chunk_size=args.chunk, backend="jax"), reps=3)
     ndev = len(jax.devices())
     chunk = args.chunk or effective_chunk()
     order = np.argsort(E.disturbance_size(y0), kind="stable")
@@ -409,7 +409,7 @@ def profile(system, y0, steps, args, dt_fast, naive_tps, naive_steps_max):
     out["lockstep_waste_unsorted"] = n * float(steps.max()) / float(steps.sum())
     # per lane-iteration cost in core-seconds (all devices' cores busy)
     out["lane_step_ns"] = dt_fast * min(ndev, os.cpu_count() or 1) / lane_iters * 1e9
-    out["vf_fraction"] = 6 * out["vf_ns_fast"] / out["lane_step_ns"]
+    out["vf_fraction"] = 6 * out["vf_ns"] / out["lane_step_ns"]
     if naive_tps:
         out["naive_lane_step_ns"] = 1e9 / naive_tps / naive_steps_max
     return out
@@ -449,6 +449,25 @@ def main(argv=None):
         help="alternated 1-core / 2-core process pairs, best kept (default 3)",
     )
     ap.add_argument("--no-baselines", action="store_true", help="parajax only (large N)")
+    ap.add_argument(
+        "--no-peer", action="store_true", help="skip the rounds against the numba lanes peer"
+    )
+    ap.add_argument(
+        "--peer-rounds",
+        type=int,
+        default=5,
+        help="interleaved rounds against the numba lanes peer (default 5)",
+    )
+    ap.add_argument(
+        "--peer-dtypes",
+        default="float64,float32",
+        help="float types of the peer rounds (default float64,float32)",
+    )
+    ap.add_argument(
+        "--peer-sizes",
+        default="4096,16384",
+        help="ensemble sizes of the peer rounds (default 4096,16384)",
+    )
     ap.add_argument("--float32", action="store_true", help="also time float32 mode")
     ap.add_argument(
         "--techniques",
@@ -552,6 +571,7 @@ def main(argv=None):
         res["scipy_nfev_mean"] = float(nfev.mean())
 
         res["agree_parajax_vs_naive_max_ratio"] = agreement(fast_final, nfinal, nsteps)
+        res["steps_identical_vs_naive"] = bool(np.array_equal(steps, nsteps))
         res["agree_scipy_vs_naive_max_ratio"] = agreement(sfinal, nfinal[sub], nsteps[sub])
         res["max_abs_diff_parajax_vs_naive"] = float(np.max(np.abs(fast_final - nfinal)))
         # tight reference: each method's actual global error
@@ -595,7 +615,7 @@ def main(argv=None):
         variants = {
             "all_on": {},
             "no_sort": {"sort": False},
-            "generic_vector_field": {"fast_vector_field": False},
+            "jax_backend": {"backend": "jax"},
             "one_device": {"devices": 1},
             "chunk_4096": {"chunk_size": 4096},
             "chunk_1024": {"chunk_size": 1024},
@@ -644,6 +664,24 @@ def main(argv=None):
             "rounds": {"one_core": one, "two_cores": two},
         }
 
+    if not args.no_peer:
+        import numba_peer
+
+        res["vs_numba_lanes"] = numba_peer.compare(
+            system,
+            workload,
+            sizes=tuple(int(x) for x in args.peer_sizes.split(",")),
+            dtypes=tuple(args.peer_dtypes.split(",")),
+            rounds=args.peer_rounds,
+            t1=T1,
+            rtol=RTOL,
+            atol=ATOL,
+        )
+        per = res["vs_numba_lanes"].values()
+        res["ratio_vs_numba_lanes"] = min(r["ratio_vs_numba_lanes"] for r in per)
+        res["fraction_of_rhs_bound"] = min(r["fraction_of_rhs_bound"] for r in per)
+        res["peer_agree"] = all(r["steps_identical"] and r["codes_identical"] for r in per)
+
     if args.cli_cache:
         res["cli_cache"] = cli_cache_check()
 
@@ -661,7 +699,7 @@ def main(argv=None):
 
     if args.profile:
         res["profile"] = profile(
-            system, y0, steps, args, dt_fast, tps.get("naive_vmap"), res.get("naive_steps_max")
+            system, y0, steps, args, tps.get("naive_vmap"), res.get("naive_steps_max")
         )
 
     res["peak_rss_mib"] = peak_rss_mib()
@@ -672,6 +710,7 @@ def main(argv=None):
         "jax": jax.__version__,
         "diffrax": diffrax.__version__,
         "numpy": np.__version__,
+        "numba": __import__("numba").__version__,
     }
     line = json.dumps(res)
     if args.out:

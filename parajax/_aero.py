@@ -33,6 +33,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from . import _x64  # noqa: F401  (float64 before the physics builds any array)
 from ._batch import AbstractBatched
+from ._equations import SMALL_ALPHA, jax_equations
 from ._validate import check_finite, check_range, is_concrete
 
 __all__ = [
@@ -43,11 +44,10 @@ __all__ = [
     "TabulatedAero",
 ]
 
-# Below this angle C_N/sin(alpha) is replaced by its value at the threshold.
-# The double-`where` keeps both value and gradient finite at alpha = 0
-# (vertical descent). The error this introduces in the normal force is
-# O(_SMALL_ALPHA * C_N) -- far below any solver tolerance.
-_SMALL_ALPHA = 1e-8
+
+def _curves(name):
+    """(C_N, C_N/sin, delta_C_T) of parajax/_equations.py over jax.numpy."""
+    return jax_equations().aero[name]
 
 
 def _f(x: ArrayLike) -> Array:
@@ -66,6 +66,14 @@ class AbstractAero(AbstractBatched):
     C_Na: eqx.AbstractVar[Array]
     C_Ta: eqx.AbstractVar[Array]
     alpha_range: eqx.AbstractVar[tuple[float, float]]
+    # The name of its curves in parajax/_equations.py, for a library model
+    # (which the numba ensemble integrator then compiles); None for a model
+    # written with jax.numpy only (integrated by the JAX paths).
+    curves = None
+
+    def curve_args(self) -> tuple:
+        """The arguments `aero` of the model's curves in parajax/_equations.py."""
+        return (self.alpha0, self.C_Na, self.C_Ta)
 
     @abc.abstractmethod
     def C_N(self, alpha: Array) -> Array:
@@ -82,8 +90,8 @@ class AbstractAero(AbstractBatched):
         since sqrt(Vc^2 - w^2) = Vc sin(alpha) this is (C_N/sin alpha) Vc u_c,
         which is regular at zero cross-flow whenever C_N(0) = 0.
         """
-        small = alpha < _SMALL_ALPHA
-        a = jnp.where(small, _SMALL_ALPHA, alpha)
+        small = alpha < SMALL_ALPHA
+        a = jnp.where(small, SMALL_ALPHA, alpha)
         return self.C_N(a) / jnp.sin(a)
 
     def C_T(self, alpha: Array, C_T0: ArrayLike) -> Array:
@@ -136,17 +144,18 @@ class PolynomialAero(AbstractGlidePointAero):
         check_finite("C_Ta", self.C_Ta)
         _check_alpha_range(self.alpha_range)
 
+    curves = "polynomial"
+
     def C_N(self, alpha):
-        x = alpha / self.alpha0
-        return self.alpha0 * self.C_Na * x * (x - 1.0)
+        return _curves(self.curves)[0](alpha, self.curve_args())
 
     def cn_over_sin(self, alpha):
-        # Closed form: C_N/sin = C_Na (alpha/alpha0 - 1) * alpha/sin(alpha);
-        # jnp.sinc has a custom derivative at 0, so no `where` is needed.
-        return self.C_Na * (alpha / self.alpha0 - 1.0) / jnp.sinc(alpha / jnp.pi)
+        # Closed form: C_N/sin = C_Na (alpha/alpha0 - 1) * alpha/sin(alpha),
+        # through sinc, whose custom derivative at 0 needs no `where`.
+        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
 
     def delta_C_T(self, alpha):
-        return 0.5 * self.C_Ta * self.alpha0 * ((alpha / self.alpha0) ** 2 - 1.0)
+        return _curves(self.curves)[2](alpha, self.curve_args())
 
 
 class LinearAero(AbstractGlidePointAero):
@@ -185,11 +194,16 @@ class LinearAero(AbstractGlidePointAero):
                 "!= 0, a normal force with no direction at zero cross-flow"
             )
 
+    curves = "linear"
+
     def C_N(self, alpha):
-        return self.C_Na * (alpha - self.alpha0)
+        return _curves(self.curves)[0](alpha, self.curve_args())
+
+    def cn_over_sin(self, alpha):
+        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
 
     def delta_C_T(self, alpha):
-        return self.C_Ta * (alpha - self.alpha0)
+        return _curves(self.curves)[2](alpha, self.curve_args())
 
 
 def _check_alpha_range(rng):
@@ -229,6 +243,8 @@ def spline_eval(x, y, m, xq, deriv=0):
     Outside the table the end cubic is extrapolated; trajectories never rely
     on that, because `alpha_range` is the table's span.
     """
+    if deriv == 0:
+        return jax_equations().spline(x, y, m, xq)
     j = jnp.clip(jnp.searchsorted(x, xq, side="right") - 1, 0, x.shape[0] - 2)
     x0, x1 = x[j], x[j + 1]
     y0, y1 = y[j], y[j + 1]
@@ -236,8 +252,6 @@ def spline_eval(x, y, m, xq, deriv=0):
     h = x1 - x0
     a = (x1 - xq) / h
     b = (xq - x0) / h
-    if deriv == 0:
-        return a * y0 + b * y1 + ((a**3 - a) * m0 + (b**3 - b) * m1) * h**2 / 6.0
     return (y1 - y0) / h + (-(3 * a**2 - 1) * m0 + (3 * b**2 - 1) * m1) * h / 6.0
 
 
@@ -362,12 +376,20 @@ class TabulatedAero(AbstractAero):
         """The table's own C_T at its glide point (use it as the System's C_T0)."""
         return spline_eval(self.alpha_table, self.C_T_table, self.m_T, self.alpha0)
 
+    curves = "table"
+
+    def curve_args(self) -> tuple:
+        tables = (self.alpha_table, self.C_N_table, self.C_T_table, self.m_N, self.m_T)
+        return (self.alpha0, None, None, tables)
+
     def C_N(self, alpha):
-        return spline_eval(self.alpha_table, self.C_N_table, self.m_N, alpha)
+        return _curves(self.curves)[0](alpha, self.curve_args())
+
+    def cn_over_sin(self, alpha):
+        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
 
     def delta_C_T(self, alpha):
-        x, y, m = self.alpha_table, self.C_T_table, self.m_T
-        return spline_eval(x, y, m, alpha) - spline_eval(x, y, m, self.alpha0)
+        return _curves(self.curves)[2](alpha, self.curve_args())
 
 
 def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:

@@ -1,4 +1,5 @@
-"""A vectorisable arctan2 for the angle of attack.
+"""The polynomial of the vectorisable arctan2 of the angle of attack
+(`atan2_nonneg` in parajax/_equations.py).
 
 XLA on CPU lowers `arctan2` to a scalar libm call: 22 ns per element, against
 about 1 ns for a multiply or a square root (one 2^20-element op, single
@@ -18,10 +19,9 @@ from __future__ import annotations
 
 import math
 
-import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["atan2_nonneg"]
+__all__ = ["ATAN_POLY"]
 
 
 def _fit_atan_poly(deg: int = 10, nodes: int = 2000) -> tuple[float, ...]:
@@ -37,24 +37,3 @@ def _fit_atan_poly(deg: int = 10, nodes: int = 2000) -> tuple[float, ...]:
 
 
 ATAN_POLY = _fit_atan_poly()
-_TAN_PI_8 = math.tan(math.pi / 8)
-
-
-def atan2_nonneg(c, w):
-    """arctan2(c, w) for c >= 0, in [0, pi], with vector arithmetic only."""
-    aw = jnp.abs(w)
-    a = jnp.minimum(c, aw)
-    b = jnp.maximum(c, aw)
-    # atan(a/b), a/b in [0, 1]: directly below tan(pi/8), else
-    # pi/4 + atan((a - b)/(a + b)), whose argument is in [-tan(pi/8), 0].
-    hi = a > _TAN_PI_8 * b
-    num = jnp.where(hi, a - b, a)
-    den = jnp.where(hi, a + b, b)
-    x = num / jnp.where(den > 0, den, 1.0)
-    z = x * x
-    acc = ATAN_POLY[0]
-    for coef in ATAN_POLY[1:]:
-        acc = acc * z + coef
-    th = x * acc + jnp.where(hi, math.pi / 4, 0.0)
-    th = jnp.where(c > aw, math.pi / 2 - th, th)
-    return jnp.where(w < 0, math.pi - th, th)

@@ -9,11 +9,14 @@ the canopy centroid; the extra terms are derived in docs/wind.md.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._state import POS, QUAT, P, Q, U, V, W, canopy_kinematics, quat_to_dcm
+from ._equations import jax_equations
+from ._state import POS, QUAT, P, Q, U, V, W, quat_to_dcm
 from ._system import System
 from ._wind.models import AbstractWind
 
@@ -60,54 +63,31 @@ def vector_field(
     the atmosphere keeps V0 of its reference density, so there the weight
     coefficient is rho_ref/rho times C_T0 (docs/wind.md).
     """
-    aero = system.aero
-    k, i, r_c, r_ch, C_T0 = system.k, system.i, system.r_c, system.r_ch, system.C_T0
-    u, v, w, p, q = y[U], y[V], y[W], y[P], y[Q]
-    quat = y[QUAT]
-    # Normalising here makes the dynamics independent of any drift in |quat|.
-    q0, q1, q2, q3 = quat / jnp.sqrt(jnp.sum(quat**2))
-
-    # Gravity direction in body axes = earth z1 resolved in body axes.
-    gx = 2.0 * (q1 * q3 - q0 * q2)  # -sin(theta)
-    gy = 2.0 * (q2 * q3 + q0 * q1)  # cos(theta) sin(phi)
-    gz = 1.0 - 2.0 * (q1**2 + q2**2)  # cos(theta) cos(phi)
-
-    u_c, v_c, _, Vc, alpha = canopy_kinematics(y, r_c)
-    g = aero.cn_over_sin(alpha)
-    F_x = g * Vc * u_c
-    F_y = g * Vc * v_c
-    C_T = C_T0 + aero.delta_C_T(alpha)
-
-    two_k = 2.0 * k
-    two_i = 2.0 * i * (1.0 + r_c)
-    C_W = C_T0 if weight is None else C_T0 * weight
-    grav = C_W / two_k
-    pend = C_W * r_ch / two_i
-
-    du = -F_x / two_k + grav * gx - q * w
-    dv = -F_y / two_k + grav * gy + p * w
-    dw = -C_T * Vc**2 / two_k + grav * gz - p * v + q * u
-    dp = -F_y / two_i - pend * gy
-    dq = F_x / two_i + pend * gx
-
-    # Quaternion kinematics, omega_body = (p, q, 0).
-    dq0 = 0.5 * (-q1 * p - q2 * q)
-    dq1 = 0.5 * (q0 * p - q3 * q)
-    dq2 = 0.5 * (q0 * q + q3 * p)
-    dq3 = 0.5 * (q1 * q - q2 * p)
-
-    # Earth-axis position rates (Eq. 3): R (u, v, w).
-    dx = (1 - 2 * (q2**2 + q3**2)) * u + 2 * (q1 * q2 - q0 * q3) * v + 2 * (q1 * q3 + q0 * q2) * w
-    dy = 2 * (q1 * q2 + q0 * q3) * u + (1 - 2 * (q1**2 + q3**2)) * v + 2 * (q2 * q3 - q0 * q1) * w
-    dz = gx * u + gy * v + gz * w
+    eq = jax_equations()
+    rates = _rates()
+    g = eq.groups(
+        system.k, system.i, system.r_c, system.r_ch, system.C_T0, 1.0 if weight is None else weight
+    )
+    d = rates(*(y[j] for j in range(9)), g, system.aero)
+    du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz = d
     if wind is not None:
-        R = quat_to_dcm(quat)
-        v_rel_c = jnp.stack([u_c, v_c, w])
+        R = quat_to_dcm(y[QUAT])
+        s = g[0]
+        v_rel_c = jnp.stack([y[U] - y[Q] * s, y[V] + y[P] * s, y[W]])
         d_vel, d_rate, w_air = air_terms(t, y[POS], R, v_rel_c, system, wind)
         du, dv, dw = du + d_vel[0], dv + d_vel[1], dw + d_vel[2]
         dp, dq = dp + d_rate[0], dq + d_rate[1]
         dx, dy, dz = dx + w_air[0], dy + w_air[1], dz + w_air[2]
     return jnp.stack([du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz])
+
+
+@functools.cache
+def _rates():
+    """Eqs. 5 of parajax/_equations.py with the aero model's own methods."""
+    return jax_equations().make_rates(
+        lambda alpha, flow, aero: aero.cn_over_sin(alpha) * flow[2],
+        lambda alpha, aero: aero.delta_C_T(alpha),
+    )
 
 
 def air_terms(t, pos, R, v_rel_c, system: System, wind: AbstractWind):

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._dynamics import vector_field
+from ._equations import DIVERGED, jax_equations
 from ._state import N_STATE
 
 __all__ = [
@@ -27,10 +28,6 @@ __all__ = [
     "from_diffrax",
     "initial_step",
 ]
-
-# A member whose velocities or rates exceed this (in units of V0, V0/L) has
-# left any physical regime; it is stopped and flagged `diverged`.
-DIVERGED = 1e3
 
 
 class Result(enum.IntEnum):
@@ -62,25 +59,19 @@ _MESSAGES = {
 # ---------------------------------------------------------------------------
 
 
-def _cos(x):
-    return math.cos(x) if isinstance(x, (int, float)) else jnp.cos(x)
+def alpha_bounds(system):
+    """(cos lo, cos hi) of the aero model's alpha range; cos lo is 2 (no
+    test) when the range starts at 0."""
+    lo, hi = system.aero.alpha_range
+    return (2.0 if lo <= 0 else math.cos(lo)), math.cos(hi)
 
 
 def alpha_out_of_range(y, system):
-    """Whether alpha (Eq. 8) lies outside the aero model's valid range.
-
-    alpha = arccos(w/Vc) is monotone in w/Vc on [0, pi], so the test needs no
-    arctan2: alpha > hi <=> w < cos(hi) Vc and alpha < lo <=> w > cos(lo) Vc."""
-    lo, hi = system.aero.alpha_range
+    """Whether alpha (Eq. 8) lies outside the aero model's valid range
+    (`alpha_out` of parajax/_equations.py)."""
+    cos_lo, cos_hi = alpha_bounds(system)
     s = 1.0 / (1.0 + system.r_c)
-    u_c = y[0] - y[4] * s
-    v_c = y[1] + y[3] * s
-    w = y[2]
-    Vc = jnp.sqrt(u_c * u_c + v_c * v_c + w * w)
-    out = w < _cos(hi) * Vc
-    if not (isinstance(lo, (int, float)) and lo <= 0):
-        out = out | (w > _cos(lo) * Vc)
-    return out
+    return jax_equations().alpha_out(y[0], y[1], y[2], y[3], y[4], s, cos_lo, cos_hi)
 
 
 def diverged(y):

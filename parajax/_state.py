@@ -28,6 +28,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from ._equations import jax_equations
 from ._system import System
 from ._validate import check_finite
 
@@ -167,20 +168,9 @@ def canopy_kinematics(y: Float[ArrayLike, "... 12"], r_c: ArrayLike):
     Returns (u_c, v_c, w, Vc, alpha), where u_c = u - q/(1+r_c) and
     v_c = v + p/(1+r_c) are the cross-flow components.
     """
+    y = jnp.asarray(y)
     s = 1.0 / (1.0 + jnp.asarray(r_c))
-    u_c = y[..., U] - y[..., Q] * s
-    v_c = y[..., V] + y[..., P] * s
     w = y[..., W]
-    c2 = u_c**2 + v_c**2
-    # |cross-flow|, with the smallest normal float added under the root so that
-    # both the value (0 -> 1.5e-154) and the gradient stay finite at zero
-    # cross-flow (vertical descent), with no branch. A double-`where` here
-    # (sqrt(where(c2 > 0, c2, 1))) is not safe under XLA on CPU: it may
-    # recompute c2 inside several fused kernels, with and without FMA
-    # contraction, so the two wheres can disagree and let the placeholder
-    # through (seen: cmag = 1, alpha = pi/4, in a vmapped finite difference at
-    # vertical descent).
-    cmag = jnp.sqrt(c2 + jnp.finfo(jnp.result_type(c2)).tiny)
-    Vc = jnp.sqrt(w**2 + c2)
-    alpha = jnp.arctan2(cmag, w)
+    eq = jax_equations()
+    u_c, v_c, _, _, Vc, alpha = eq.canopy(y[..., U], y[..., V], w, y[..., P], y[..., Q], s)
     return u_c, v_c, w, Vc, alpha

@@ -25,6 +25,12 @@ def test_ensemble_benchmark_runs_and_agrees():
         "2",
         "--reps",
         "1",
+        "--peer-sizes",
+        "48",
+        "--peer-rounds",
+        "1",
+        "--peer-dtypes",
+        "float64",
         "--json",
     ]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
@@ -47,3 +53,12 @@ def test_ensemble_benchmark_runs_and_agrees():
     # the fast path takes the naive path's steps, so it agrees far inside the bound
     assert res["agree_parajax_vs_naive_max_ratio"] < 0.05
     assert res["steps_mean"] == res["naive_steps_mean"]
+    assert res["steps_identical_vs_naive"]
+    # the numba lanes peer: same steps and codes, and its ratio reported
+    assert res["peer_agree"]
+    peer = res["vs_numba_lanes"]
+    assert set(peer) == {"n48_1core_float64", "n48_2core_float64"}
+    for rec in peer.values():
+        assert rec["steps_identical"] and rec["codes_identical"]
+        assert rec["max_abs_diff_final"] < 1e-6
+        assert rec["ratio_vs_numba_lanes"] > 0 and 0 < rec["fraction_of_rhs_bound"]

@@ -12,7 +12,9 @@ import pytest
 
 import parajax as pj
 from parajax import _ensemble as E
-from parajax._atan import atan2_nonneg
+from parajax._equations import jax_equations
+
+atan2_nonneg = jax_equations().atan2_nonneg
 
 
 def _cases(system, n, seed=0, deg=40.0):
@@ -29,7 +31,37 @@ def basic():
     return pj.presets.white_wolf()
 
 
-def test_poly_vector_field_equals_vector_field(basic):
+def _numba_rates(system, y):
+    """The numba-compiled equations (the CPU ensemble path's vector field)
+    on states y (n, 12), for a PolynomialAero system."""
+    import numba
+
+    from parajax._equations import numba_equations
+
+    eq = numba_equations(np.dtype("float64"))
+    rates = eq.make_rates(*eq.aero["polynomial"][1:])
+    groups = eq.groups
+    a = system.aero
+    g = groups(*(float(x) for x in (system.k, system.i, system.r_c, system.r_ch, system.C_T0)), 1.0)
+    ap = (float(a.alpha0), float(a.C_Na), float(a.C_Ta), ())
+
+    @numba.njit
+    def f(y):
+        out = np.empty_like(y)
+        for n in range(y.shape[0]):
+            r = rates(y[n, 0], y[n, 1], y[n, 2], y[n, 3], y[n, 4], y[n, 5], y[n, 6], y[n, 7],
+                      y[n, 8], g, ap)  # fmt: skip
+            for c in range(12):
+                out[n, c] = r[c]
+        return out
+
+    return f(np.ascontiguousarray(y, np.float64))
+
+
+def test_numba_equations_equal_vector_field(basic):
+    """The equations compiled by numba (parajax/_equations.py over numba's
+    ops) give `vector_field`'s rates (the same equations traced by JAX) to
+    roundoff, at zero cross-flow and for a non-unit quaternion too."""
     y = np.array(_cases(basic, 32, seed=1))
     rng = np.random.default_rng(2)
     y[:, 3:5] += rng.normal(0, 0.2, (32, 2))  # rates
@@ -38,8 +70,7 @@ def test_poly_vector_field_equals_vector_field(basic):
     y[1, :5] = [0.0, 0.0, 1.0, 0.0, 0.0]  # zero cross-flow: alpha = 0
     y[2, 5:9] *= 1.7  # non-unit quaternion
     ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(jnp.asarray(y))
-    fast = E.poly_vf(basic)(jnp.asarray(y.T)).T
-    np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(_numba_rates(basic, y), ref, rtol=1e-12, atol=1e-13)
 
 
 def test_vectorised_arctan2_matches_numpy():
@@ -52,6 +83,21 @@ def test_vectorised_arctan2_matches_numpy():
     edge_w = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 2.0, 1.0, -1.0])
     c, w = np.concatenate([c, edge_c]), np.concatenate([w, edge_w])
     got = np.asarray(jax.jit(atan2_nonneg)(c, w))
+    import numba
+
+    from parajax._equations import numba_equations
+
+    f = numba_equations(np.dtype("float64")).atan2_nonneg
+
+    @numba.njit
+    def many(c, w):
+        out = np.empty_like(c)
+        for j in range(c.shape[0]):
+            out[j] = f(c[j], w[j])
+        return out
+
+    got_numba = many(c[:2000], w[:2000])
+    np.testing.assert_allclose(got_numba, got[:2000], rtol=5e-16, atol=5e-16)
     want = np.arctan2(c, w)
     assert np.all(np.isfinite(got))
     assert np.max(np.abs(got - want)) <= 4.5e-16
@@ -99,14 +145,15 @@ def test_broadcasting_and_batched_system(basic):
     np.testing.assert_allclose(out.system.aero.C_Na, ref.system.aero.C_Na)
 
 
-def test_generic_vector_field_path(basic):
-    """`vector_field` itself (the path of every non-polynomial aero model)
-    gives the same solution as the constant-folded field."""
+def test_jax_and_numba_backends_agree(basic):
+    """The JAX kernel (`backend="jax"`, the GPU path) and the numba lanes
+    (the CPU default) take the same steps to the same states."""
     y0 = _cases(basic, 20, seed=7)
     kw = dict(ts=[60.0], rtol=1e-7, atol=1e-9)
-    a = pj.simulate_ensemble(basic, y0, 60.0, fast_vector_field=False, **kw)
-    b = pj.simulate_ensemble(basic, y0, 60.0, fast_vector_field=True, **kw)
+    a = pj.simulate_ensemble(basic, y0, 60.0, backend="jax", **kw)
+    b = pj.simulate_ensemble(basic, y0, 60.0, backend="numba", **kw)
     np.testing.assert_array_equal(a.result, b.result)
+    np.testing.assert_array_equal(a.num_steps, b.num_steps)
     np.testing.assert_allclose(a.state, b.state, rtol=1e-8, atol=1e-9)
 
 
@@ -114,6 +161,7 @@ def test_generic_vector_field_path(basic):
 def test_padding_and_chunking_do_not_change_results(basic, chunk):
     y0 = _cases(basic, 100, seed=5)
     kw = dict(ts=[40.0], rtol=1e-6, atol=1e-8)
+    kw["backend"] = "jax"  # the chunked, padded kernel
     whole = pj.simulate_ensemble(basic, y0, 40.0, chunk_size=4096, sort=False, **kw)
     part = pj.simulate_ensemble(basic, y0, 40.0, chunk_size=chunk, sort=True, **kw)
     alone = pj.simulate_ensemble(basic, y0[7:8], 40.0, **kw)  # one member, 64-lane bucket
@@ -230,8 +278,8 @@ assert len(jax.devices()) == 2
 s = pj.presets.white_wolf()
 rng = np.random.default_rng(0)
 y0 = pj.disturb(s, np.radians(rng.uniform(-40, 40, 100)), np.radians(rng.uniform(-40, 40, 100)))
-a = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=2, chunk_size=64)
-b = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=1)
+a = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=2, chunk_size=64, backend="jax")
+b = pj.simulate_ensemble(s, y0, 20.0, ts=[10.0, 20.0], devices=1, backend="jax")
 np.testing.assert_allclose(a.state, b.state, rtol=1e-12, atol=1e-12)
 np.testing.assert_array_equal(a.num_steps, b.num_steps)
 print("ok")
@@ -248,11 +296,9 @@ def test_two_host_devices_shard_map():
 
 
 def test_alpha_arctan2_and_its_derivatives_match_numpy():
-    """The fast vector field's polynomial arctan2 (parajax/_atan.py): its value
+    """The numba path's polynomial arctan2 (parajax/_equations.py): its value
     and both partial derivatives equal arctan2's to roundoff, in every octant
     and at zero cross-flow (c = 0, where d alpha/dc = 1/w)."""
-    from parajax._atan import atan2_nonneg
-
     rng = np.random.default_rng(5)
     c = np.abs(rng.normal(size=2000)) * 10.0 ** rng.uniform(-3, 2, 2000)
     w = rng.normal(size=2000) * 10.0 ** rng.uniform(-3, 2, 2000)
@@ -265,26 +311,19 @@ def test_alpha_arctan2_and_its_derivatives_match_numpy():
     np.testing.assert_allclose(dw, -c / r2, rtol=2e-14, atol=1e-300)
 
 
-def test_fast_vector_field_at_vertical_descent_under_jit(basic):
+def test_vector_fields_at_vertical_descent(basic):
     """Zero cross-flow reached through u = q/(1+r_c) (so c2 is 0 or ~1e-38
     depending on FMA contraction), perturbed as a finite difference would:
-    inside one jitted program the fast field equals `vector_field`. This is
-    where a double-where on c2 let its placeholder through in `vector_field`
-    (alpha = pi/4, see `canopy_kinematics`); both fields are branch-free now."""
+    inside one jitted program `vector_field` is smooth there, and the numba
+    path's equations equal it. This is where a double-where on c2 let its
+    placeholder through (alpha = pi/4, see `canopy` in parajax/_equations.py)."""
     q = 0.05
     y = np.array([q / (1 + basic.r_c), 0.0, 1.0, 0.0, q, 1.0, 0.0, 0.0, 0.0, 0, 0, 0])
     h = 1e-7 * np.eye(12)[:5]
     Y = np.concatenate([y + h, y - h, y[None]])
-
-    @jax.jit
-    def both(Y):
-        fast = E.poly_vf(basic)(Y.T).T
-        ref = jax.vmap(lambda s: pj.vector_field(0.0, s, basic))(Y)
-        return fast, ref
-
-    fast, ref = (np.asarray(a) for a in both(jnp.asarray(Y)))
-    np.testing.assert_allclose(fast, ref, rtol=1e-10, atol=1e-13)
-    fd = (fast[:5] - fast[5:10]).T / 2e-7  # d f / d (u, v, w, p, q)
+    ref = np.asarray(jax.jit(jax.vmap(lambda s: pj.vector_field(0.0, s, basic)))(jnp.asarray(Y)))
+    np.testing.assert_allclose(_numba_rates(basic, Y), ref, rtol=1e-10, atol=1e-13)
+    fd = (ref[:5] - ref[5:10]).T / 2e-7  # d f / d (u, v, w, p, q)
     assert np.all(np.abs(fd) < 10.0)
 
 

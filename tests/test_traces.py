@@ -37,14 +37,16 @@ def disturbed(system, n, seed):
 
 def test_ensemble_sizes_in_one_bucket_compile_once(basic, monkeypatch):
     """3, 5, 7 and 8 members share the 64-lane bucket: one compile of the
-    kernel; 65 members fall in the 128-lane bucket: exactly one more."""
+    JAX kernel; 65 members fall in the 128-lane bucket: exactly one more.
+    (The numba lanes compile once per aero model and dtype, whatever the
+    size: tests/test_lanes.py checks their disk cache.)"""
     assert {bucket_size(m) for m in (3, 5, 7, 8)} == {64} and bucket_size(65) == 128
     # a fresh cache of compiled kernels, so the count starts from zero whatever
     # ran before in this process
     fresh = functools.lru_cache(maxsize=None)(driver._compiled.__wrapped__)
     monkeypatch.setattr(driver, "_compiled", fresh)
     ts = np.linspace(0.0, 2.0, 5)
-    kw = dict(ts=ts, rtol=1e-6, atol=1e-8)
+    kw = dict(ts=ts, rtol=1e-6, atol=1e-8, backend="jax")
     with traces() as seen:
         for seed, n in enumerate((3, 5, 7, 8)):
             traj = pj.simulate_ensemble(basic, disturbed(basic, n, seed), 2.0, **kw)

@@ -13,7 +13,5 @@ from .driver import CPU_CHUNK as CPU_CHUNK
 from .driver import bucket_size as bucket_size
 from .driver import disturbance_size as disturbance_size
 from .driver import simulate_ensemble as simulate_ensemble
-from .vector_fields import generic_vf as generic_vf
-from .vector_fields import poly_vf as poly_vf
 
 __all__ = ["bucket_size", "simulate_ensemble"]

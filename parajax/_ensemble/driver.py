@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 
 import equinox as eqx
 import jax
@@ -19,6 +20,7 @@ from .._solve import Result, check_solve_args
 from .._state import N_STATE, QUAT
 from .._system import System
 from .kernel import integrate_lanes
+from .lanes import lane_curves, run_lanes, t1_clip_floor
 
 __all__ = ["ACCEL_CHUNK", "CPU_CHUNK", "bucket_size", "disturbance_size", "simulate_ensemble"]
 
@@ -39,8 +41,33 @@ def bucket_size(m: int, n_devices: int = 1, chunk_size: int = 4096) -> int:
     return min(per, cap) * n_devices
 
 
+def _cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _use_lanes(backend, system) -> bool:
+    """Whether `backend` selects the numba lane integrator for `system`."""
+    if backend not in ("auto", "numba", "jax"):
+        raise ValueError(f"backend must be 'auto', 'numba' or 'jax', got {backend!r}")
+    if backend == "jax":
+        return False
+    supported = lane_curves(system) is not None
+    if backend == "numba":
+        if not supported:
+            raise ValueError(
+                "backend='numba' integrates the library's aero models (PolynomialAero, "
+                "LinearAero, a TabulatedAero shared by all members); "
+                f"{type(system.aero).__name__} needs backend='jax'"
+            )
+        return True
+    return supported and jax.default_backend() == "cpu"
+
+
 @functools.lru_cache(maxsize=None)
-def _compiled(ndev, axes_def, fast, final_only, static):
+def _compiled(ndev, axes_def, final_only, static):
     """jit-compiled kernel, optionally shard_mapped over `ndev` devices."""
     axes = jax.tree_util.tree_unflatten(axes_def[0], axes_def[1])
 
@@ -57,7 +84,6 @@ def _compiled(ndev, axes_def, fast, final_only, static):
             dt0,
             max_steps,
             axes=axes,
-            fast=fast,
             final_only=final_only,
         )
 
@@ -109,7 +135,8 @@ def simulate_ensemble(
     sort: bool = True,
     devices: int | None = None,
     dtype=None,
-    fast_vector_field: bool = True,
+    backend: str = "auto",
+    threads: int | None = None,
 ) -> Trajectory:
     """Integrate Eqs. 5 for a large batch, fast; same semantics as `simulate`.
 
@@ -129,10 +156,17 @@ def simulate_ensemble(
             members needing similar step counts share a chunk.
         devices: number of JAX devices to split each chunk over (default:
             all local devices of the default backend).
-        dtype: jnp.float32 for single precision (faster on GPUs; its accuracy
-            loss is measured in benchmarks/README.md), default float64.
-        fast_vector_field: use the constant-folded vector field for
-            `PolynomialAero` systems (any other aero model uses `vector_field`).
+        dtype: jnp.float32 for single precision (its accuracy loss is
+            measured in benchmarks/README.md), default float64.
+        backend: "numba" integrates on the CPU in SIMD lanes, compiled by
+            numba from the same equations JAX traces (`lanes.py`); "jax" runs
+            the JAX kernel on the default JAX device (a GPU if there is one).
+            "auto" (default) takes "numba" when JAX's default device is a CPU
+            and the aero model is a library model (`PolynomialAero`,
+            `LinearAero`, a `TabulatedAero` shared by all members), else "jax".
+        threads: worker threads of the "numba" backend (default: the CPUs
+            this process may run on).
+        devices, chunk_size: of the "jax" backend only.
 
     Returns:
         a `Trajectory` of batch shape broadcast(system.batch_shape, y0.shape[:-1]),
@@ -153,6 +187,11 @@ def simulate_ensemble(
     ndev = ndev_all if devices is None else int(devices)
     if not 1 <= ndev <= ndev_all:
         raise ValueError(f"devices must be in [1, {ndev_all}], got {devices}")
+    use_lanes = _use_lanes(backend, system)
+    if threads is not None and (
+        isinstance(threads, bool) or int(threads) != threads or threads < 1
+    ):
+        raise ValueError(f"threads must be a positive integer, got {threads!r}")
 
     if chunk_size is None:
         cpu = jax.devices()[0].platform == "cpu"
@@ -187,9 +226,43 @@ def simulate_ensemble(
     out_steps = np.empty((n,), np.int32)
     out_tstop = np.empty((n,), np.float64)
     final_only = S == 1 and ts_u[0] == t1
-    fn = _compiled(
-        ndev, (treedef, tuple(axes_leaves)), bool(fast_vector_field), bool(final_only), static
-    )
+    if use_lanes:
+        sys_flat = eqx.combine(
+            jax.tree_util.tree_unflatten(treedef, [np.asarray(x) for x in flat_leaves]), static
+        )
+        t1_floor = t1_clip_floor(t1, dtype)
+        o, c, st, tsp = run_lanes(
+            sys_flat,
+            y_flat,
+            ts_u,
+            t0,
+            t1,
+            t1_floor,
+            rtol,
+            atol,
+            dt0,
+            max_steps,
+            dtype=dtype,
+            order=order,
+            threads=threads or _cpu_count(),
+        )
+        out_state[:], out_code[:], out_steps[:], out_tstop[:] = o, c, st, tsp
+        return _trajectory(
+            ts,
+            ts_inv,
+            t1,
+            shape,
+            n,
+            out_state,
+            out_code,
+            out_steps,
+            out_tstop,
+            treedef,
+            flat_leaves,
+            axes_leaves,
+            static,
+        )
+    fn = _compiled(ndev, (treedef, tuple(axes_leaves)), bool(final_only), static)
     ts_d = jnp.asarray(ts_u, dtype)
     args = (
         ts_d,
@@ -225,7 +298,39 @@ def simulate_ensemble(
             collect()
     while pending:
         collect()
+    return _trajectory(
+        ts,
+        ts_inv,
+        t1,
+        shape,
+        n,
+        out_state,
+        out_code,
+        out_steps,
+        out_tstop,
+        treedef,
+        flat_leaves,
+        axes_leaves,
+        static,
+    )
 
+
+def _trajectory(
+    ts,
+    ts_inv,
+    t1,
+    shape,
+    n,
+    out_state,
+    out_code,
+    out_steps,
+    out_tstop,
+    treedef,
+    flat_leaves,
+    axes_leaves,
+    static,
+):
+    """The `Trajectory` of the members' outputs, in the input order."""
     ts_out = jnp.asarray(ts)
     state = out_state[:, ts_inv]
     # as `simulate`: t1 on success, else the time the member stopped

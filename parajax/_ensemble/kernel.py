@@ -28,7 +28,7 @@ from .._solve import (
     initial_step,
 )
 from .._state import N_STATE
-from .vector_fields import make_vf
+from .vector_fields import lane_vector_field
 
 __all__ = ["integrate_lanes"]
 
@@ -95,7 +95,7 @@ def _wsum(c, K):
     return jnp.tensordot(c, K, axes=1)
 
 
-def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, fast, final_only):
+def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes, final_only):
     """Integrate W lanes; y0 (12, W); ts (S,) strictly increasing, in [t0, t1].
 
     Returns (out (S, 12, W), code (W,), nsteps (W,), t_stop (W,)), t_stop
@@ -103,7 +103,7 @@ def integrate_lanes(system, y0, ts, t0, t1, rtol, atol, dt0, max_steps, *, axes,
     dtype = y0.dtype
     W = y0.shape[1]
     S = ts.shape[0]
-    vf = make_vf(system, axes, fast)
+    vf = lane_vector_field(system, axes)
     # Python-float coefficients: weak-typed, so they keep the state's dtype.
     A = [[float(x) for x in a] for a in _A]
     B_arr = jnp.asarray(np.append(_B[:6], 0.0), dtype)

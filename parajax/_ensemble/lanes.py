@@ -1,0 +1,553 @@
+"""The CPU lane integrator: Tsit5 with diffrax's PIDController rule on blocks
+of SIMD lanes, compiled by numba from the equations of
+parajax/_equations.py (the same definitions JAX traces).
+
+Each worker thread owns `lanes` lanes, a (12, lanes) structure-of-arrays
+state. A step runs the six stages as loops over the lanes, which LLVM
+vectorises with the vector field inlined; the controller and the events
+then run per lane. A lane whose member stops is refilled at once with the
+worker's next member, so no lane idles while work remains (the waste of a
+lockstep loop, benchmarks/README.md). The step rule, the events and the
+result codes are those of the JAX kernel (`kernel.py`) and of `simulate`,
+constant for constant: identical steps are tested in tests/test_lanes.py.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import types
+import typing
+
+import numpy as np
+
+from .._equations import DIVERGED, numba_equations
+from .._solve import ERROR_ORDER, FACTOR_MAX, FACTOR_MIN, SAFETY, Result
+from . import lane_worker
+from .kernel import _A, _B, _E, _dense_coefficients
+from .lane_worker import worker_code
+
+__all__ = ["lane_kernel", "LANES"]
+
+# Lanes per worker: 4 vectors of AVX-512 (8 float64 or 16 float32 each);
+# measured fastest in benchmarks/README.md.
+LANES = {"float64": 32, "float32": 64}
+_RUNNING = -1
+
+
+@functools.cache
+@typing.no_type_check  # numba compiles these: no run-time type checks inside
+def lane_kernel(curves: str, dtype_name: str, L: int):
+    """The compiled worker for one aero model ("polynomial", "linear",
+    "table"), float dtype and lane count. Compiled on first use (cached on
+    disk). The lane count is a compile-time constant: the lane buffers then
+    have known shapes, which is what lets LLVM prove them disjoint and
+    vectorise the stage loops (with run-time shapes it gives up: too many
+    memory checks)."""
+    import math
+
+    import numba
+
+    ftype = np.dtype(dtype_name).type
+    eq = numba_equations(np.dtype(dtype_name))
+    rates = eq.make_rates(*eq.aero[curves][1:])
+    groups, alpha_out = eq.groups, eq.alpha_out
+    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    f = ftype
+    zero, one, half = f(0.0), f(1.0), f(0.5)
+    A = np.zeros((6, 6), dtype_name)
+    for m, a in enumerate(_A):
+        A[m, : len(a)] = a
+    B = np.asarray(_B[:6], dtype_name)
+    E = np.asarray(_E, dtype_name)
+    D = np.asarray(_dense_coefficients(), dtype_name)  # (4, 7)
+    safety, fmin, fmax = f(SAFETY), f(FACTOR_MIN), f(FACTOR_MAX)
+    neg_inv_order = f(-1.0 / ERROR_ORDER)
+    inv_order = f(1.0 / ERROR_ORDER)
+    big = f(DIVERGED)
+    inf = f(np.inf)
+    twelve = f(12.0)
+    sqrt12 = f(math.sqrt(12.0))
+    c_1e5, c_1e6, c_001, c_1e15, c_1e3, c_100, c_1e12 = (
+        f(1e-5),
+        f(1e-6),
+        f(0.01),
+        f(1e-15),
+        f(1e-3),
+        f(100.0),
+        f(1e-12),
+    )
+    success, left, diverged_code, max_steps_code = (
+        int(Result.success),
+        int(Result.left_alpha_range),
+        int(Result.diverged),
+        int(Result.max_steps),
+    )
+
+    @numba.njit(inline="always", error_model="numpy")
+    def lane_rates(Yv, l, G, AP, tables, K, m):
+        """K[m, :, l] = the vector field at Yv[:, l]."""
+        r = rates(
+            Yv[0, l],
+            Yv[1, l],
+            Yv[2, l],
+            Yv[3, l],
+            Yv[4, l],
+            Yv[5, l],
+            Yv[6, l],
+            Yv[7, l],
+            Yv[8, l],
+            (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l]),
+            (AP[0, l], AP[1, l], AP[2, l], tables),
+        )
+        K[m, 0, l], K[m, 1, l], K[m, 2, l], K[m, 3, l] = r[0], r[1], r[2], r[3]
+        K[m, 4, l], K[m, 5, l], K[m, 6, l], K[m, 7, l] = r[4], r[5], r[6], r[7]
+        K[m, 8, l], K[m, 9, l], K[m, 10, l], K[m, 11, l] = r[8], r[9], r[10], r[11]
+
+    inline = numba.njit(inline="always", error_model="numpy")
+
+    @inline
+    def comb(K, c, l, m):
+        """sum_j a_mj K_j of component c, lane l (m constant once inlined,
+        so the sum unrolls with its coefficients folded)."""
+        acc = A[m - 1, 0] * K[0, c, l]
+        for j in range(1, m):
+            acc += A[m - 1, j] * K[j, c, l]
+        return acc
+
+    @inline
+    def stage(Y, H, K, G, AP, tables, m):
+        """Stage m of every lane: K_m = f(y + h sum_j a_mj K_j), one loop
+        over the lanes with the vector field inlined (the positions, which
+        the field does not read, are not formed)."""
+        for l in range(L):
+            h = H[l]
+            r = rates(
+                Y[0, l] + h * comb(K, 0, l, m),
+                Y[1, l] + h * comb(K, 1, l, m),
+                Y[2, l] + h * comb(K, 2, l, m),
+                Y[3, l] + h * comb(K, 3, l, m),
+                Y[4, l] + h * comb(K, 4, l, m),
+                Y[5, l] + h * comb(K, 5, l, m),
+                Y[6, l] + h * comb(K, 6, l, m),
+                Y[7, l] + h * comb(K, 7, l, m),
+                Y[8, l] + h * comb(K, 8, l, m),
+                (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l]),
+                (AP[0, l], AP[1, l], AP[2, l], tables),
+            )
+            K[m, 0, l], K[m, 1, l], K[m, 2, l], K[m, 3, l] = r[0], r[1], r[2], r[3]
+            K[m, 4, l], K[m, 5, l], K[m, 6, l], K[m, 7, l] = r[4], r[5], r[6], r[7]
+            K[m, 8, l], K[m, 9, l], K[m, 10, l], K[m, 11, l] = r[8], r[9], r[10], r[11]
+
+    @inline
+    def step_end(Y, H, K, Y1, S2, FIN, rtol, atol):
+        """The candidate y1 = y + h sum b_j K_j, and per lane the sum of
+        squares of its scaled error estimate h sum e_j K_j and whether y1
+        is finite (the scale atol + rtol max(|y|, |y1|) is that of a
+        finite y1; a non-finite one is rejected whatever its error)."""
+        for l in range(L):
+            h = H[l]
+            s2 = zero
+            fin = True
+            for c in range(12):
+                k0, k1, k2, k3 = K[0, c, l], K[1, c, l], K[2, c, l], K[3, c, l]
+                k4, k5, k6 = K[4, c, l], K[5, c, l], K[6, c, l]
+                y = Y[c, l]
+                y1 = y + h * (B[0] * k0 + B[1] * k1 + B[2] * k2 + B[3] * k3 + B[4] * k4 + B[5] * k5)
+                e = h * (
+                    E[0] * k0
+                    + E[1] * k1
+                    + E[2] * k2
+                    + E[3] * k3
+                    + E[4] * k4
+                    + E[5] * k5
+                    + E[6] * k6
+                )
+                Y1[c, l] = y1
+                x = e / (atol + rtol * max(abs(y), abs(y1)))
+                s2 += x * x
+                fin = fin & np.isfinite(y1)
+            S2[l] = s2
+            FIN[l] = fin
+
+    @jit
+    def finite_and_small(Yv, l):
+        """(all finite, max |u, v, w, p, q| <= DIVERGED) of lane l."""
+        fin = True
+        for c in range(12):
+            if not np.isfinite(Yv[c, l]):
+                fin = False
+        small = True
+        for c in range(5):
+            if abs(Yv[c, l]) > big:
+                small = False
+        return fin, small
+
+    @jit
+    def rms_lane(X, l, scale):
+        s = zero
+        for c in range(12):
+            x = X[c, l] / scale[c]
+            s += x * x
+        return math.sqrt(s) / sqrt12
+
+    @jit
+    def load(
+        l,
+        mem,
+        y0,
+        P,
+        tables,
+        ts,
+        t0,
+        t1,
+        rtol,
+        atol,
+        dt0,
+        cos_lo,
+        cos_hi,
+        Y,
+        K,
+        G,
+        AP,
+        T,
+        TN,
+        J,
+        YI,
+        SC,
+        out,
+        code_out,
+        steps_out,
+        tstop_out,
+    ):
+        """Start member `mem` in lane l. Returns False when it stops at t0
+        (its outputs are then final)."""
+        for c in range(12):
+            Y[c, l] = y0[mem, c]
+        g = groups(P[0, mem], P[1, mem], P[2, mem], P[3, mem], P[4, mem], one)
+        for c in range(6):
+            G[c, l] = g[c]
+        for c in range(3):
+            AP[c, l] = P[5 + c, mem]
+        lane_rates(Y, l, G, AP, tables, K, 0)
+        fin, small = finite_and_small(Y, l)
+        fin_f, _ = finite_and_small(K[0], l)
+        s = G[0, l]
+        # As diffrax's Event, the stopping conditions are tested at t0 too; a
+        # non-finite vector field at y0 (a zero quaternion) is divergence.
+        code = _RUNNING
+        if not (fin and small and fin_f):
+            code = diverged_code
+        elif alpha_out(Y[0, l], Y[1, l], Y[2, l], Y[3, l], Y[4, l], s, cos_lo, cos_hi):
+            code = left
+        J[l] = 0
+        if ts[0] <= t0:
+            J[l] = 1
+            if code == _RUNNING or fin:
+                for c in range(12):
+                    out[mem, 0, c] = Y[c, l]
+        T[l] = t0
+        if code != _RUNNING:
+            code_out[mem] = code
+            steps_out[mem] = 0
+            tstop_out[mem] = t0
+            return False
+        if dt0 > zero:
+            dt = dt0
+        else:
+            # diffrax's PIDController initial step (`parajax._solve.initial_step`)
+            for c in range(12):
+                SC[c] = atol + abs(Y[c, l]) * rtol
+            d0 = rms_lane(Y, l, SC)
+            d1 = rms_lane(K[0], l, SC)
+            cond = (d0 < c_1e5) or (d1 < c_1e5)
+            h0 = c_1e6 if cond else c_001 * (d0 / d1)
+            for c in range(12):
+                YI[c, l] = Y[c, l] + h0 * K[0, c, l]
+            lane_rates(YI, l, G, AP, tables, K, 1)
+            for c in range(12):
+                YI[c, l] = K[1, c, l] - K[0, c, l]
+            d2 = rms_lane(YI, l, SC) / h0
+            max_d = max(d1, d2)
+            if max_d <= c_1e15:
+                h1 = max(c_1e6, h0 * c_1e3)
+            else:
+                h1 = (c_001 / max_d) ** inv_order
+            dt = min(c_100 * h0, h1)
+            if not (np.isfinite(dt) and dt > zero):
+                dt = c_001
+        TN[l] = min(t0 + dt, t1)
+        return True
+
+    inv_fifth_root = fifth_root(dtype_name, L)
+    itype = np.int64 if dtype_name == "float64" else np.int32
+
+    @inline
+    def control(H, T, TN, ERR, INV, RUN, NS, KEEP, TNEW, t1, t1_floor):
+        """diffrax's PID (I) controller on every lane: whether the step is
+        kept, the new time (TNEW), the end of the next step (TN) and the
+        proposed step (left in INV, which held err^(-1/5))."""
+        for l in range(L):
+            run = RUN[l]
+            h, t, tn = H[l], T[l], TN[l]
+            keep = (ERR[l] < one) and run
+            lo = one if keep else fmin
+            hi = fmax if keep else safety
+            dt_new = h * min(max(safety * INV[l], lo), hi)
+            t_new = tn if keep else t
+            # diffrax's `_clip_to_end`: a proposed end within 100 ulp of t1,
+            # or past it, becomes t1 after an accepted step and halfway to
+            # t1 after a rejected one. Only this last step is clipped: a
+            # save time never shortens a step.
+            tn_prop = t_new + dt_new
+            clipped = t1 if keep else t_new + half * (t1 - t_new)
+            tn_new = clipped if tn_prop > t1_floor else tn_prop
+            TN[l] = tn_new if (run and np.isfinite(tn_new)) else tn
+            KEEP[l] = keep
+            TNEW[l] = t_new
+            INV[l] = dt_new
+            NS[l] += 1 if run else 0
+
+    @jit
+    def save_covered(l, mem, Y, K, h, t, t_new, j, ts, SC, out):
+        """Write the save times in (t, t_new] of lane l's accepted step from
+        Tsit5's interpolant (a step may cover several). Returns the next
+        save time's index."""
+        S = ts.shape[0]
+        hd = h if h != zero else one
+        while j < S and ts[j] <= t_new:
+            theta = (ts[j] - t) / hd  # diffrax's linear_rescale
+            for c in range(12):
+                SC[c] = zero
+            for i in range(7):
+                w = D[3, i]
+                w = w * theta + D[2, i]
+                w = w * theta + D[1, i]
+                w = w * theta + D[0, i]
+                hb = h * (w * theta)
+                for c in range(12):
+                    SC[c] += hb * K[i, c, l]
+            for c in range(12):
+                out[mem, j, c] = Y[c, l] + SC[c]
+            j += 1
+        return j
+
+    @inline
+    def accept(Y, Y1, K, KEEP):
+        """y = y1 and, Tsit5 being FSAL, K_0 = K_6 where the step is kept."""
+        for c in range(12):
+            for l in range(L):
+                keep = KEEP[l]
+                Y[c, l] = Y1[c, l] if keep else Y[c, l]
+                K[0, c, l] = K[6, c, l] if keep else K[0, c, l]
+
+    @inline
+    def events(Y, G, KEEP, RUN, FIN, H, DTN, TNEW, NS, CODE, T, t1, max_steps, cos_lo, cos_hi):
+        """Each lane's result code after its step (running: -1), as the JAX
+        kernel's: divergence, then alpha out of range, then t1 reached, for
+        a kept step; a non-finite candidate rejected down to a step below
+        1e-12 diverged; then the step budget. Returns how many stopped."""
+        done = 0
+        for l in range(L):
+            keep = KEEP[l]
+            run = RUN[l]
+            top = max(max(max(abs(Y[0, l]), abs(Y[1, l])), max(abs(Y[2, l]), abs(Y[3, l]))),
+                      abs(Y[4, l]))  # fmt: skip
+            outside = alpha_out(Y[0, l], Y[1, l], Y[2, l], Y[3, l], Y[4, l], G[0, l], cos_lo,
+                                cos_hi)  # fmt: skip
+            code = success if (keep and TNEW[l] >= t1) else _RUNNING
+            code = left if (keep and outside) else code
+            code = diverged_code if (keep and top > big) else code
+            code = diverged_code if (run and (not FIN[l]) and DTN[l] < c_1e12) else code
+            code = max_steps_code if (code == _RUNNING and run and NS[l] >= max_steps) else code
+            CODE[l] = code
+            T[l] = TNEW[l]
+            done += 1 if code != _RUNNING else 0
+        return done
+
+    # The worker's callees and constants are its globals, not its closure:
+    # numba keys its disk cache on the closure's pickle, in which a compiled
+    # function's identity differs from process to process. Its one free
+    # variable, KEY, names the specialisation instead.
+    names = dict(globals())
+    names.update({k: v for k, v in locals().items() if k != "names"})
+    proto = worker_code(_cache_key(curves, dtype_name, L))
+    worker = types.FunctionType(proto.__code__, names, "worker", None, proto.__closure__)
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(worker)
+
+
+@functools.cache
+@typing.no_type_check
+def fifth_root(dtype_name: str, L: int):
+    """The lane integrator's err^(-1/5) on L lanes (compiled inline into it)."""
+    import numba
+
+    ftype = np.dtype(dtype_name).type
+    f = ftype
+    # err^(-1/5) by Newton's iteration r <- r (6 - err r^5)/5 from the
+    # exponent-halving guess of the bit pattern (bits(r) ~ 6/5 bits(1) -
+    # bits(err)/5, within 8 %): vector arithmetic only, where exp(log(err)/5)
+    # would be two scalar libm calls per lane. 5 iterations (4 in float32)
+    # reach the precision of exp(log(.)) (6.7e-16 against 4.4e-16 relative;
+    # tests/test_lanes.py). err is clamped to [1e-8, 1e8] first, which
+    # changes no step: outside it the controller's factor is clipped to its
+    # bounds either way (safety err^(-1/5) > 10 for err < 5.9e-6, < 0.2 for
+    # err > 1845).
+    itype = np.int64 if dtype_name == "float64" else np.int32
+    one_bits = np.array([1.0], dtype_name).view(itype)[0]
+    magic = f(1.2 * float(one_bits))
+    fifth, six = f(0.2), f(6.0)
+    err_lo, err_hi = f(1e-8), f(1e8)
+    newton = 5 if dtype_name == "float64" else 4
+
+    @numba.njit(inline="always", error_model="numpy")
+    def inv_fifth_root(ERR, INV, BITS):
+        """INV = ERR^(-1/5) on every lane (ERR clamped as above)."""
+        for l in range(L):
+            INV[l] = min(max(ERR[l], err_lo), err_hi)
+        XB = INV.view(itype)
+        for l in range(L):
+            BITS[l] = itype(magic - f(XB[l]) * fifth)
+        R = BITS.view(ftype)
+        for l in range(L):
+            x = INV[l]
+            r = R[l]
+            for _ in range(newton):
+                r2 = r * r
+                r = r * (six - x * (r2 * r2 * r)) * fifth
+            INV[l] = r
+
+    return inv_fifth_root
+
+
+def lane_curves(system) -> str | None:
+    """The equations' name of the system's aero curves when the lane
+    integrator can run it: a library model (not a subclass that may
+    redefine its curves) whose tables, if any, are shared by all members."""
+    aero = system.aero
+    curves = type(aero).__dict__.get("curves")
+    if curves is None:
+        return None
+    if curves == "table" and np.ndim(aero.alpha_table) != 1:
+        return None
+    return curves
+
+
+# Members per call of a worker: bounds the time the host waits without
+# control (an interrupt is seen between calls).
+_BLOCK = 16384
+
+
+def t1_clip_floor(t1, dtype) -> float:
+    """t1 less 100 ulp in `dtype` (the JAX kernel's `_t1_clip_floor`:
+    equinox's `prevbefore` 100 times), in NumPy."""
+    x = np.asarray(t1, dtype)
+    for _ in range(100):
+        x = -np.finfo(dtype).tiny if x == 0 else np.nextafter(x, np.asarray(-np.inf, dtype))
+        x = np.asarray(x, dtype)
+    return float(x)
+
+
+def run_lanes(
+    system,
+    y,
+    ts,
+    t0,
+    t1,
+    t1_floor,
+    rtol,
+    atol,
+    dt0,
+    max_steps,
+    *,
+    dtype,
+    order,
+    threads,
+    lanes=None,
+):
+    """Integrate members y (n, 12) of `system` (leaves broadcast to n or
+    shared) on `threads` workers. Returns (state (n, S, 12), code, num_steps,
+    t_stop) as NumPy arrays; state is +inf where nothing was saved."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .._solve import alpha_bounds
+
+    dtype = np.dtype(dtype)
+    curves = lane_curves(system)
+    worker = lane_kernel(curves, dtype.name, int(lanes or LANES[dtype.name]))
+    n = y.shape[0]
+    aero = system.aero
+    cols = (
+        system.k,
+        system.i,
+        system.r_c,
+        system.r_ch,
+        system.C_T0,
+        aero.alpha0,
+        aero.C_Na,
+        aero.C_Ta,
+    )
+    P = np.empty((8, n), dtype)
+    for j, x in enumerate(cols):
+        P[j] = np.asarray(x, dtype).reshape(-1) if np.size(x) != 1 else np.asarray(x, dtype)
+    if curves == "table":
+        tables = tuple(
+            np.ascontiguousarray(np.asarray(x, dtype))
+            for x in (aero.alpha_table, aero.C_N_table, aero.C_T_table, aero.m_N, aero.m_T)
+        )
+    else:
+        tables = ()
+    cos_lo, cos_hi = (dtype.type(c) for c in alpha_bounds(system))
+    ts = np.ascontiguousarray(ts, dtype)
+    y = np.ascontiguousarray(y, dtype)
+    S = ts.shape[0]
+    final_only = bool(S == 1 and ts[0] == t1)
+    out = np.full((n, S, 12), np.inf, dtype)
+    code = np.full(n, -1, np.int32)
+    steps = np.zeros(n, np.int32)
+    tstop = np.zeros(n, dtype)
+    f = dtype.type
+    args = (
+        ts,
+        f(t0),
+        f(t1),
+        f(t1_floor),
+        f(rtol),
+        f(atol),
+        f(-1.0 if dt0 is None else dt0),
+        int(max_steps),
+        cos_lo,
+        cos_hi,
+        final_only,
+        out,
+        code,
+        steps,
+        tstop,
+    )
+    order = np.asarray(order, np.int64)
+    threads = max(1, int(threads))
+    with ThreadPoolExecutor(threads) as pool:
+        for start in range(0, n, _BLOCK * threads):
+            block = order[start : start + _BLOCK * threads]
+            parts = [np.ascontiguousarray(block[w::threads]) for w in range(threads)]
+            futures = [pool.submit(worker, p, y, P, tables, *args) for p in parts if p.size]
+            for fut in futures:
+                fut.result()
+    return out, code, steps, tstop
+
+
+def _cache_key(curves, dtype_name, L):
+    """What the compiled worker depends on beyond its own code: the
+    specialisation and the sources and versions its callees come from."""
+    import hashlib
+
+    import diffrax
+
+    from .. import _atan, _equations, _ops, _solve
+
+    h = hashlib.sha256()
+    for mod in (_atan, _equations, _ops, _solve, lane_worker, sys.modules[__name__]):
+        with open(mod.__file__, "rb") as fh:
+            h.update(fh.read())
+    h.update(f"{diffrax.__version__} {np.__version__}".encode())
+    return (curves, dtype_name, L, h.hexdigest())

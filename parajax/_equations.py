@@ -1,0 +1,279 @@
+"""The equations of motion written once, over an `ops` namespace.
+
+Every formula of the still-air model (Eqs. 5 with the kinematics of Eqs.
+2-3, the canopy kinematics of Eqs. 8-9, the aero curves and the stopping
+events) is written here on scalars or elementwise arrays, with the few
+non-arithmetic operations taken from `ops`:
+
+* `parajax._ops.JAX`: `jax.numpy`. `vector_field`, the aero models'
+  methods and the events are these functions, traced by JAX (so they are
+  differentiable and vmappable, and run on any JAX device).
+* `parajax._ops.numba_ops(dtype)`: `math` and plain selects, each function
+  compiled by numba; the CPU ensemble integrator inlines them into its lane
+  loops (parajax/_ensemble/lanes.py).
+
+`build(ops)` returns the functions for one namespace. The two differ only
+where a formula has an exactly equal form that suits its compiler better:
+`alpha_over_sin(alpha, sin_alpha)` is alpha/sin(alpha), which JAX forms
+with `sinc` (whose derivative is exact at alpha = 0) and numba as the
+quotient with sin(alpha) = |cross-flow|/Vc already at hand (no libm call, so
+the lane loop stays vectorised).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import types
+import typing
+
+from ._atan import ATAN_POLY
+
+__all__ = ["DIVERGED", "SMALL_ALPHA", "build", "jax_equations", "numba_equations"]
+
+# A member whose velocities or rates exceed this (in units of V0, V0/L) has
+# left any physical regime; it is stopped and flagged `diverged`.
+DIVERGED = 1e3
+
+# Below this angle C_N/sin(alpha) is replaced by its value at the threshold,
+# for models without a closed form (`cn_over_sin_generic`). The error this
+# introduces in the normal force is O(SMALL_ALPHA * C_N), far below any
+# solver tolerance.
+SMALL_ALPHA = 1e-8
+
+_TAN_PI_8 = math.tan(math.pi / 8)
+
+
+@typing.no_type_check  # numba compiles these: no run-time type checks inside
+def build(ops) -> types.SimpleNamespace:
+    """The model's functions over `ops` (see the module docstring)."""
+    c, jit, where, sqrt = ops.const, ops.jit, ops.where, ops.sqrt
+    minimum, maximum, fabs = ops.minimum, ops.maximum, ops.abs
+    tiny, alpha_vc_over_sin, vc_over_sin, interval = (
+        ops.tiny,
+        ops.alpha_vc_over_sin,
+        ops.vc_over_sin,
+        ops.interval,
+    )
+    poly = tuple(c(x) for x in ATAN_POLY)
+    tan_pi_8, pi, pi_2, pi_4 = c(_TAN_PI_8), c(math.pi), c(math.pi / 2), c(math.pi / 4)
+    one, two, half, zero = c(1.0), c(2.0), c(0.5), c(0.0)
+    small_alpha = c(SMALL_ALPHA)
+    p0, p1, p2, p3, p4, p5, p6, p7, p8, p9, p10 = poly
+
+    @jit
+    def atan2_nonneg(cm, w):
+        """arctan2(cm, w) for cm >= 0, in [0, pi], with arithmetic and selects
+        only (parajax/_atan.py: the polynomial and its accuracy)."""
+        aw = fabs(w)
+        a = minimum(cm, aw)
+        b = maximum(cm, aw)
+        # atan(a/b), a/b in [0, 1]: directly below tan(pi/8), else
+        # pi/4 + atan((a - b)/(a + b)), whose argument is in [-tan(pi/8), 0].
+        hi = a > tan_pi_8 * b
+        num = where(hi, a - b, a)
+        den = where(hi, a + b, b)
+        x = num / where(den > zero, den, one)
+        z = x * x
+        acc = (
+            (
+                (((((((p0 * z + p1) * z + p2) * z + p3) * z + p4) * z + p5) * z + p6) * z + p7) * z
+                + p8
+            )
+            * z
+            + p9
+        ) * z + p10
+        th = x * acc + where(hi, pi_4, zero)
+        th = where(cm > aw, pi_2 - th, th)
+        return where(w < zero, pi - th, th)
+
+    # arctan2 itself where the compiler's is fast and vectorised (JAX), the
+    # polynomial above where it would be a scalar libm call (numba)
+    atan2 = atan2_nonneg if ops.atan2 is None else ops.atan2
+
+    @jit
+    def groups(k, i, r_c, r_ch, C_T0, weight):
+        """The per-member constants of Eqs. 5: (s, 1/(2k), 1/(2i(1+r_c)),
+        weight term of the velocity and of the rate equations, C_T0).
+        s = 1/(1+r_c) places the canopy centroid; `weight` scales the
+        weight coefficient (see `vector_field`)."""
+        s = one / (one + r_c)
+        inv2k = half / k
+        inv2i = half / (i * (one + r_c))
+        C_W = C_T0 * weight
+        return s, inv2k, inv2i, C_W * inv2k, C_W * r_ch * inv2i, C_T0
+
+    @jit
+    def canopy(u, v, w, p, q, s):
+        """Canopy-centroid kinematics (Eqs. 8-9): (u_c, v_c, |cross-flow|,
+        Vc^2, Vc, alpha)."""
+        u_c = u - q * s
+        v_c = v + p * s
+        c2 = u_c * u_c + v_c * v_c
+        # |cross-flow| with the smallest normal float under the root: value
+        # and gradient stay finite at zero cross-flow (vertical descent),
+        # with no branch. A double-`where` here is not safe under XLA on CPU:
+        # it may recompute c2 inside several fused kernels, with and without
+        # FMA contraction, so the two wheres can disagree and let the
+        # placeholder through.
+        cm = sqrt(c2 + tiny(c2))
+        V2 = w * w + c2
+        Vc = sqrt(V2)
+        alpha = atan2(cm, w)
+        return u_c, v_c, cm, V2, Vc, alpha
+
+    def make_rates(normal, delta_C_T):
+        """d y/d t* of Eqs. 5 for one aero model, given its (C_N/sin alpha) Vc
+        (alpha, (|cross-flow|, Vc^2, Vc), aero) and C_T - C_T0 (alpha, aero)."""
+
+        @jit
+        def rates(u, v, w, p, q, e0, e1, e2, e3, g, aero):
+            s, inv2k, inv2i, grav, pend, C_T0 = g
+            # Normalising makes the dynamics independent of any drift in |quat|.
+            nrm = one / sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+            q0, q1, q2, q3 = e0 * nrm, e1 * nrm, e2 * nrm, e3 * nrm
+            # Gravity direction in body axes: earth z1 resolved in body axes,
+            # (-sin theta, cos theta sin phi, cos theta cos phi).
+            gx = two * (q1 * q3 - q0 * q2)
+            gy = two * (q2 * q3 + q0 * q1)
+            gz = one - two * (q1 * q1 + q2 * q2)
+            u_c, v_c, cm, V2, Vc, alpha = canopy(u, v, w, p, q, s)
+            # F_(x,y) = C_N Vc^2 (u_c, v_c)/sqrt(Vc^2 - w^2) = (C_N/sin alpha) Vc (u_c, v_c)
+            gV = normal(alpha, (cm, V2, Vc), aero)
+            F_x = gV * u_c
+            F_y = gV * v_c
+            C_T = C_T0 + delta_C_T(alpha, aero)
+            du = -F_x * inv2k + grav * gx - q * w
+            dv = -F_y * inv2k + grav * gy + p * w
+            dw = -C_T * V2 * inv2k + grav * gz - p * v + q * u
+            dp = -F_y * inv2i - pend * gy
+            dq = F_x * inv2i + pend * gx
+            # Quaternion kinematics, omega_body = (p, q, 0).
+            dq0 = half * (-q1 * p - q2 * q)
+            dq1 = half * (q0 * p - q3 * q)
+            dq2 = half * (q0 * q + q3 * p)
+            dq3 = half * (q1 * q - q2 * p)
+            # Earth-axis position rates (Eq. 3): R (u, v, w).
+            dx = (
+                (one - two * (q2 * q2 + q3 * q3)) * u
+                + two * (q1 * q2 - q0 * q3) * v
+                + two * (q1 * q3 + q0 * q2) * w
+            )
+            dy = (
+                two * (q1 * q2 + q0 * q3) * u
+                + (one - two * (q1 * q1 + q3 * q3)) * v
+                + two * (q2 * q3 - q0 * q1) * w
+            )
+            dz = gx * u + gy * v + gz * w
+            return du, dv, dw, dp, dq, dq0, dq1, dq2, dq3, dx, dy, dz
+
+        return rates
+
+    @jit
+    def alpha_out(u, v, w, p, q, s, cos_lo, cos_hi):
+        """Whether alpha (Eq. 8) lies outside [lo, hi], given cos(lo) and
+        cos(hi) (cos(lo) > 1 when there is no lower bound). alpha =
+        arccos(w/Vc) is monotone in w/Vc on [0, pi], so no arctan2 is needed:
+        alpha > hi <=> w < cos(hi) Vc and alpha < lo <=> w > cos(lo) Vc."""
+        u_c = u - q * s
+        v_c = v + p * s
+        Vc = sqrt(u_c * u_c + v_c * v_c + w * w)
+        return (w < cos_hi * Vc) | (w > cos_lo * Vc)
+
+    # -- aero curves, (alpha, aero) with aero = (alpha0, C_Na, C_Ta, tables);
+    # the normal-force factors (C_N/sin alpha) Vc take the canopy's flow =
+    # (|cross-flow|, Vc^2, Vc), where sin(alpha) = |cross-flow|/Vc; with
+    # flow = (None, None, 1) they are C_N/sin(alpha) (`AbstractAero.cn_over_sin`).
+
+    @jit
+    def poly_C_N(alpha, aero):
+        a0, C_Na = aero[0], aero[1]
+        x = alpha / a0
+        return a0 * C_Na * x * (x - one)
+
+    @jit
+    def poly_normal(alpha, flow, aero):
+        # C_N/sin = C_Na (alpha/alpha0 - 1) alpha/sin(alpha), regular at 0
+        return aero[1] * (alpha / aero[0] - one) * alpha_vc_over_sin(alpha, flow)
+
+    @jit
+    def poly_delta_C_T(alpha, aero):
+        a0, C_Ta = aero[0], aero[2]
+        x = alpha / a0
+        return half * C_Ta * a0 * (x * x - one)
+
+    @jit
+    def linear_C_N(alpha, aero):
+        return aero[1] * (alpha - aero[0])
+
+    @jit
+    def linear_normal(alpha, flow, aero):
+        # C_N(alpha)/sin(alpha), with alpha held at SMALL_ALPHA below it
+        small = alpha < small_alpha
+        a = where(small, small_alpha, alpha)
+        return linear_C_N(a, aero) * vc_over_sin(a, small, flow)
+
+    @jit
+    def linear_delta_C_T(alpha, aero):
+        return aero[2] * (alpha - aero[0])
+
+    @jit
+    def spline(x, y, m, xq):
+        """The natural cubic spline through (x, y) with second derivatives m,
+        at xq (the end cubics extrapolate)."""
+        j = interval(x, xq)
+        x0, x1 = x[j], x[j + 1]
+        h = x1 - x0
+        a = (x1 - xq) / h
+        b = (xq - x0) / h
+        return (
+            a * y[j]
+            + b * y[j + 1]
+            + ((a * a * a - a) * m[j] + (b * b * b - b) * m[j + 1]) * (h * h) / c(6.0)
+        )
+
+    @jit
+    def table_C_N(alpha, aero):
+        tab = aero[3]
+        return spline(tab[0], tab[1], tab[3], alpha)
+
+    @jit
+    def table_normal(alpha, flow, aero):
+        small = alpha < small_alpha
+        a = where(small, small_alpha, alpha)
+        return table_C_N(a, aero) * vc_over_sin(a, small, flow)
+
+    @jit
+    def table_delta_C_T(alpha, aero):
+        tab = aero[3]
+        return spline(tab[0], tab[2], tab[4], alpha) - spline(tab[0], tab[2], tab[4], aero[0])
+
+    return types.SimpleNamespace(
+        atan2_nonneg=atan2_nonneg,
+        groups=groups,
+        canopy=canopy,
+        make_rates=make_rates,
+        alpha_out=alpha_out,
+        spline=spline,
+        aero={
+            "polynomial": (poly_C_N, poly_normal, poly_delta_C_T),
+            "linear": (linear_C_N, linear_normal, linear_delta_C_T),
+            "table": (table_C_N, table_normal, table_delta_C_T),
+        },
+    )
+
+
+@functools.cache
+def jax_equations() -> types.SimpleNamespace:
+    """`build` over `jax.numpy`."""
+    from ._ops import JAX
+
+    return build(JAX)
+
+
+@functools.cache
+def numba_equations(dtype) -> types.SimpleNamespace:
+    """`build` over numba for float dtype `dtype`."""
+    from ._ops import numba_ops
+
+    return build(numba_ops(dtype))
