@@ -131,17 +131,22 @@ def make_numpy_rhs(k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta):
 
 
 def machine():
-    cpu = platform.processor() or ""
+    cpu, flags = platform.processor() or "", []
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
-                if line.startswith("model name"):
+                if line.startswith("model name") and not cpu:
                     cpu = line.split(":", 1)[1].strip()
-                    break
+                if line.startswith("flags") and not flags:
+                    have = set(line.split(":", 1)[1].split())
+                    flags = [
+                        f for f in ("avx2", "fma", "avx512f", "avx512dq", "avx512vl") if f in have
+                    ]
     except OSError:
         pass
     return {
         "cpu": cpu,
+        "simd": flags,
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),
         "python": platform.python_version(),
@@ -680,7 +685,12 @@ def main(argv=None):
         per = res["vs_numba_lanes"].values()
         res["ratio_vs_numba_lanes"] = min(r["ratio_vs_numba_lanes"] for r in per)
         res["fraction_of_rhs_bound"] = min(r["fraction_of_rhs_bound"] for r in per)
-        res["peer_agree"] = all(r["steps_identical"] and r["codes_identical"] for r in per)
+        # float64: the same steps; float32: the same codes (its step counts
+        # are rounding-dominated at rtol = 1e-6, about 16 float32 ulp)
+        res["peer_agree"] = all(
+            r["codes_identical"] and (r["steps_identical"] or k.endswith("float32"))
+            for k, r in res["vs_numba_lanes"].items()
+        )
 
     if args.cli_cache:
         res["cli_cache"] = cli_cache_check()

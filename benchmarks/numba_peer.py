@@ -211,11 +211,23 @@ def build(system_constants, dtype=np.float64, lanes=LANES):
                     fin = True
                     for c in range(12):
                         y = Y[c, l]
-                        y1 = y + h * (B[0] * K[0, c, l] + B[1] * K[1, c, l] + B[2] * K[2, c, l]
-                                      + B[3] * K[3, c, l] + B[4] * K[4, c, l] + B[5] * K[5, c, l])
-                        e = h * (E[0] * K[0, c, l] + E[1] * K[1, c, l] + E[2] * K[2, c, l]
-                                 + E[3] * K[3, c, l] + E[4] * K[4, c, l] + E[5] * K[5, c, l]
-                                 + E[6] * K[6, c, l])
+                        y1 = y + h * (
+                            B[0] * K[0, c, l]
+                            + B[1] * K[1, c, l]
+                            + B[2] * K[2, c, l]
+                            + B[3] * K[3, c, l]
+                            + B[4] * K[4, c, l]
+                            + B[5] * K[5, c, l]
+                        )
+                        e = h * (
+                            E[0] * K[0, c, l]
+                            + E[1] * K[1, c, l]
+                            + E[2] * K[2, c, l]
+                            + E[3] * K[3, c, l]
+                            + E[4] * K[4, c, l]
+                            + E[5] * K[5, c, l]
+                            + E[6] * K[6, c, l]
+                        )
                         Y1[c, l] = y1
                         x = e / (atol + rtol * max(abs(y), abs(y1)))
                         s2 += x * x
@@ -233,8 +245,9 @@ def build(system_constants, dtype=np.float64, lanes=LANES):
                         err = f(np.inf)
                     keep = err < one
                     inv_root = math.exp(math.log(err) * f(-0.2)) if err > zero else f(np.inf)
-                    factor = min(max(f(0.9) * inv_root, one if keep else f(0.2)),
-                                 f(10.0) if keep else f(0.9))
+                    factor = min(
+                        max(f(0.9) * inv_root, one if keep else f(0.2)), f(10.0) if keep else f(0.9)
+                    )
                     dt_new = h * factor
                     t_new = tn if keep else t
                     tn_new = t_new + dt_new
@@ -390,6 +403,8 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
             "codes_identical": bool(np.array_equal(np.asarray(tr.result), code)),
             "max_abs_diff_final": float(np.max(np.abs(np.asarray(tr.state)[ok, -1] - fin[ok]))),
             "rhs_per_traj": float(np.mean(6 * steps + 1)),
+            "steps_mean_parajax": float(np.mean(np.asarray(tr.num_steps))),
+            "steps_mean_peer": float(np.mean(steps)),
             "parajax": [],
             "peer": [],
         }
@@ -421,6 +436,11 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
     for rec in out.values():
         ratios = np.array(rec["parajax"]) / np.array(rec["peer"])
         rec["ratio_vs_numba_lanes"] = float(np.median(ratios))
+        # the same ratio per step taken (it differs only where the step
+        # counts do, in float32)
+        rec["ratio_per_step"] = rec["ratio_vs_numba_lanes"] * (
+            rec["steps_mean_parajax"] / rec["steps_mean_peer"]
+        )
         rec["ratio_spread"] = [float(ratios.min()), float(ratios.max())]
         rec["parajax_traj_per_s"] = float(np.median(rec["parajax"]))
         rec["peer_traj_per_s"] = float(np.median(rec["peer"]))

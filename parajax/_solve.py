@@ -6,6 +6,7 @@ integrators is in benchmarks/README.md)."""
 from __future__ import annotations
 
 import enum
+import functools
 import math
 
 import diffrax
@@ -20,6 +21,10 @@ from ._state import N_STATE
 __all__ = [
     "DIVERGED",
     "Result",
+    "TSIT5_A",
+    "TSIT5_B",
+    "TSIT5_E",
+    "dense_coefficients",
     "alpha_out_of_range",
     "check_solve_args",
     "controller",
@@ -191,3 +196,35 @@ def check_solve_args(t0, t1, y0, ts, rtol, atol, max_steps, dt0=0.01):
         if tsn is not None and (tsn.min() < t0 or tsn.max() > t1 or np.any(np.diff(tsn) < 0)):
             raise ValueError(f"ts must be non-decreasing and inside [t0, t1] = [{t0}, {t1}]")
     return t0, t1, y0, ts
+
+
+# ---------------------------------------------------------------------------
+# The Tsit5 tableau (Tsitouras 2011) and its dense output, taken from diffrax
+# so that every integrator uses the very same coefficients.
+# ---------------------------------------------------------------------------
+
+_TAB = diffrax.Tsit5.tableau
+TSIT5_A = [np.asarray(a, dtype=float) for a in _TAB.a_lower]
+TSIT5_B = np.asarray(_TAB.b_sol, dtype=float)
+TSIT5_E = np.asarray(_TAB.b_error, dtype=float)
+_THETA_FIT = np.array([0.25, 0.5, 0.75, 1.0])
+
+
+@functools.cache
+def dense_coefficients():
+    """c (4, 7) with b_i(theta) = sum_p c[p, i] theta^(p+1): Tsit5's dense
+    output y(t_prev + theta h) = y_prev + sum_i b_i(theta) h K_i, as diffrax
+    computes it.
+
+    diffrax's interpolant, evaluated with y_prev = 0 and the unit vectors as
+    the 7 increments, returns its weights b_i(theta); four values of theta
+    fix each polynomial (degree 4, b_i(0) = 0). So the weights are diffrax's
+    own (to 2e-14, the rounding of the fit; tests/test_ensemble.py), in
+    monomial form, which the kernels evaluate by Horner's rule."""
+    with jax.ensure_compile_time_eval(), jax.default_device(jax.devices("cpu")[0]):
+        interp = diffrax.Tsit5.interpolation_cls(
+            t0=0.0, t1=1.0, y0=jnp.zeros((7,), jnp.float64), y1=None, k=jnp.eye(7)
+        )
+        b = np.stack([np.asarray(interp.evaluate(jnp.float64(th))) for th in _THETA_FIT])
+    vander = _THETA_FIT[:, None] ** np.arange(1, 5)[None]
+    return np.linalg.solve(vander, b.astype(np.float64))

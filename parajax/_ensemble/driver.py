@@ -41,7 +41,16 @@ def bucket_size(m: int, n_devices: int = 1, chunk_size: int = 4096) -> int:
     return min(per, cap) * n_devices
 
 
-def _cpu_count() -> int:
+def _default_threads() -> int:
+    env = os.environ.get("PARAJAX_THREADS")
+    if env:
+        try:
+            n = int(env)
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise ValueError(f"PARAJAX_THREADS must be a positive integer, got {env!r}")
+        return n
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -164,8 +173,9 @@ def simulate_ensemble(
             "auto" (default) takes "numba" when JAX's default device is a CPU
             and the aero model is a library model (`PolynomialAero`,
             `LinearAero`, a `TabulatedAero` shared by all members), else "jax".
-        threads: worker threads of the "numba" backend (default: the CPUs
-            this process may run on).
+        threads: worker threads of the "numba" backend (default: the
+            environment variable PARAJAX_THREADS if set, else the CPUs this
+            process may run on; a sweep's worker processes run one each).
         devices, chunk_size: of the "jax" backend only.
 
     Returns:
@@ -244,7 +254,7 @@ def simulate_ensemble(
             max_steps,
             dtype=dtype,
             order=order,
-            threads=threads or _cpu_count(),
+            threads=threads or _default_threads(),
         )
         out_state[:], out_code[:], out_steps[:], out_tstop[:] = o, c, st, tsp
         return _trajectory(

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 
-import diffrax
 import equinox.internal as eqxi
 import jax
 import jax.numpy as jnp
@@ -22,8 +21,12 @@ from .._solve import (
     FACTOR_MAX,
     FACTOR_MIN,
     SAFETY,
+    TSIT5_A,
+    TSIT5_B,
+    TSIT5_E,
     Result,
     alpha_out_of_range,
+    dense_coefficients,
     diverged,
     initial_step,
 )
@@ -34,41 +37,13 @@ __all__ = ["integrate_lanes"]
 
 _RUNNING = -1
 
-# Tsit5 tableau (Tsitouras 2011), taken from diffrax so both paths use the
-# very same coefficients.
-_TAB = diffrax.Tsit5.tableau
-_A = [np.asarray(a, dtype=float) for a in _TAB.a_lower]
-_B = np.asarray(_TAB.b_sol, dtype=float)
-_E = np.asarray(_TAB.b_error, dtype=float)
+_A, _B, _E = TSIT5_A, TSIT5_B, TSIT5_E
 _SAFETY, _FMIN, _FMAX, _ERR_ORDER = SAFETY, FACTOR_MIN, FACTOR_MAX, ERROR_ORDER
-# Tsit5's dense output (Tsitouras 2011), as diffrax computes it:
-# y(t_prev + theta h) = y_prev + sum_i b_i(theta) h K_i, b_i of degree 4 in
-# theta with b_i(0) = 0.
-_INTERPOLATION = diffrax.Tsit5.interpolation_cls
-_THETA_FIT = np.array([0.25, 0.5, 0.75, 1.0])
-
-
-@functools.cache
-def _dense_coefficients():
-    """c (4, 7) with b_i(theta) = sum_p c[p, i] theta^(p+1), read from diffrax.
-
-    diffrax's interpolant, evaluated with y_prev = 0 and the unit vectors as
-    the 7 increments, returns its weights b_i(theta); four values of theta
-    fix each polynomial. So the weights are diffrax's own (to 2e-14, the
-    rounding of the fit; tests/test_ensemble.py), in monomial form, which the
-    kernel evaluates by Horner's rule in one fused vector op."""
-    with jax.ensure_compile_time_eval(), jax.default_device(jax.devices("cpu")[0]):
-        interp = _INTERPOLATION(
-            t0=0.0, t1=1.0, y0=jnp.zeros((7,), jnp.float64), y1=None, k=jnp.eye(7)
-        )
-        b = np.stack([np.asarray(interp.evaluate(jnp.float64(th))) for th in _THETA_FIT])
-    vander = _THETA_FIT[:, None] ** np.arange(1, 5)[None]
-    return np.linalg.solve(vander, b.astype(np.float64))
 
 
 def _dense_weights(theta):
     """The interpolant's weights b_i(theta), (7, W), for theta (W,) in [0, 1]."""
-    c = _dense_coefficients()
+    c = dense_coefficients()
     rows = []
     for i in range(7):
         r = float(c[3, i])

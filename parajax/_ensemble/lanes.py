@@ -22,9 +22,18 @@ import typing
 import numpy as np
 
 from .._equations import DIVERGED, numba_equations
-from .._solve import ERROR_ORDER, FACTOR_MAX, FACTOR_MIN, SAFETY, Result
+from .._solve import (
+    ERROR_ORDER,
+    FACTOR_MAX,
+    FACTOR_MIN,
+    SAFETY,
+    TSIT5_A,
+    TSIT5_B,
+    TSIT5_E,
+    Result,
+    dense_coefficients,
+)
 from . import lane_worker
-from .kernel import _A, _B, _E, _dense_coefficients
 from .lane_worker import worker_code
 
 __all__ = ["lane_kernel", "LANES"]
@@ -56,11 +65,11 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
     f = ftype
     zero, one, half = f(0.0), f(1.0), f(0.5)
     A = np.zeros((6, 6), dtype_name)
-    for m, a in enumerate(_A):
+    for m, a in enumerate(TSIT5_A):
         A[m, : len(a)] = a
-    B = np.asarray(_B[:6], dtype_name)
-    E = np.asarray(_E, dtype_name)
-    D = np.asarray(_dense_coefficients(), dtype_name)  # (4, 7)
+    B = np.asarray(TSIT5_B[:6], dtype_name)
+    E = np.asarray(TSIT5_E, dtype_name)
+    D = np.asarray(dense_coefficients(), dtype_name)  # (4, 7)
     safety, fmin, fmax = f(SAFETY), f(FACTOR_MIN), f(FACTOR_MAX)
     neg_inv_order = f(-1.0 / ERROR_ORDER)
     inv_order = f(1.0 / ERROR_ORDER)

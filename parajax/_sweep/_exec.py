@@ -72,8 +72,10 @@ class _ProcessPool:
         cache = jax.config.jax_compilation_cache_dir
         if cache:
             env["PARAJAX_CACHE_DIR"] = cache
-        # the workers are the parallelism: one JAX device (one core) each
+        # the workers are the parallelism: one JAX device (one core) each,
+        # and one thread of the numba ensemble integrator
         env["XLA_FLAGS"] = _one_host_device(env.get("XLA_FLAGS", ""))
+        env["PARAJAX_THREADS"] = "1"
         self.env = env
         self.stopping = False
         self.procs = [self._spawn() for _ in range(n)]
@@ -285,7 +287,10 @@ def dask_connect(scheduler, dask_workers):
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
-            env={"XLA_FLAGS": _one_host_device(os.environ.get("XLA_FLAGS", ""))},
+            env={
+                "XLA_FLAGS": _one_host_device(os.environ.get("XLA_FLAGS", "")),
+                "PARAJAX_THREADS": "1",
+            },
         )
         return Client(cluster), cluster
     except Exception as exc:  # noqa: BLE001
