@@ -43,6 +43,7 @@ def _cpu_name() -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--spec", default=os.path.join(HERE, "sweep_million.toml"))
+    ap.add_argument("--label", default="", help="a name for this run, kept in the JSON")
     ap.add_argument("--path", default=None, help="a parajax checkout to run instead")
     ap.add_argument("--python", default=sys.executable)
     ap.add_argument("--out", default=None, help="also write the JSON line here")
@@ -58,19 +59,20 @@ def main(argv=None):
     try:
         with PeakRSS() as mem:
             t = time.perf_counter()
-            r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tmp)
             wall = time.perf_counter() - t
         if r.returncode != 0:
             raise SystemExit(f"sweep failed ({r.returncode}): {r.stderr[-3000:]}")
         summary = json.loads(r.stdout.strip().splitlines()[-1])
         version = subprocess.run(
             [args.python, "-c", "import parajax, os; print(os.path.dirname(parajax.__file__))"],
-            env=env, capture_output=True, text=True,
+            env=env, capture_output=True, text=True, cwd=tmp,
         ).stdout.strip()  # fmt: skip
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     res = {
-        "spec": os.path.relpath(args.spec, os.path.dirname(HERE)),
+        "label": args.label,
+        "spec": os.path.relpath(os.path.abspath(args.spec), os.path.dirname(HERE)),
         "parajax": version,
         "wall_s": round(wall, 1),
         "case_rate_per_s": round(1e6 / wall, 1),

@@ -1,11 +1,12 @@
 """Fast batched integration of large ensembles: `simulate_ensemble` has the
 semantics and return type of `simulate` (the solve contract of
-`parajax._solve`) but runs a purpose-built Tsit5 on a structure-of-arrays
-state, chunked, sorted, padded and split over devices.
+`parajax._solve`) but runs a purpose-built Tsit5.
 
-vector_fields: the lane vector fields; kernel: the lane integrator;
-driver: chunking and devices. Techniques and measurements:
-benchmarks/README.md.
+lanes, lane_worker: the CPU integrator, SIMD lanes compiled by numba from
+parajax/_equations.py; kernel, vector_fields: the JAX kernel on a
+structure-of-arrays state (GPUs, and models written in jax.numpy only);
+driver: the choice between them, sorting, chunking and devices. Techniques
+and measurements: benchmarks/README.md.
 """
 
 from .driver import ACCEL_CHUNK as ACCEL_CHUNK

@@ -161,8 +161,9 @@ def simulate_ensemble(
             256 per device on a CPU (a chunk's stage buffers then stay in
             cache; measured fastest, see benchmarks/README.md), 65536 per
             device on an accelerator.
-        sort: order members by disturbance size before chunking, so that
-            members needing similar step counts share a chunk.
+        sort: order members by disturbance size: for the JAX kernel, so
+            that members needing similar step counts share a chunk; for the
+            numba lanes, largest first, so that the work drains evenly.
         devices: number of JAX devices to split each chunk over (default:
             all local devices of the default backend).
         dtype: jnp.float32 for single precision (its accuracy loss is
@@ -253,7 +254,9 @@ def simulate_ensemble(
             dt0,
             max_steps,
             dtype=dtype,
-            order=order,
+            # largest disturbances first: a lane that frees up near the end
+            # takes a short member, so the lanes and the threads drain together
+            order=order[::-1],
             threads=threads or _default_threads(),
         )
         out_state[:], out_code[:], out_steps[:], out_tstop[:] = o, c, st, tsp
