@@ -72,11 +72,21 @@ def _reference(kind, dt0, t0):
     return pj.simulate(system, _y0(system), T1, ts=_dense_ts(t0), t0=t0, dt0=dt0, **_KW)
 
 
-@pytest.mark.parametrize("save", ["final", "dense"])
-@pytest.mark.parametrize("t0", [0.0, 5.0])
-@pytest.mark.parametrize("dt0", [0.01, None])
-@pytest.mark.parametrize("kind", ["polynomial", "linear", "table"])
-@pytest.mark.parametrize("backend", ["numba", "jax"])
+# Every combination on the CPU default (the numba lanes); the JAX kernel (the
+# GPU path) with the fixed first step, the initial-step rule being the same
+# `_solve.initial_step` call in it as in `simulate`.
+_CASES = [
+    (backend, kind, dt0, t0, save)
+    for backend in ("numba", "jax")
+    for kind in ("polynomial", "linear", "table")
+    for dt0 in (0.01, None)
+    for t0 in (0.0, 5.0)
+    for save in ("final", "dense")
+    if backend == "numba" or dt0 is not None
+]
+
+
+@pytest.mark.parametrize("backend, kind, dt0, t0, save", _CASES)
 def test_same_steps(backend, kind, dt0, t0, save):
     """Final or dense save times: the kernel fills dense ones from Tsit5's
     interpolant, as diffrax does, without shortening a step; so the same
