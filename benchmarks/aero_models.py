@@ -52,6 +52,4 @@ for rep in range(2):
             tr = pj.simulate_ensemble(sy, y0, 200.0, backend=be, **kw)
             dt = time.perf_counter() - t
             res.setdefault((name, be), []).append(N / dt)
-import json
-
 print(json.dumps({f"{name} / {be}": round(max(v)) for (name, be), v in res.items()}))
