@@ -7,6 +7,7 @@ rounds, traj/s, all cores.
     python benchmarks/aero_models.py
 """
 
+import json
 import math
 import time
 
