@@ -36,7 +36,7 @@ __all__ = ["DIVERGED", "SMALL_ALPHA", "build", "jax_equations", "numba_equations
 DIVERGED = 1e3
 
 # Below this angle C_N/sin(alpha) is replaced by its value at the threshold,
-# for models without a closed form (`cn_over_sin_generic`). The error this
+# for models without a closed form (`normal_of` in `build`). The error this
 # introduces in the normal force is O(SMALL_ALPHA * C_N), far below any
 # solver tolerance.
 SMALL_ALPHA = 1e-8
@@ -206,12 +206,19 @@ def build(ops) -> types.SimpleNamespace:
     def linear_C_N(alpha, aero):
         return aero[1] * (alpha - aero[0])
 
-    @jit
-    def linear_normal(alpha, flow, aero):
-        # C_N(alpha)/sin(alpha), with alpha held at SMALL_ALPHA below it
-        small = alpha < small_alpha
-        a = where(small, small_alpha, alpha)
-        return linear_C_N(a, aero) * vc_over_sin(a, small, flow)
+    def normal_of(C_N):
+        """(C_N/sin alpha) Vc of a curve with no closed form for it, alpha
+        held at SMALL_ALPHA below it."""
+
+        @jit
+        def normal(alpha, flow, aero):
+            small = alpha < small_alpha
+            a = where(small, small_alpha, alpha)
+            return C_N(a, aero) * vc_over_sin(a, small, flow)
+
+        return normal
+
+    linear_normal = normal_of(linear_C_N)
 
     @jit
     def linear_delta_C_T(alpha, aero):
@@ -237,11 +244,7 @@ def build(ops) -> types.SimpleNamespace:
         tab = aero[3]
         return spline(tab[0], tab[1], tab[3], alpha)
 
-    @jit
-    def table_normal(alpha, flow, aero):
-        small = alpha < small_alpha
-        a = where(small, small_alpha, alpha)
-        return table_C_N(a, aero) * vc_over_sin(a, small, flow)
+    table_normal = normal_of(table_C_N)
 
     @jit
     def table_delta_C_T(alpha, aero):

@@ -242,7 +242,7 @@ def simulate_ensemble(
             jax.tree_util.tree_unflatten(treedef, [np.asarray(x) for x in flat_leaves]), static
         )
         t1_floor = t1_clip_floor(t1, dtype)
-        o, c, st, tsp = run_lanes(
+        out_state[:], out_code[:], out_steps[:], out_tstop[:] = run_lanes(
             sys_flat,
             y_flat,
             ts_u,
@@ -259,91 +259,44 @@ def simulate_ensemble(
             order=order[::-1],
             threads=threads or _default_threads(),
         )
-        out_state[:], out_code[:], out_steps[:], out_tstop[:] = o, c, st, tsp
-        return _trajectory(
-            ts,
-            ts_inv,
-            t1,
-            shape,
-            n,
-            out_state,
-            out_code,
-            out_steps,
-            out_tstop,
-            treedef,
-            flat_leaves,
-            axes_leaves,
-            static,
+    else:
+        fn = _compiled(ndev, (treedef, tuple(axes_leaves)), bool(final_only), static)
+        ts_d = jnp.asarray(ts_u, dtype)
+        args = (
+            ts_d,
+            jnp.asarray(t0, dtype),
+            jnp.asarray(t1, dtype),
+            jnp.asarray(rtol, dtype),
+            jnp.asarray(atol, dtype),
+            None if dt0 is None else float(dt0),
+            jnp.asarray(int(max_steps), jnp.int32),
         )
-    fn = _compiled(ndev, (treedef, tuple(axes_leaves)), bool(final_only), static)
-    ts_d = jnp.asarray(ts_u, dtype)
-    args = (
-        ts_d,
-        jnp.asarray(t0, dtype),
-        jnp.asarray(t1, dtype),
-        jnp.asarray(rtol, dtype),
-        jnp.asarray(atol, dtype),
-        None if dt0 is None else float(dt0),
-        jnp.asarray(int(max_steps), jnp.int32),
-    )
-    pending = []
+        pending = []
 
-    def collect():
-        idx, m, res = pending.pop(0)
-        o, c, s, ts_ = (np.asarray(r) for r in res)
-        out_state[idx] = np.transpose(o[:, :, :m], (2, 0, 1))
-        out_code[idx] = c[:m]
-        out_steps[idx] = s[:m]
-        out_tstop[idx] = ts_[:m]
+        def collect():
+            idx, m, res = pending.pop(0)
+            o, c, s, ts_ = (np.asarray(r) for r in res)
+            out_state[idx] = np.transpose(o[:, :, :m], (2, 0, 1))
+            out_code[idx] = c[:m]
+            out_steps[idx] = s[:m]
+            out_tstop[idx] = ts_[:m]
 
-    for start in range(0, n, chunk_size):
-        idx = order[start : start + chunk_size]
-        m = idx.shape[0]
-        W = bucket_size(m, ndev, chunk_size)
-        pad = np.concatenate([idx, np.full(W - m, idx[-1])])  # pad with a copy
-        yc = jnp.asarray(y_flat[pad].T, dtype)
-        dc = [
-            jnp.asarray(x[pad] if ax == 0 else x, dtype) for x, ax in zip(flat_leaves, axes_leaves)
-        ]
-        dc = jax.tree_util.tree_unflatten(treedef, dc)
-        pending.append((idx, m, fn(dc, yc, *args)))
-        if len(pending) > 1:  # keep one chunk in flight while the next is dispatched
+        for start in range(0, n, chunk_size):
+            idx = order[start : start + chunk_size]
+            m = idx.shape[0]
+            W = bucket_size(m, ndev, chunk_size)
+            pad = np.concatenate([idx, np.full(W - m, idx[-1])])  # pad with a copy
+            yc = jnp.asarray(y_flat[pad].T, dtype)
+            dc = [
+                jnp.asarray(x[pad] if ax == 0 else x, dtype)
+                for x, ax in zip(flat_leaves, axes_leaves)
+            ]
+            dc = jax.tree_util.tree_unflatten(treedef, dc)
+            pending.append((idx, m, fn(dc, yc, *args)))
+            if len(pending) > 1:  # keep one chunk in flight while the next is dispatched
+                collect()
+        while pending:
             collect()
-    while pending:
-        collect()
-    return _trajectory(
-        ts,
-        ts_inv,
-        t1,
-        shape,
-        n,
-        out_state,
-        out_code,
-        out_steps,
-        out_tstop,
-        treedef,
-        flat_leaves,
-        axes_leaves,
-        static,
-    )
-
-
-def _trajectory(
-    ts,
-    ts_inv,
-    t1,
-    shape,
-    n,
-    out_state,
-    out_code,
-    out_steps,
-    out_tstop,
-    treedef,
-    flat_leaves,
-    axes_leaves,
-    static,
-):
-    """The `Trajectory` of the members' outputs, in the input order."""
     ts_out = jnp.asarray(ts)
     state = out_state[:, ts_inv]
     # as `simulate`: t1 on success, else the time the member stopped
