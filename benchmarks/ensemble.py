@@ -683,13 +683,15 @@ def main(argv=None):
             atol=ATOL,
         )
         per = res["vs_numba_lanes"].values()
-        res["ratio_vs_numba_lanes"] = min(r["ratio_vs_numba_lanes"] for r in per)
-        res["fraction_of_rhs_bound"] = min(r["fraction_of_rhs_bound"] for r in per)
+        for key in ("ratio_vs_numba_lanes", "ratio_vs_numba_lanes_contract",
+                    "fraction_of_rhs_bound", "fraction_of_rhs_bound_contract"):  # fmt: skip
+            res[key] = min(r[key] for r in per)
         # float64: the same steps; float32: the same codes (its step counts
-        # are rounding-dominated at rtol = 1e-6, about 16 float32 ulp)
+        # are rounding-dominated at rtol = 1e-6: benchmarks/float32_steps.py)
         res["peer_agree"] = all(
-            r["codes_identical"] and (r["steps_identical"] or k.endswith("float32"))
+            r[f"codes_identical{v}"] and (r[f"steps_identical{v}"] or k.endswith("float32"))
             for k, r in res["vs_numba_lanes"].items()
+            for v in ("", "_peer_contract")
         )
 
     if args.cli_cache:

@@ -48,10 +48,13 @@ def _atan_coefficients():
     return tuple(float(x) for x in c(np.polynomial.Polynomial([-1.0, 2.0 / zmax])).coef[::-1])
 
 
-def build(system_constants, dtype=np.float64, lanes=LANES):
+def build(system_constants, dtype=np.float64, lanes=LANES, fastmath=False):
     """(run, rhs_only) compiled for one system and float dtype.
 
-    system_constants: (k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta)."""
+    system_constants: (k, i, r_c, r_ch, C_T0, alpha0, C_Na, C_Ta).
+    fastmath: numba's fastmath flags for the step loops and the RHS-only
+    loop (False: IEEE rules, numba's default; {"contract"}: multiply-adds
+    fused, as parajax's lanes compile)."""
     f = np.dtype(dtype).type
     k, i, r_c, r_ch, C_T0, a0, C_Na, C_Ta = (float(x) for x in system_constants)
     inv2k, inv2i = f(0.5 / k), f(0.5 / (i * (1.0 + r_c)))
@@ -167,7 +170,7 @@ def build(system_constants, dtype=np.float64, lanes=LANES):
         out = w < cos_hi * math.sqrt(uc * uc + vc * vc + w * w)
         return (not fin) or run_away, out
 
-    @numba.njit(error_model="numpy")
+    @numba.njit(error_model="numpy", fastmath=fastmath)
     def worker(w, y0, t1, t1_floor, rtol, atol, dt0, max_steps, threads, out, code, steps):
         n = y0.shape[0]
         if True:
@@ -295,12 +298,12 @@ def build(system_constants, dtype=np.float64, lanes=LANES):
                         active += 1
                         break
 
-    @numba.njit(parallel=True, error_model="numpy")
+    @numba.njit(parallel=True, error_model="numpy", fastmath=fastmath)
     def run(y0, t1, t1_floor, rtol, atol, dt0, max_steps, threads, out, code, steps):
         for w in numba.prange(threads):
             worker(w, y0, t1, t1_floor, rtol, atol, dt0, max_steps, threads, out, code, steps)
 
-    @numba.njit(error_model="numpy")
+    @numba.njit(error_model="numpy", fastmath=fastmath)
     def rhs_worker(w, y0, evals, threads):
         n = y0.shape[0]
         Y = np.empty((12, L), dtype)
@@ -321,7 +324,7 @@ def build(system_constants, dtype=np.float64, lanes=LANES):
             acc += K[1, 0, 0]
         return acc
 
-    @numba.njit(parallel=True, error_model="numpy")
+    @numba.njit(parallel=True, error_model="numpy", fastmath=fastmath)
     def rhs_only(y0, evals, threads):
         """`evals` evaluations of the vector field per trajectory, in the same
         lanes and nothing else; returns a checksum (nothing is optimised away)."""
@@ -367,85 +370,105 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
             rounds=5, t1, rtol, atol):  # fmt: skip
     """parajax.simulate_ensemble against the peer, in interleaved rounds.
 
+    The peer runs twice: compiled with numba's defaults (IEEE rules, the
+    technique as specified: `peer`) and with multiply-adds fused (fastmath
+    "contract", the one relaxation parajax's lanes use: `peer_contract`).
     Every round times each (size, cores, dtype) configuration once for each
-    method, the order of the two alternating from round to round; the
+    of the three methods, their order rotating from round to round; the
     result per configuration is the median over rounds of the per-round
-    ratio parajax/peer, with its spread. Both run `c` threads pinned to `c`
+    ratio parajax/peer, with its spread. All run `c` threads pinned to `c`
     CPUs. Before timing, each configuration's steps and result codes are
-    compared member by member (they must be identical), and the peer's vector
-    field alone is timed for the same number of evaluations per trajectory
-    as parajax makes (6 per step, plus the first), the RHS-only bound."""
+    compared member by member, and the peer's vector field alone is timed
+    (in both compilations) for the same number of evaluations per
+    trajectory as parajax makes (6 per step, plus the first): the RHS-only
+    bound."""
     import parajax as pj
 
     all_cpus = sorted(os.sched_getaffinity(0))
     a = system.aero
     consts = (system.k, system.i, system.r_c, system.r_ch, system.C_T0, a.alpha0, a.C_Na, a.C_Ta)
-    peers = {dt: build(consts, dtype=dt) for dt in dtypes}
+    peers = {
+        (who, dt): build(consts, dtype=dt, fastmath=fm)
+        for who, fm in (("peer", False), ("peer_contract", {"contract"}))
+        for dt in dtypes
+    }
     cases = {n: workload(n)[1] for n in sizes}
     configs = [(n, c, dt) for n in sizes for c in cores for dt in dtypes]
+    methods = ("peer", "peer_contract", "parajax")
 
     def run_parajax(n, c, dt):
         return pj.simulate_ensemble(system, cases[n], t1, ts=[t1], rtol=rtol, atol=atol,
                                     dtype=dt, backend="numba", threads=c)  # fmt: skip
 
-    def run_peer(n, c, dt):
+    def run_peer(who, n, c, dt):
         numba.set_num_threads(c)
-        return integrate(peers[dt][0], cases[n], t1=t1, rtol=rtol, atol=atol, dt0=0.01,
+        return integrate(peers[who, dt][0], cases[n], t1=t1, rtol=rtol, atol=atol, dt0=0.01,
                          threads=c, dtype=dt)  # fmt: skip
 
     out = {}
     for n, c, dt in configs:  # compile, and the agreement of every member
         tr = run_parajax(n, c, dt)
-        fin, code, steps = run_peer(n, c, dt)
+        fin, code, steps = run_peer("peer", n, c, dt)
+        _, code_c, steps_c = run_peer("peer_contract", n, c, dt)
         ok = np.asarray(tr.result) == 0
         out[f"n{n}_{c}core_{dt}"] = {
             "steps_identical": bool(np.array_equal(np.asarray(tr.num_steps), steps)),
             "codes_identical": bool(np.array_equal(np.asarray(tr.result), code)),
+            "steps_identical_peer_contract": bool(
+                np.array_equal(np.asarray(tr.num_steps), steps_c)
+            ),
+            "codes_identical_peer_contract": bool(np.array_equal(np.asarray(tr.result), code_c)),
             "max_abs_diff_final": float(np.max(np.abs(np.asarray(tr.state)[ok, -1] - fin[ok]))),
-            "rhs_per_traj": float(np.mean(6 * steps + 1)),
+            "rhs_per_traj": float(np.mean(6 * np.asarray(tr.num_steps) + 1)),
             "steps_mean_parajax": float(np.mean(np.asarray(tr.num_steps))),
             "steps_mean_peer": float(np.mean(steps)),
-            "parajax": [],
-            "peer": [],
+            **{who: [] for who in methods},
         }
     for r in range(rounds):
         for n, c, dt in configs:
             pin(set(all_cpus[:c]))
             rec = out[f"n{n}_{c}core_{dt}"]
-            order = ("peer", "parajax") if r % 2 == 0 else ("parajax", "peer")
-            for who in order:
-                fn = run_peer if who == "peer" else run_parajax
+            for who in methods[r % 3 :] + methods[: r % 3]:
                 t = time.perf_counter()
-                fn(n, c, dt)
+                if who == "parajax":
+                    run_parajax(n, c, dt)
+                else:
+                    run_peer(who, n, c, dt)
                 rec[who].append(n / (time.perf_counter() - t))
     for n, c, dt in configs:  # the RHS-only bound, a few rounds of it
         pin(set(all_cpus[:c]))
         rec = out[f"n{n}_{c}core_{dt}"]
         numba.set_num_threads(c)
-        rhs = peers[dt][1]
         y = np.ascontiguousarray(cases[n], dt)
-        rhs(y[:64], 6, c)
         evals = int(round(rec["rhs_per_traj"]))
-        times = []
-        for _ in range(3):
-            t = time.perf_counter()
-            rhs(y, evals, c)
-            times.append(time.perf_counter() - t)
-        rec["rhs_only_traj_per_s"] = n / float(np.median(times))
+        for who, key in (("peer", "rhs_only_traj_per_s"),
+                         ("peer_contract", "rhs_only_contract_traj_per_s")):  # fmt: skip
+            rhs = peers[who, dt][1]
+            rhs(y[:64], 6, c)
+            times = []
+            for _ in range(3):
+                t = time.perf_counter()
+                rhs(y, evals, c)
+                times.append(time.perf_counter() - t)
+            rec[key] = n / float(np.median(times))
     pin(set(all_cpus))
     for rec in out.values():
-        ratios = np.array(rec["parajax"]) / np.array(rec["peer"])
-        rec["ratio_vs_numba_lanes"] = float(np.median(ratios))
+        for who, suffix in (("peer", ""), ("peer_contract", "_contract")):
+            ratios = np.array(rec["parajax"]) / np.array(rec[who])
+            rec[f"ratio_vs_numba_lanes{suffix}"] = float(np.median(ratios))
+            rec[f"ratio_spread{suffix}"] = [float(ratios.min()), float(ratios.max())]
+            rec[f"{who}_traj_per_s"] = float(np.median(rec[who]))
         # the same ratio per step taken (it differs only where the step
         # counts do, in float32)
         rec["ratio_per_step"] = rec["ratio_vs_numba_lanes"] * (
             rec["steps_mean_parajax"] / rec["steps_mean_peer"]
         )
-        rec["ratio_spread"] = [float(ratios.min()), float(ratios.max())]
         rec["parajax_traj_per_s"] = float(np.median(rec["parajax"]))
-        rec["peer_traj_per_s"] = float(np.median(rec["peer"]))
-        rec["fraction_of_rhs_bound"] = rec["parajax_traj_per_s"] / rec["rhs_only_traj_per_s"]
-        rec["peer_fraction_of_rhs_bound"] = rec["peer_traj_per_s"] / rec["rhs_only_traj_per_s"]
-        rec["rounds_parajax"] = rec.pop("parajax")
-        rec["rounds_peer"] = rec.pop("peer")
+        for bound, suffix in (("rhs_only_traj_per_s", ""),
+                              ("rhs_only_contract_traj_per_s", "_contract")):  # fmt: skip
+            rec[f"fraction_of_rhs_bound{suffix}"] = rec["parajax_traj_per_s"] / rec[bound]
+            for who in ("peer", "peer_contract"):
+                rec[f"{who}_fraction_of_rhs_bound{suffix}"] = rec[f"{who}_traj_per_s"] / rec[bound]
+        for who in methods:
+            rec[f"rounds_{who}"] = rec.pop(who)
     return out

@@ -60,5 +60,8 @@ def test_ensemble_benchmark_runs_and_agrees():
     assert set(peer) == {"n48_1core_float64", "n48_2core_float64"}
     for rec in peer.values():
         assert rec["steps_identical"] and rec["codes_identical"]
+        assert rec["steps_identical_peer_contract"] and rec["codes_identical_peer_contract"]
         assert rec["max_abs_diff_final"] < 1e-6
-        assert rec["ratio_vs_numba_lanes"] > 0 and 0 < rec["fraction_of_rhs_bound"]
+        for v in ("", "_contract"):
+            assert rec[f"ratio_vs_numba_lanes{v}"] > 0 and 0 < rec[f"fraction_of_rhs_bound{v}"]
+            assert len(rec[f"rounds_peer{v}"]) == 1

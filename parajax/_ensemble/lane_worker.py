@@ -74,16 +74,16 @@ def worker_code(KEY):
                 RUN[l] = MEM[l] >= 0
                 H[l] = TN[l] - T[l] if RUN[l] else zero
             # the six stages written out: each its own loop, its number a constant
-            stage(Y, H, K, G, AP, tables, 1)
-            stage(Y, H, K, G, AP, tables, 2)
-            stage(Y, H, K, G, AP, tables, 3)
-            stage(Y, H, K, G, AP, tables, 4)
-            stage(Y, H, K, G, AP, tables, 5)
-            stage(Y, H, K, G, AP, tables, 6)
+            stage(Y, H, K, G, AP, tables, 1, Y1)
+            stage(Y, H, K, G, AP, tables, 2, Y1)
+            stage(Y, H, K, G, AP, tables, 3, Y1)
+            stage(Y, H, K, G, AP, tables, 4, Y1)
+            stage(Y, H, K, G, AP, tables, 5, Y1)
+            stage(Y, H, K, G, AP, tables, 6, Y1)
             step_end(Y, H, K, Y1, S2, FIN, rtol, atol)
             for l in range(L):
                 err = math.sqrt(S2[l] / twelve)
-                fin = FIN[l] and np.isfinite(err)
+                fin = FIN[l] & np.isfinite(err)
                 FIN[l] = fin
                 ERR[l] = err if fin else inf
             inv_fifth_root(ERR, INV, BITS)

@@ -124,23 +124,42 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
             acc += A[m - 1, j] * K[j, c, l]
         return acc
 
+    # Tsit5 is FSAL: its last stage's input is the candidate y1 (b = a_7),
+    # so stage 6 keeps the components it forms and `step_end` forms only
+    # the positions, bit for bit the same sums.
+    if not np.array_equal(A[5], B):
+        raise AssertionError("Tsit5's b must equal its last row of a")
+
     @inline
-    def stage(Y, H, K, G, AP, tables, m):
+    def stage(Y, H, K, G, AP, tables, m, Y1):
         """Stage m of every lane: K_m = f(y + h sum_j a_mj K_j), one loop
         over the lanes with the vector field inlined (the positions, which
-        the field does not read, are not formed)."""
+        the field does not read, are not formed). Stage 6's inputs are y1's
+        first 9 components, kept in Y1."""
         for l in range(L):
             h = H[l]
+            x0 = Y[0, l] + h * comb(K, 0, l, m)
+            x1 = Y[1, l] + h * comb(K, 1, l, m)
+            x2 = Y[2, l] + h * comb(K, 2, l, m)
+            x3 = Y[3, l] + h * comb(K, 3, l, m)
+            x4 = Y[4, l] + h * comb(K, 4, l, m)
+            x5 = Y[5, l] + h * comb(K, 5, l, m)
+            x6 = Y[6, l] + h * comb(K, 6, l, m)
+            x7 = Y[7, l] + h * comb(K, 7, l, m)
+            x8 = Y[8, l] + h * comb(K, 8, l, m)
+            if m == 6:
+                Y1[0, l], Y1[1, l], Y1[2, l], Y1[3, l], Y1[4, l] = x0, x1, x2, x3, x4
+                Y1[5, l], Y1[6, l], Y1[7, l], Y1[8, l] = x5, x6, x7, x8
             r = rates(
-                Y[0, l] + h * comb(K, 0, l, m),
-                Y[1, l] + h * comb(K, 1, l, m),
-                Y[2, l] + h * comb(K, 2, l, m),
-                Y[3, l] + h * comb(K, 3, l, m),
-                Y[4, l] + h * comb(K, 4, l, m),
-                Y[5, l] + h * comb(K, 5, l, m),
-                Y[6, l] + h * comb(K, 6, l, m),
-                Y[7, l] + h * comb(K, 7, l, m),
-                Y[8, l] + h * comb(K, 8, l, m),
+                x0,
+                x1,
+                x2,
+                x3,
+                x4,
+                x5,
+                x6,
+                x7,
+                x8,
                 (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l]),
                 (AP[0, l], AP[1, l], AP[2, l], tables),
             )
@@ -150,19 +169,27 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
 
     @inline
     def step_end(Y, H, K, Y1, S2, FIN, rtol, atol):
-        """The candidate y1 = y + h sum b_j K_j, and per lane the sum of
-        squares of its scaled error estimate h sum e_j K_j and whether y1
-        is finite (the scale atol + rtol max(|y|, |y1|) is that of a
-        finite y1; a non-finite one is rejected whatever its error)."""
+        """The candidate y1 = y + h sum b_j K_j (its positions; stage 6
+        formed the rest), and per lane the sum of squares of its scaled
+        error estimate h sum e_j K_j and whether y1 is finite (the scale
+        atol + rtol max(|y|, |y1|) is that of a finite y1; a non-finite one
+        is rejected whatever its error)."""
         for l in range(L):
-            h = H[l]
-            s2 = zero
-            fin = True
-            for c in range(12):
+            S2[l] = zero
+            FIN[l] = True
+        for c in range(12):  # components outside, lanes inside: vector loops
+            for l in range(L):
+                h = H[l]
                 k0, k1, k2, k3 = K[0, c, l], K[1, c, l], K[2, c, l], K[3, c, l]
                 k4, k5, k6 = K[4, c, l], K[5, c, l], K[6, c, l]
                 y = Y[c, l]
-                y1 = y + h * (B[0] * k0 + B[1] * k1 + B[2] * k2 + B[3] * k3 + B[4] * k4 + B[5] * k5)
+                if c < 9:
+                    y1 = Y1[c, l]
+                else:
+                    y1 = y + h * (
+                        B[0] * k0 + B[1] * k1 + B[2] * k2 + B[3] * k3 + B[4] * k4 + B[5] * k5
+                    )
+                    Y1[c, l] = y1
                 e = h * (
                     E[0] * k0
                     + E[1] * k1
@@ -172,12 +199,9 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
                     + E[5] * k5
                     + E[6] * k6
                 )
-                Y1[c, l] = y1
                 x = e / (atol + rtol * max(abs(y), abs(y1)))
-                s2 += x * x
-                fin = fin & np.isfinite(y1)
-            S2[l] = s2
-            FIN[l] = fin
+                S2[l] += x * x
+                FIN[l] = FIN[l] & np.isfinite(y1)
 
     @jit
     def finite_and_small(Yv, l):
@@ -382,7 +406,10 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
     names.update({k: v for k, v in locals().items() if k != "names"})
     proto = worker_code(_cache_key(curves, dtype_name, L))
     worker = types.FunctionType(proto.__code__, names, "worker", None, proto.__closure__)
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(worker)
+    # fastmath "contract" only: multiply-adds fuse (one rounding instead of
+    # two, same steps: tests/test_lanes.py); no other IEEE rule is relaxed,
+    # so infinities and NaNs still stop a member as they should.
+    return numba.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})(worker)
 
 
 @functools.cache
@@ -418,13 +445,14 @@ def fifth_root(dtype_name: str, L: int):
         for l in range(L):
             BITS[l] = itype(magic - f(XB[l]) * fifth)
         R = BITS.view(ftype)
-        for l in range(L):
-            x = INV[l]
-            r = R[l]
-            for _ in range(newton):
+        for _ in range(newton):  # iterations outside, lanes inside: vector loops
+            for l in range(L):
+                x = INV[l]
+                r = R[l]
                 r2 = r * r
-                r = r * (six - x * (r2 * r2 * r)) * fifth
-            INV[l] = r
+                R[l] = r * (six - x * (r2 * r2 * r)) * fifth
+        for l in range(L):
+            INV[l] = R[l]
 
     return inv_fifth_root
 
