@@ -378,10 +378,10 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
     result per configuration is the median over rounds of the per-round
     ratio parajax/peer, with its spread. All run `c` threads pinned to `c`
     CPUs. Before timing, each configuration's steps and result codes are
-    compared member by member, and the peer's vector field alone is timed
-    (in both compilations) for the same number of evaluations per
-    trajectory as parajax makes (6 per step, plus the first): the RHS-only
-    bound."""
+    compared member by member. The RHS-only bound is the peer's vector
+    field alone (in both compilations), evaluated as often per trajectory as
+    parajax evaluates it (6 per step, plus the first), timed in the same
+    rounds; the fraction of it reached is taken per round, then its median."""
     import parajax as pj
 
     all_cpus = sorted(os.sched_getaffinity(0))
@@ -424,37 +424,38 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
             "steps_mean_peer": float(np.mean(steps)),
             **{who: [] for who in methods},
         }
+    bounds = (("rhs", "peer"), ("rhs_contract", "peer_contract"))
+    for n, c, dt in configs:
+        rec = out[f"n{n}_{c}core_{dt}"]
+        rec["evals"] = int(round(rec["rhs_per_traj"]))
+        rec["y"] = np.ascontiguousarray(cases[n], dt)
+        for key, who in bounds:
+            rec[key] = []
+            peers[who, dt][1](rec["y"][:64], 6, c)  # compile
+    # Every round times, per configuration, the three methods and the two
+    # RHS-only loops, in an order rotating from round to round; each ratio
+    # and fraction is taken within a round, then its median over rounds.
+    timed = methods + tuple(key for key, _ in bounds)
     for r in range(rounds):
         for n, c, dt in configs:
             pin(set(all_cpus[:c]))
             rec = out[f"n{n}_{c}core_{dt}"]
-            for who in methods[r % 3 :] + methods[: r % 3]:
+            for who in timed[r % 5 :] + timed[: r % 5]:
                 t = time.perf_counter()
                 if who == "parajax":
                     run_parajax(n, c, dt)
-                else:
+                elif who in methods:
                     run_peer(who, n, c, dt)
+                else:
+                    numba.set_num_threads(c)
+                    peers[dict(bounds)[who], dt][1](rec["y"], rec["evals"], c)
                 rec[who].append(n / (time.perf_counter() - t))
-    for n, c, dt in configs:  # the RHS-only bound, a few rounds of it
-        pin(set(all_cpus[:c]))
-        rec = out[f"n{n}_{c}core_{dt}"]
-        numba.set_num_threads(c)
-        y = np.ascontiguousarray(cases[n], dt)
-        evals = int(round(rec["rhs_per_traj"]))
-        for who, key in (("peer", "rhs_only_traj_per_s"),
-                         ("peer_contract", "rhs_only_contract_traj_per_s")):  # fmt: skip
-            rhs = peers[who, dt][1]
-            rhs(y[:64], 6, c)
-            times = []
-            for _ in range(3):
-                t = time.perf_counter()
-                rhs(y, evals, c)
-                times.append(time.perf_counter() - t)
-            rec[key] = n / float(np.median(times))
     pin(set(all_cpus))
     for rec in out.values():
+        del rec["y"], rec["evals"]
+        par = np.array(rec["parajax"])
         for who, suffix in (("peer", ""), ("peer_contract", "_contract")):
-            ratios = np.array(rec["parajax"]) / np.array(rec[who])
+            ratios = par / np.array(rec[who])
             rec[f"ratio_vs_numba_lanes{suffix}"] = float(np.median(ratios))
             rec[f"ratio_spread{suffix}"] = [float(ratios.min()), float(ratios.max())]
             rec[f"{who}_traj_per_s"] = float(np.median(rec[who]))
@@ -463,12 +464,17 @@ def compare(system, workload, *, sizes=(4096, 16384), cores=(1, 2), dtypes=("flo
         rec["ratio_per_step"] = rec["ratio_vs_numba_lanes"] * (
             rec["steps_mean_parajax"] / rec["steps_mean_peer"]
         )
-        rec["parajax_traj_per_s"] = float(np.median(rec["parajax"]))
-        for bound, suffix in (("rhs_only_traj_per_s", ""),
-                              ("rhs_only_contract_traj_per_s", "_contract")):  # fmt: skip
-            rec[f"fraction_of_rhs_bound{suffix}"] = rec["parajax_traj_per_s"] / rec[bound]
+        rec["parajax_traj_per_s"] = float(np.median(par))
+        for key, suffix in (("rhs", ""), ("rhs_contract", "_contract")):
+            bound = np.array(rec[key])
+            rec[f"{key.replace('rhs', 'rhs_only')}_traj_per_s"] = float(np.median(bound))
+            frac = par / bound
+            rec[f"fraction_of_rhs_bound{suffix}"] = float(np.median(frac))
+            rec[f"fraction_of_rhs_bound{suffix}_spread"] = [float(frac.min()), float(frac.max())]
             for who in ("peer", "peer_contract"):
-                rec[f"{who}_fraction_of_rhs_bound{suffix}"] = rec[f"{who}_traj_per_s"] / rec[bound]
-        for who in methods:
+                rec[f"{who}_fraction_of_rhs_bound{suffix}"] = float(
+                    np.median(np.array(rec[who]) / bound)
+                )
+        for who in timed:
             rec[f"rounds_{who}"] = rec.pop(who)
     return out

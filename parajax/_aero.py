@@ -103,12 +103,27 @@ class AbstractAero(AbstractBatched):
         return jax.tree_util.tree_map(lambda x: 0, eqx.filter(self, eqx.is_array))
 
 
+class _EquationsAero(AbstractAero):
+    """A library model: its curves are those of parajax/_equations.py named
+    by `curves`, the definitions the numba lanes compile too."""
+
+    def C_N(self, alpha):
+        return _curves(self.curves)[0](alpha, self.curve_args())
+
+    def cn_over_sin(self, alpha):
+        # flow = (None, None, 1): the factor is C_N/sin(alpha) itself
+        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
+
+    def delta_C_T(self, alpha):
+        return _curves(self.curves)[2](alpha, self.curve_args())
+
+
 class AbstractGlidePointAero(AbstractAero):
     """A model given directly by its glide point: `alpha0`, `C_Na` and `C_Ta` are
     its fields (so they can be set, batched and differentiated as parameters)."""
 
 
-class PolynomialAero(AbstractGlidePointAero):
+class PolynomialAero(AbstractGlidePointAero, _EquationsAero):
     """The polynomial coefficient curves of Eq. 32 (angles in radians).
 
     C_N(alpha) = alpha0 C_Na (alpha/alpha0)(alpha/alpha0 - 1)
@@ -144,21 +159,12 @@ class PolynomialAero(AbstractGlidePointAero):
         check_finite("C_Ta", self.C_Ta)
         _check_alpha_range(self.alpha_range)
 
+    # C_N/sin in closed form: C_Na (alpha/alpha0 - 1) * alpha/sin(alpha),
+    # through sinc, whose custom derivative at 0 needs no `where`.
     curves = "polynomial"
 
-    def C_N(self, alpha):
-        return _curves(self.curves)[0](alpha, self.curve_args())
 
-    def cn_over_sin(self, alpha):
-        # Closed form: C_N/sin = C_Na (alpha/alpha0 - 1) * alpha/sin(alpha),
-        # through sinc, whose custom derivative at 0 needs no `where`.
-        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
-
-    def delta_C_T(self, alpha):
-        return _curves(self.curves)[2](alpha, self.curve_args())
-
-
-class LinearAero(AbstractGlidePointAero):
+class LinearAero(AbstractGlidePointAero, _EquationsAero):
     """The straight-line approximation of Eq. 12 about the glide point.
 
     C_N = C_Na (alpha - alpha0),  C_T = C_T0 + C_Ta (alpha - alpha0).
@@ -195,15 +201,6 @@ class LinearAero(AbstractGlidePointAero):
             )
 
     curves = "linear"
-
-    def C_N(self, alpha):
-        return _curves(self.curves)[0](alpha, self.curve_args())
-
-    def cn_over_sin(self, alpha):
-        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
-
-    def delta_C_T(self, alpha):
-        return _curves(self.curves)[2](alpha, self.curve_args())
 
 
 def _check_alpha_range(rng):
@@ -255,7 +252,7 @@ def spline_eval(x, y, m, xq, deriv=0):
     return (y1 - y0) / h + (-(3 * a**2 - 1) * m0 + (3 * b**2 - 1) * m1) * h / 6.0
 
 
-class TabulatedAero(AbstractAero):
+class TabulatedAero(_EquationsAero):
     """Wind-tunnel tables of C_N(alpha) and C_T(alpha), natural-cubic-spline
     interpolated (C^2, so gradients exist everywhere).
 
@@ -382,14 +379,6 @@ class TabulatedAero(AbstractAero):
         tables = (self.alpha_table, self.C_N_table, self.C_T_table, self.m_N, self.m_T)
         return (self.alpha0, None, None, tables)
 
-    def C_N(self, alpha):
-        return _curves(self.curves)[0](alpha, self.curve_args())
-
-    def cn_over_sin(self, alpha):
-        return _curves(self.curves)[1](alpha, (None, None, 1.0), self.curve_args())
-
-    def delta_C_T(self, alpha):
-        return _curves(self.curves)[2](alpha, self.curve_args())
 
 
 def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:

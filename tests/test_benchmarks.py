@@ -65,3 +65,25 @@ def test_ensemble_benchmark_runs_and_agrees():
         for v in ("", "_contract"):
             assert rec[f"ratio_vs_numba_lanes{v}"] > 0 and 0 < rec[f"fraction_of_rhs_bound{v}"]
             assert len(rec[f"rounds_peer{v}"]) == 1
+
+
+def test_float32_steps_benchmark_runs():
+    """benchmarks/float32_steps.py on a few members: in float64 diffrax, the
+    JAX kernel and the numba lanes take the same steps and codes on every
+    member; in float32 the codes agree, and the error norm's two summation
+    orders differ by float32 rounding, far above float64's."""
+    cmd = [sys.executable, "benchmarks/float32_steps.py", "--n", "16", "--m", "2", "--no-peer",
+           "--json"]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    pairs64, pairs32 = res["pairs"]["float64"], res["pairs"]["float32"]
+    names = ("diffrax~parajax_jax", "diffrax~parajax_numba", "parajax_jax~parajax_numba")
+    for name in names:
+        assert pairs64[name]["steps_identical_fraction"] == 1.0
+        assert pairs64[name]["codes_identical_fraction"] == 1.0
+        assert pairs32[name]["codes_identical_fraction"] == 1.0
+    norm = res["error_norm"]
+    assert norm["accepted_steps"] > 100
+    assert norm["float64_two_orders_rel_diff"]["median"] < 1e-9
+    assert norm["float32_two_orders_rel_diff"]["median"] > 1e-5

@@ -4,8 +4,11 @@ parajax/_equations.py (the same definitions JAX traces).
 
 Each worker thread owns `lanes` lanes, a (12, lanes) structure-of-arrays
 state. A step runs the six stages as loops over the lanes, which LLVM
-vectorises with the vector field inlined; the controller and the events
-then run per lane. A lane whose member stops is refilled at once with the
+vectorises with the vector field inlined; the error estimate, the
+controller and the events are lane loops too. Every loop keeps the lanes
+innermost: LLVM vectorises innermost loops only, and the error estimate
+written with the 12 components inside ran scalar (benchmarks/README.md).
+Multiply-adds are fused (fastmath "contract", the only relaxation). A lane whose member stops is refilled at once with the
 worker's next member, so no lane idles while work remains (the waste of a
 lockstep loop, benchmarks/README.md). The step rule, the events and the
 result codes are those of the JAX kernel (`kernel.py`) and of `simulate`,
