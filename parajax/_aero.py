@@ -380,7 +380,6 @@ class TabulatedAero(_EquationsAero):
         return (self.alpha0, None, None, tables)
 
 
-
 def _check_table(alpha: np.ndarray, C_N: np.ndarray, C_T: np.ndarray) -> None:
     for name, arr in (("alpha", alpha), ("C_N", C_N), ("C_T", C_T)):
         bad = ~np.isfinite(arr)

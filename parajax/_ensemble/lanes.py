@@ -370,12 +370,15 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
 
     @inline
     def accept(Y, Y1, K, KEEP):
-        """y = y1 and, Tsit5 being FSAL, K_0 = K_6 where the step is kept."""
-        for c in range(12):
-            for l in range(L):
-                keep = KEEP[l]
-                Y[c, l] = Y1[c, l] if keep else Y[c, l]
-                K[0, c, l] = K[6, c, l] if keep else K[0, c, l]
+        """y = y1 and, Tsit5 being FSAL, K_0 = K_6 where the step is kept.
+        A branch per lane: most steps are kept, so it predicts well, and it
+        measured faster than the selects or masked stores of a vector loop
+        (benchmarks/README.md)."""
+        for l in range(L):
+            if KEEP[l]:
+                for c in range(12):
+                    Y[c, l] = Y1[c, l]
+                    K[0, c, l] = K[6, c, l]
 
     @inline
     def events(Y, G, KEEP, RUN, FIN, H, DTN, TNEW, NS, CODE, T, t1, max_steps, cos_lo, cos_hi):
