@@ -151,9 +151,10 @@ def test_backend_choice_and_errors(basic):
     np.testing.assert_array_equal(a.num_steps, b.num_steps)
 
 
-def test_per_member_tables_run_on_jax():
-    """A TabulatedAero whose tables differ per member is not a lane model:
-    "auto" takes the JAX kernel and gets simulate's steps."""
+def test_per_member_tables_take_simulates_steps():
+    """A TabulatedAero whose tables differ per member runs in the lanes (each
+    lane reads its member's row) and takes simulate's steps member by
+    member; the JAX kernel too."""
     a = np.radians(np.linspace(0.0, 90.0, 31))
     poly = [pj.PolynomialAero(math.radians(a0), 0.552, -0.1) for a0 in (22.0, 28.0)]
     rows = [
@@ -162,9 +163,11 @@ def test_per_member_tables_run_on_jax():
     tables = jax.tree_util.tree_map(lambda x, y: jnp.stack([x, y]), rows[0], rows[1])
     system = pj.System(1.0, 1.0, 0.1, 0.1, 0.7, tables)
     y0 = pj.disturb(system, np.radians(-15.0), np.radians(10.0))
-    with pytest.raises(ValueError, match="needs backend='jax'"):
-        pj.simulate_ensemble(system, y0, 10.0, backend="numba")
-    kw = dict(ts=np.array([10.0]), rtol=1e-8, atol=1e-10)
-    out = pj.simulate_ensemble(system, y0, 10.0, **kw)
+    kw = dict(ts=np.array([5.0, 10.0]), rtol=1e-8, atol=1e-10)
     ref = pj.simulate(system, y0, 10.0, **kw)
-    np.testing.assert_array_equal(out.num_steps, ref.num_steps)
+    for backend in ("numba", "jax"):
+        out = pj.simulate_ensemble(system, y0, 10.0, backend=backend, **kw)
+        np.testing.assert_array_equal(out.num_steps, ref.num_steps)
+        np.testing.assert_allclose(out.state, ref.state, rtol=1e-9, atol=1e-9)
+    # the two members differ (their tables do), so each lane read its own row
+    assert not np.allclose(ref.state[0], ref.state[1])

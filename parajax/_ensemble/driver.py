@@ -68,7 +68,7 @@ def _use_lanes(backend, system) -> bool:
         if not supported:
             raise ValueError(
                 "backend='numba' integrates the library's aero models (PolynomialAero, "
-                "LinearAero, a TabulatedAero shared by all members); "
+                "LinearAero, TabulatedAero); "
                 f"{type(system.aero).__name__} needs backend='jax'"
             )
         return True
@@ -173,7 +173,8 @@ def simulate_ensemble(
             the JAX kernel on the default JAX device (a GPU if there is one).
             "auto" (default) takes "numba" when JAX's default device is a CPU
             and the aero model is a library model (`PolynomialAero`,
-            `LinearAero`, a `TabulatedAero` shared by all members), else "jax".
+            `LinearAero`, `TabulatedAero`, its tables shared or one per
+            member), else "jax".
         threads: worker threads of the "numba" backend (default: the
             environment variable PARAJAX_THREADS if set, else the CPUs this
             process may run on; a sweep's worker processes run one each).

@@ -56,6 +56,7 @@ def worker_code(KEY):
         J = np.zeros(L, np.int64)  # the next save time
         NS = np.zeros(L, np.int64)
         MEM = np.full(L, -1, np.int64)  # the member in the lane, -1 if none
+        TR = np.zeros(L, np.int64)  # the row of its tables (a table model)
         n = members.shape[0]
         nxt = 0
         active = 0
@@ -63,8 +64,9 @@ def worker_code(KEY):
             while nxt < n:
                 mem = members[nxt]
                 nxt += 1
-                if load(l, mem, y0, P, tables, ts, t0, t1, rtol, atol, dt0, cos_lo, cos_hi, Y, K,
-                        G, AP, T, TN, J, YI, SC, out, code_out, steps_out, tstop_out):  # fmt: skip
+                if load(l, mem, y0, P, tables, TR, ts, t0, t1, rtol, atol, dt0, cos_lo, cos_hi, Y,
+                        K, G, AP, T, TN, J, YI, SC, out, code_out, steps_out,
+                        tstop_out):  # fmt: skip
                     MEM[l] = mem
                     NS[l] = 0
                     active += 1
@@ -74,12 +76,12 @@ def worker_code(KEY):
                 RUN[l] = MEM[l] >= 0
                 H[l] = TN[l] - T[l] if RUN[l] else zero
             # the six stages written out: each its own loop, its number a constant
-            stage(Y, H, K, G, AP, tables, 1, Y1)
-            stage(Y, H, K, G, AP, tables, 2, Y1)
-            stage(Y, H, K, G, AP, tables, 3, Y1)
-            stage(Y, H, K, G, AP, tables, 4, Y1)
-            stage(Y, H, K, G, AP, tables, 5, Y1)
-            stage(Y, H, K, G, AP, tables, 6, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 1, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 2, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 3, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 4, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 5, Y1)
+            stage(Y, H, K, G, AP, tables, TR, 6, Y1)
             step_end(Y, H, K, Y1, S2, FIN, rtol, atol)
             for l in range(L):
                 err = math.sqrt(S2[l] / twelve)
@@ -116,8 +118,8 @@ def worker_code(KEY):
                 while nxt < n:
                     m2 = members[nxt]
                     nxt += 1
-                    if load(l, m2, y0, P, tables, ts, t0, t1, rtol, atol, dt0, cos_lo, cos_hi, Y,
-                            K, G, AP, T, TN, J, YI, SC, out, code_out, steps_out,
+                    if load(l, m2, y0, P, tables, TR, ts, t0, t1, rtol, atol, dt0, cos_lo, cos_hi,
+                            Y, K, G, AP, T, TN, J, YI, SC, out, code_out, steps_out,
                             tstop_out):  # fmt: skip
                         MEM[l] = m2
                         NS[l] = 0

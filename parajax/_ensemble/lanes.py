@@ -8,9 +8,10 @@ vectorises with the vector field inlined; the error estimate, the
 controller and the events are lane loops too. Every loop keeps the lanes
 innermost: LLVM vectorises innermost loops only, and the error estimate
 written with the 12 components inside ran scalar (benchmarks/README.md).
-Multiply-adds are fused (fastmath "contract", the only relaxation). A lane whose member stops is refilled at once with the
-worker's next member, so no lane idles while work remains (the waste of a
-lockstep loop, benchmarks/README.md). The step rule, the events and the
+Multiply-adds are fused (fastmath "contract", the only relaxation). A lane
+whose member stops is refilled at once with the worker's next member, so no
+lane idles while work remains (the waste of a lockstep loop,
+benchmarks/README.md). The step rule, the events and the
 result codes are those of the JAX kernel (`kernel.py`) and of `simulate`,
 constant for constant: identical steps are tested in tests/test_lanes.py.
 """
@@ -96,8 +97,33 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
         int(Result.max_steps),
     )
 
-    @numba.njit(inline="always", error_model="numpy")
-    def lane_rates(Yv, l, G, AP, tables, K, m):
+    inline = numba.njit(inline="always", error_model="numpy")
+
+    # A table model's tables are (rows, R) arrays: one row shared by every
+    # member, or one per member; TR[l] is the row of lane l's member.
+    if curves == "table":
+
+        @inline
+        def lane_tables(tables, TR, l):
+            r = TR[l]
+            return (tables[0][r], tables[1][r], tables[2][r], tables[3][r], tables[4][r])
+
+        @inline
+        def row_of(tables, mem):
+            return mem if tables[0].shape[0] > 1 else 0
+
+    else:
+
+        @inline
+        def lane_tables(tables, TR, l):
+            return tables
+
+        @inline
+        def row_of(tables, mem):
+            return 0
+
+    @inline
+    def lane_rates(Yv, l, G, AP, tables, TR, K, m):
         """K[m, :, l] = the vector field at Yv[:, l]."""
         r = rates(
             Yv[0, l],
@@ -110,13 +136,11 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
             Yv[7, l],
             Yv[8, l],
             (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l]),
-            (AP[0, l], AP[1, l], AP[2, l], tables),
+            (AP[0, l], AP[1, l], AP[2, l], lane_tables(tables, TR, l)),
         )
         K[m, 0, l], K[m, 1, l], K[m, 2, l], K[m, 3, l] = r[0], r[1], r[2], r[3]
         K[m, 4, l], K[m, 5, l], K[m, 6, l], K[m, 7, l] = r[4], r[5], r[6], r[7]
         K[m, 8, l], K[m, 9, l], K[m, 10, l], K[m, 11, l] = r[8], r[9], r[10], r[11]
-
-    inline = numba.njit(inline="always", error_model="numpy")
 
     @inline
     def comb(K, c, l, m):
@@ -134,7 +158,7 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
         raise AssertionError("Tsit5's b must equal its last row of a")
 
     @inline
-    def stage(Y, H, K, G, AP, tables, m, Y1):
+    def stage(Y, H, K, G, AP, tables, TR, m, Y1):
         """Stage m of every lane: K_m = f(y + h sum_j a_mj K_j), one loop
         over the lanes with the vector field inlined (the positions, which
         the field does not read, are not formed). Stage 6's inputs are y1's
@@ -164,7 +188,7 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
                 x7,
                 x8,
                 (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l]),
-                (AP[0, l], AP[1, l], AP[2, l], tables),
+                (AP[0, l], AP[1, l], AP[2, l], lane_tables(tables, TR, l)),
             )
             K[m, 0, l], K[m, 1, l], K[m, 2, l], K[m, 3, l] = r[0], r[1], r[2], r[3]
             K[m, 4, l], K[m, 5, l], K[m, 6, l], K[m, 7, l] = r[4], r[5], r[6], r[7]
@@ -234,6 +258,7 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
         y0,
         P,
         tables,
+        TR,
         ts,
         t0,
         t1,
@@ -265,7 +290,8 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
             G[c, l] = g[c]
         for c in range(3):
             AP[c, l] = P[5 + c, mem]
-        lane_rates(Y, l, G, AP, tables, K, 0)
+        TR[l] = row_of(tables, mem)
+        lane_rates(Y, l, G, AP, tables, TR, K, 0)
         fin, small = finite_and_small(Y, l)
         fin_f, _ = finite_and_small(K[0], l)
         s = G[0, l]
@@ -300,7 +326,7 @@ def lane_kernel(curves: str, dtype_name: str, L: int):
             h0 = c_1e6 if cond else c_001 * (d0 / d1)
             for c in range(12):
                 YI[c, l] = Y[c, l] + h0 * K[0, c, l]
-            lane_rates(YI, l, G, AP, tables, K, 1)
+            lane_rates(YI, l, G, AP, tables, TR, K, 1)
             for c in range(12):
                 YI[c, l] = K[1, c, l] - K[0, c, l]
             d2 = rms_lane(YI, l, SC) / h0
@@ -465,15 +491,9 @@ def fifth_root(dtype_name: str, L: int):
 
 def lane_curves(system) -> str | None:
     """The equations' name of the system's aero curves when the lane
-    integrator can run it: a library model (not a subclass that may
-    redefine its curves) whose tables, if any, are shared by all members."""
-    aero = system.aero
-    curves = type(aero).__dict__.get("curves")
-    if curves is None:
-        return None
-    if curves == "table" and np.ndim(aero.alpha_table) != 1:
-        return None
-    return curves
+    integrator can run it: a library model, not a subclass that may
+    redefine its curves (a table model's tables may be per member)."""
+    return type(system.aero).__dict__.get("curves")
 
 
 # Members per call of a worker: bounds the time the host waits without
@@ -527,16 +547,23 @@ def run_lanes(
         system.r_ch,
         system.C_T0,
         aero.alpha0,
-        aero.C_Na,
-        aero.C_Ta,
+        # the table curves read only alpha0 and the tables (curve_args)
+        0.0 if curves == "table" else aero.C_Na,
+        0.0 if curves == "table" else aero.C_Ta,
     )
     P = np.empty((8, n), dtype)
     for j, x in enumerate(cols):
         P[j] = np.asarray(x, dtype).reshape(-1) if np.size(x) != 1 else np.asarray(x, dtype)
     if curves == "table":
-        tables = tuple(
-            np.ascontiguousarray(np.asarray(x, dtype))
+        # (1, R): shared by every member; (n, R): a row per member
+        raw = [
+            np.asarray(x, dtype)
             for x in (aero.alpha_table, aero.C_N_table, aero.C_T_table, aero.m_N, aero.m_T)
+        ]
+        R = raw[0].shape[-1]
+        rows = n if any(x.size != R for x in raw) else 1
+        tables = tuple(
+            np.ascontiguousarray(np.broadcast_to(x.reshape(-1, R), (rows, R))) for x in raw
         )
     else:
         tables = ()
