@@ -20,7 +20,7 @@ from .._solve import Result, check_solve_args
 from .._state import N_STATE, QUAT
 from .._system import System
 from .kernel import integrate_lanes
-from .lanes import lane_curves, run_lanes, t1_clip_floor
+from .lane_run import lane_curves, run_lanes, t1_clip_floor
 
 __all__ = ["ACCEL_CHUNK", "CPU_CHUNK", "bucket_size", "disturbance_size", "simulate_ensemble"]
 
