@@ -6,13 +6,14 @@ the Tsit5 coefficients, the lane count L: constants of one specialisation),
 so the names below that this file does not define are those globals; KEY,
 its one free variable, names that specialisation in numba's disk cache.
 
-A step is a sequence of loops over the L lanes. Every loop but two is
+A step is a sequence of loops over the L lanes. Every loop but three is
 branch-free arithmetic that LLVM vectorises: the six stages (vector field
-inlined), the candidate and its error, err^(-1/5), the controller, the
-accept/reject selects and the events. The scalar loops are the dense saves
-and the bookkeeping of the lanes whose member just stopped (its outputs,
-then the next member), which run only where a step covered a save time or a
-member stopped.
+inlined), the candidate and its error, err^(-1/5), the controller and the
+events. The accept copies a kept step's state with a branch per lane
+(measured faster than vector selects). The other two scalar loops are the
+dense saves and the bookkeeping of the lanes whose member just stopped (its
+outputs, then the next member), which run only where a step covered a save
+time or a member stopped.
 """
 
 # ruff: noqa: F821
