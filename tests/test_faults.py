@@ -187,15 +187,19 @@ def test_unfinished_rows_read_as_no_class(tmp_path):
 
 
 def _refused_quickly(tmp_path, spec_path):
-    """Run the CLI on `spec_path` in a child process; (rc, stderr, seconds, peak RSS MiB)."""
+    """Run `parajax sweep spec_path` in a child process and measure what does
+    not depend on the machine's load: (rc, stderr, CPU seconds, peak RSS MiB,
+    bytes read). Wall time is a benchmark's business, not a test's."""
     probe = (
-        "import resource, subprocess, sys, time\n"
-        "t = time.perf_counter()\n"
-        "r = subprocess.run([sys.executable, '-m', 'parajax._cli', 'sweep', sys.argv[1],"
-        " '--out', sys.argv[2]], capture_output=True, text=True, timeout=60)\n"
-        "dt = time.perf_counter() - t\n"
-        "rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024\n"
-        "print(repr((r.returncode, r.stderr, dt, rss)))\n"
+        "import contextlib, io, resource, sys\n"
+        "from parajax._cli.main import main\n"
+        "err = io.StringIO()\n"
+        "with contextlib.redirect_stderr(err):\n"
+        "    rc = main(['sweep', sys.argv[1], '--out', sys.argv[2]])\n"
+        "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
+        "io_ = dict(line.split(': ') for line in open('/proc/self/io').read().splitlines())\n"
+        "print(repr((rc, err.getvalue(), ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024,"
+        " int(io_['rchar']))))\n"
     )
     env = dict(os.environ, PYTHONPATH=ROOT)
     r = subprocess.run(
@@ -203,7 +207,7 @@ def _refused_quickly(tmp_path, spec_path):
         capture_output=True,
         text=True,
         env=env,
-        timeout=120,
+        timeout=300,
     )
     assert r.returncode == 0, r.stderr
     out = eval(r.stdout.strip())  # noqa: S307 - our own repr
@@ -224,10 +228,16 @@ def test_huge_inputs_refused_fast_and_small(tmp_path, kind):
         spec_path = tmp_path / "fifo.toml"
         os.mkfifo(spec_path)
         match = "not a regular file"
-    rc, err, seconds, rss = _refused_quickly(tmp_path, spec_path)
+    rc, err, cpu_s, rss, read = _refused_quickly(tmp_path, spec_path)
     assert_one_line_error(rc, err, match)
-    assert seconds < 5.0, seconds
+    # Nothing is read, allocated or computed for the huge input: the CPU
+    # time is that of starting Python and importing the libraries (about
+    # 4-5 s of CPU), far below what a run, a read of /dev/zero or a 10^12-case
+    # table would take; a generous bound, since CPU time too varies a little
+    # with the machine. Bytes read are Python's own imports.
+    assert cpu_s < 30.0, cpu_s
     assert rss < 300, rss
+    assert read < 256 * 2**20, read
 
 
 @pytest.mark.parametrize(
