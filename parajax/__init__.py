@@ -24,6 +24,8 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._classify import Motion as Motion
     from ._classify import SettledRun as SettledRun
     from ._classify import classify as classify
+    from ._classify import describe as describe
+    from ._classify import is_settled as is_settled
     from ._classify import simulate_until_settled as simulate_until_settled
     from ._config import ConfigError as ConfigError
     from ._config import load_config as load_config
@@ -97,6 +99,8 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "Motion": ("_classify", "Motion"),
     "SettledRun": ("_classify", "SettledRun"),
     "classify": ("_classify", "classify"),
+    "describe": ("_classify", "describe"),
+    "is_settled": ("_classify", "is_settled"),
     "simulate_until_settled": ("_classify", "simulate_until_settled"),
     "ConfigError": ("_config", "ConfigError"),
     "load_config": ("_config", "load_config"),

@@ -30,6 +30,7 @@ MOTION_COLORS = {
     Motion.tumbling: "#7b4fb8",
     Motion.failed: "#444444",
     Motion.unsettled: "#b8b8b8",
+    Motion.decaying: "#9fc5e8",
 }
 _NOT_RUN = "#f0f0f0"
 

@@ -17,14 +17,25 @@ each member reached):
 * ``tumbling``: the canopy left the aero model's valid alpha range, or the
   state diverged;
 * ``failed``: the solver gave up (step budget, step-size failure);
+* ``decaying``: still on its way to the glide: the amplitude envelope
+  (the peak of max(beta, |alpha - alpha0|) over each of `n_envelope`
+  sub-windows) falls in every sub-window, at a rate that does not slow down
+  (an algebraic t^-p or an exponential decay, not the approach to a limit
+  cycle); `decay_exponent` and `decay_rate` measure it;
 * ``unsettled``: the run ended before the motion met any of the tests above
-  (a glide still decaying, a coning or an oscillation still building up).
-  Its measures are reported as for any other class; `simulate_until_settled`
-  extends such runs.
+  (an envelope still growing, a coning or an oscillation still building up,
+  a decay that is levelling off). Its measures are reported as for any
+  other class; `simulate_until_settled` extends such runs.
+
+A class states what the trajectory shows at the horizon it reached, on any
+time scale: a limit cycle (``pitching_oscillation``, ``coning``) needs a
+converged envelope, and a ``glide`` an envelope that is not growing
+(docs/large-disturbance.md, "How the final motion is classified").
 
 All reductions are masked `jnp` operations, so `classify` is jittable and
 works on any batch shape. The codes are stable: stored sweeps keep their
-meaning (``unsettled`` was appended after ``failed``).
+meaning (``unsettled`` was appended after ``failed``, ``decaying`` after
+``unsettled``).
 """
 
 from __future__ import annotations
@@ -41,7 +52,15 @@ from jaxtyping import Array, Float, Int
 from ._simulate import Trajectory
 from ._solve import Result
 
-__all__ = ["Motion", "MotionSummary", "classify", "simulate_until_settled", "SettledRun"]
+__all__ = [
+    "Motion",
+    "MotionSummary",
+    "classify",
+    "describe",
+    "is_settled",
+    "simulate_until_settled",
+    "SettledRun",
+]
 
 
 class Motion(enum.IntEnum):
@@ -53,6 +72,14 @@ class Motion(enum.IntEnum):
     tumbling = 3
     failed = 4
     unsettled = 5
+    decaying = 6
+
+
+def is_settled(motion):
+    """Whether a `motion` code is a final state of the motion: not
+    `Motion.unsettled` and not `Motion.decaying` (still on its way); works on
+    numpy and JAX arrays."""
+    return (motion != Motion.unsettled) & (motion != Motion.decaying)
 
 
 class MotionSummary(eqx.Module):
@@ -77,6 +104,14 @@ class MotionSummary(eqx.Module):
             sustained oscillation; below 1 while decaying, above while
             growing).
         coning_rate_range: late max - min of gamma-dot.
+        envelope: the amplitude at the horizon: the peak of
+            max(beta, |alpha - alpha0|) over the last sub-window of the late
+            window.
+        decay_exponent: -d ln(envelope)/d ln(t), least squares over the
+            sub-windows (0.5 for an amplitude falling as t^-1/2; negative
+            while growing).
+        decay_rate: -d ln(envelope)/dt over the sub-windows, per t*
+            (the exponential rate; negative while growing).
     """
 
     motion: Int[Array, "..."]
@@ -91,6 +126,9 @@ class MotionSummary(eqx.Module):
     result: Int[Array, "..."]
     pitch_amplitude_ratio: Float[Array, "..."]
     coning_rate_range: Float[Array, "..."]
+    envelope: Float[Array, "..."]
+    decay_exponent: Float[Array, "..."]
+    decay_rate: Float[Array, "..."]
 
 
 def _axis_azimuth_rate(traj: Trajectory):
@@ -112,6 +150,57 @@ def _axis_azimuth_rate(traj: Trajectory):
     return jnp.where(safe, (ex * dey - ey * dex) / jnp.where(safe, h2, 1.0), 0.0)
 
 
+def _peak(ts, x, valid, w):
+    """Peak of x over the samples `w` (..., n), refined by the parabola
+    through the largest sample and its two neighbours (where both are valid
+    samples and the three bend down): sampled maxima of an oscillation fall
+    short of its crest by up to 1 - cos(pi/N) at N samples a period, enough
+    to fake a trend between sub-windows; the vertex removes most of it."""
+    n = x.shape[-1]
+    xm = jnp.where(w, x, -jnp.inf)
+    i = jnp.argmax(xm, axis=-1)[..., None]
+    im, ip = jnp.maximum(i - 1, 0), jnp.minimum(i + 1, n - 1)
+
+    def at(a, j):
+        return jnp.take_along_axis(jnp.broadcast_to(a, x.shape), j, axis=-1)[..., 0]
+
+    x0, xl, xr = at(x, i), at(x, im), at(x, ip)
+    t0, tl, tr = at(ts, i), at(ts, im), at(ts, ip)
+    ok = (i[..., 0] > 0) & (i[..., 0] < n - 1) & at(valid, im) & at(valid, ip)
+    h1 = jnp.where(ok, t0 - tl, 1.0)
+    h2 = jnp.where(ok, tr - t0, 1.0)
+    d1 = (x0 - jnp.where(ok, xl, x0)) / h1
+    d2 = (jnp.where(ok, xr, x0) - x0) / h2
+    c = (d2 - d1) / (h1 + h2)  # half the second derivative of the parabola
+    b = d1 + c * h1  # its slope at the largest sample
+    bend = ok & (c < 0)
+    vertex = x0 - b**2 / (4.0 * jnp.where(bend, c, -1.0))
+    return jnp.where(bend, jnp.maximum(vertex, x0), x0)
+
+
+def _envelope(ts, dev, valid, window, t_lo, t_end, n_env):
+    """Envelope of `dev` over `n_env` equal sub-windows of the late window:
+    (peaks (..., n_env), centre times (..., n_env), every sub-window holds a
+    sample)."""
+    span = (t_end - t_lo) / n_env
+    peaks, centres, full = [], [], []
+    for j in range(n_env):
+        a = t_lo + j * span
+        w = window & (ts >= a) & ((ts < a + span) if j < n_env - 1 else True)
+        peaks.append(_peak(ts, dev, valid, w))
+        centres.append((a + 0.5 * span)[..., 0])
+        full.append(jnp.any(w, axis=-1))
+    full = jnp.all(jnp.stack(full, -1), axis=-1)
+    return jnp.stack(peaks, -1), jnp.stack(centres, -1), full
+
+
+def _slope(x, y):
+    """Least-squares slope of y against x along the last axis."""
+    xc = x - jnp.mean(x, axis=-1, keepdims=True)
+    yc = y - jnp.mean(y, axis=-1, keepdims=True)
+    return jnp.sum(xc * yc, axis=-1) / jnp.maximum(jnp.sum(xc * xc, axis=-1), 1e-300)
+
+
 # Jitted: run eagerly, the ~60 small array operations below would each be
 # compiled on first use for every new batch shape (several seconds of CPU,
 # e.g. on every CLI call); one compiled function is cheaper and, unlike the
@@ -125,6 +214,8 @@ def classify(
     steady_tol: float = math.radians(0.5),
     pitch_floor: float = math.radians(2.0),
     sustain_tol: float = 0.1,
+    trend_tol: float = 0.1,
+    n_envelope: int = 4,
 ) -> MotionSummary:
     """Classify the final motion of every member of `traj`.
 
@@ -142,10 +233,21 @@ def classify(
             (default 2 deg).
         sustain_tol: a pitching oscillation has the same amplitude in both
             halves of the late window to within this fraction (default 10 %).
+        trend_tol: the largest |decay_exponent| of a converged envelope
+            (default 0.1: the envelope changes by under 3 % over a late
+            window of a quarter of the run). A limit cycle needs
+            |decay_exponent| <= trend_tol, a glide decay_exponent >=
+            -trend_tol (not growing), a decaying motion decay_exponent >
+            trend_tol. On a power law t^-p the exponent is p at every
+            horizon, so the tests mean the same on any time scale.
+        n_envelope: sub-windows of the envelope (>= 3; each should span at
+            least half the slowest period of the motion).
 
     Returns:
         a `MotionSummary`; a member that meets no test is `Motion.unsettled`.
     """
+    if int(n_envelope) < 3:
+        raise ValueError(f"n_envelope must be >= 3, got {n_envelope}")
     ts = traj.ts
     t0 = ts[0]
     t_end = traj.t_end[..., None]
@@ -184,24 +286,63 @@ def classify(
     # keeps the ratio finite for an exactly steady theta
     ratio = amp2 / jnp.maximum(amp1, 1e-300)
 
-    is_glide = (b_max < glide_tol) & (jnp.maximum(a_max - a0, a0 - a_min) < glide_tol)
+    # the envelope: the peak distance from the glide point per sub-window
+    dev = jnp.maximum(beta, jnp.abs(alpha - a0[..., None]))
+    peaks, centres, full = _envelope(
+        ts, dev, traj.valid, window, t_lo, t_end, int(n_envelope)
+    )
+    # a floor keeps the logarithm finite for a member exactly at the glide
+    log_env = jnp.log(jnp.maximum(peaks, 1e-12))
+    exponent = -_slope(jnp.log(jnp.maximum(centres, 1e-300)), log_env)
+    rate = -_slope(centres, log_env)
+    steps = jnp.diff(log_env, axis=-1)
+    # at rest (under 0.006 deg): a trend there is the solver's noise
+    resting = peaks[..., -1] < 1e-4
+    growing = full & ~resting & (exponent < -trend_tol)
+    converged = full & (jnp.abs(exponent) <= trend_tol)
+    # falling in every sub-window, and not levelling off: the second half's
+    # log-log slope at least half the first half's (equal for t^-p, larger
+    # for e^-rt, smaller on the approach to a limit cycle of finite size)
+    half = int(n_envelope) // 2
+    lt = jnp.log(jnp.maximum(centres, 1e-300))
+    p_early = -_slope(lt[..., : half + 1], log_env[..., : half + 1])
+    p_late = -_slope(lt[..., half:], log_env[..., half:])
+    is_decay = (
+        full
+        & ~resting
+        & (exponent > trend_tol)
+        & jnp.all(steps < 0.0, axis=-1)
+        & (p_late >= 0.5 * p_early)
+    )
+
+    is_glide = (
+        (b_max < glide_tol)
+        & (jnp.maximum(a_max - a0, a0 - a_min) < glide_tol)
+        & ~growing
+    )
     is_cone = (
         (b_min > glide_tol)
         & (b_max - b_min < steady_tol)
         & (a_max - a_min < steady_tol)
         & (jnp.abs(gdot) > 1e-4)
         & (gdot_range <= sustain_tol * jnp.abs(gdot))
+        & converged
     )
     is_pitch = (
         (pitch_amp > pitch_floor)
         & (jnp.abs(ratio - 1.0) <= sustain_tol)
         & (lat_amp < glide_tol)
         & (b_max <= pitch_amp + glide_tol)
+        # a real angle-of-attack swing: a sway of the whole system at
+        # constant alpha is not the paper's pitching oscillation
+        & (0.5 * (a_max - a_min) > pitch_floor)
+        & converged
     )
     # the tests are mutually exclusive (beta < glide_tol in a glide, beta
     # steady in coning, beta swinging with theta in a pitching oscillation);
     # the order only fixes which name a borderline member gets
     motion = jnp.full(traj.result.shape, Motion.unsettled)
+    motion = jnp.where(is_decay, Motion.decaying, motion)
     motion = jnp.where(is_pitch, Motion.pitching_oscillation, motion)
     motion = jnp.where(is_cone, Motion.coning, motion)
     motion = jnp.where(is_glide, Motion.glide, motion)
@@ -231,7 +372,67 @@ def classify(
         result=res,
         pitch_amplitude_ratio=clean(ratio),
         coning_rate_range=clean(gdot_range),
+        envelope=clean(peaks[..., -1]),
+        decay_exponent=jnp.where(full, exponent, jnp.nan),
+        decay_rate=jnp.where(full, rate, jnp.nan),
     )
+
+
+def describe(summary: MotionSummary, horizon=None):
+    """What each member's class says, in words, with what to try next where
+    it is not settled (a str, or a list of them for a batch).
+
+    Arguments:
+        summary: a `MotionSummary` (from `classify`, or a `SettledRun`'s).
+        horizon: the t* the class holds at (a number or one per member);
+            quoted when given.
+    """
+    fields = {k: np.atleast_1d(np.asarray(v)) for k, v in vars(summary).items()}
+    n = fields["motion"].size
+    hz = None if horizon is None else np.broadcast_to(np.asarray(horizon, float), (n,))
+    deg = 180.0 / math.pi
+    out = []
+    for j in range(n):
+        f = {k: v.reshape(-1)[j] for k, v in fields.items()}
+        m = Motion(int(f["motion"]))
+        at = "" if hz is None else f" at t* = {hz[j]:g}"
+        env = float(f["envelope"]) * deg
+        p = float(f["decay_exponent"])
+        if m == Motion.glide:
+            side = "+alpha0" if int(f["glide_sign"]) >= 0 else "-alpha0"
+            text = f"glide at {side}{at}"
+        elif m == Motion.decaying:
+            text = (
+                f"decaying towards the glide{at}: amplitude {env:.3g} deg, falling as"
+                f" t^-{p:.2f} (rate {float(f['decay_rate']):.3g} per t*); a longer"
+                " horizon (max_t1) shows whether it reaches the glide"
+            )
+        elif m == Motion.pitching_oscillation:
+            text = (
+                f"pitching oscillation{at}: theta amplitude"
+                f" {float(f['pitch_amplitude']) * deg:.3g} deg, converged"
+            )
+        elif m == Motion.coning:
+            text = (
+                f"coning{at}: beta {float(f['coning_angle']) * deg:.4g} deg, gamma-dot"
+                f" {abs(float(f['coning_rate'])):.4g}"
+            )
+        elif m == Motion.tumbling:
+            text = "tumbling: the canopy left the aero model's alpha range or the state diverged"
+        elif m == Motion.failed:
+            text = "failed: the solver gave up (raise max_steps or loosen rtol)"
+        elif math.isfinite(p) and p < 0:
+            text = (
+                f"unsettled{at}: the amplitude ({env:.3g} deg) is still growing, as"
+                f" t^{-p:.2f}; extend the horizon (max_t1) to see what it grows into"
+            )
+        else:
+            text = (
+                f"unsettled{at}: no class fits yet (amplitude {env:.3g} deg, trend"
+                f" t^{-p:.2f}); extend the horizon (max_t1)"
+            )
+        out.append(text)
+    return out[0] if np.ndim(summary.motion) == 0 else out
 
 
 class SettledRun(eqx.Module):
@@ -240,8 +441,8 @@ class SettledRun(eqx.Module):
     Fields:
         summary: the `MotionSummary` read over each member's last late window.
         t_settled: the horizon t* at which each member was first classified
-            as something other than `Motion.unsettled`; NaN where it was
-            still unsettled at `max_t1`.
+            as settled (`is_settled`); NaN where it was still unsettled or
+            decaying at `max_t1`.
         t1: the horizon of each member's last run (t_settled, or max_t1).
         t_end: the time each member reached in its last run (t1, or less
             where the solve stopped early: tumbling, failed).
@@ -280,11 +481,12 @@ def simulate_until_settled(
     devices: int | None = None,
     **classify_kwargs,
 ) -> SettledRun:
-    """Integrate to `t1`, classify, and extend the members still `unsettled`.
+    """Integrate to `t1`, classify, and extend the members not yet settled.
 
     Every member is integrated to `t1` (on `simulate_ensemble`, saving only
     the late window [(1 - late_fraction) t1, t1]) and classified. The members
-    whose motion meets no test are continued from their final state to
+    that are not settled (`is_settled`: `Motion.unsettled`, or
+    `Motion.decaying` towards the glide) are continued from their final state to
     `growth` times the horizon (at most `max_t1`) and classified again over
     the new late window, until every member has settled or reached `max_t1`.
     Only the unsettled members are integrated again, in one batch per
@@ -356,7 +558,7 @@ def simulate_until_settled(
     t_end = np.array(traj.t_end)
     horizons = np.full(n, horizon)
     while horizon < max_t1:
-        todo = np.flatnonzero(fields["motion"] == Motion.unsettled)
+        todo = np.flatnonzero(~is_settled(fields["motion"]))
         if todo.size == 0:
             break
         new = min(growth * horizon, max_t1)
@@ -376,7 +578,7 @@ def simulate_until_settled(
         t_end[todo] = np.asarray(traj.t_end)
         horizons[todo] = new
         horizon = new
-    settled = fields["motion"] != Motion.unsettled
+    settled = is_settled(fields["motion"])
     t_settled = np.where(settled, horizons, np.nan)
     out = SettledRun(
         summary=MotionSummary(**{k: jnp.asarray(v) for k, v in fields.items()}),

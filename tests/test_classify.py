@@ -163,8 +163,9 @@ def test_pitching_oscillation_is_an_attractor(runs):
 
 def _synthetic(theta, phi=None, result=None):
     """A Trajectory over t* = 450-600 with the given theta(t) (and phi(t))
-    histories (radians, shape (m, n)), glide body velocities, and
-    q = d theta/dt; classify reads only these."""
+    histories (radians, shape (m, n)), the glide's earth-axis velocity (so
+    alpha = alpha0 - theta, as after `disturb`), and q = d theta/dt;
+    classify reads only these."""
     ts = np.linspace(450.0, 600.0, 301)
     theta = np.atleast_2d(theta)
     phi = np.zeros_like(theta) if phi is None else np.atleast_2d(phi)
@@ -172,7 +173,7 @@ def _synthetic(theta, phi=None, result=None):
     system = pj.presets.white_wolf().replace(C_Na=np.full(m, 0.552))
     a0 = float(system.alpha0[0]) if np.ndim(system.alpha0) else float(system.alpha0)
     state = np.zeros((m, ts.size, 12))
-    state[..., 0], state[..., 2] = math.sin(a0), math.cos(a0)
+    state[..., 0], state[..., 2] = np.sin(a0 - theta), np.cos(a0 - theta)
     state[..., 4] = np.gradient(theta, ts, axis=-1)
     state[..., 5:9] = np.asarray(pj.euler_to_quat(0.0 * theta, theta, phi))
     res = np.zeros(m, np.int32) if result is None else np.asarray(result, np.int32)
@@ -208,7 +209,7 @@ def test_each_class_by_its_own_test():
     M = pj.Motion
     expected = [
         M.pitching_oscillation,
-        M.unsettled,
+        M.decaying,
         M.unsettled,
         M.glide,
         M.pitching_oscillation,
@@ -219,7 +220,13 @@ def test_each_class_by_its_own_test():
     ratio = np.asarray(s.pitch_amplitude_ratio)
     assert abs(ratio[0] - 1) < 0.02 and ratio[1] < 0.6 and ratio[2] > 1.2
     # the measures of an unsettled member are reported as for any class
-    assert float(s.pitch_amplitude[1]) > 0 and np.isfinite(float(s.coning_angle[1]))
+    assert float(s.pitch_amplitude[2]) > 0 and np.isfinite(float(s.coning_angle[2]))
+    # the envelope's trend: e^(-0.01 t) falls at 0.01 per t*, e^(+0.004 t)
+    # grows; a sustained one has none
+    rate, expo = np.asarray(s.decay_rate), np.asarray(s.decay_exponent)
+    np.testing.assert_allclose(rate[1], 0.01, rtol=0.05)
+    np.testing.assert_allclose(rate[2], -0.004, rtol=0.1)
+    assert abs(expo[0]) < 0.01 and abs(rate[0]) < 1e-5
 
 
 def test_unsettled_code_is_appended():
@@ -231,13 +238,14 @@ def test_unsettled_code_is_appended():
         ("tumbling", 3),
         ("failed", 4),
         ("unsettled", 5),
+        ("decaying", 6),
     ]
 
 
 def test_random_disturbances_example_has_no_small_pitching_oscillation(tmp_path):
     """parajax/examples/random_disturbances.toml (2000 cases, t* = 600): no case whose
     late pitch amplitude is under 2 deg is a pitching oscillation (three
-    decaying glides used to be); those cases are unsettled, and settle into
+    decaying glides used to be); those cases are decaying, and settle into
     a glide."""
     from pathlib import Path
 
@@ -250,7 +258,8 @@ def test_random_disturbances_example_has_no_small_pitching_oscillation(tmp_path)
     amp = np.asarray(ds["pitch_amplitude_deg"])
     assert motion.size == 2000
     assert not np.any((motion == pj.Motion.pitching_oscillation) & (amp < 2.0))
-    odd = np.flatnonzero(motion == pj.Motion.unsettled)
+    assert not np.any(motion == pj.Motion.unsettled)
+    odd = np.flatnonzero(motion == pj.Motion.decaying)
     assert 0 < odd.size < 20
     s = pj.presets.white_wolf().replace(C_Na=np.asarray(ds["C_Na"])[odd])
     y0 = pj.disturb(

@@ -33,10 +33,10 @@ def _classify_at(system, y0, t1, n_late=121):
     return pj.classify(traj, late_fraction=1.0)
 
 
-def test_decaying_glide_is_unsettled_not_a_pitching_oscillation():
+def test_decaying_glide_is_decaying_not_a_pitching_oscillation():
     s, y0 = _example()
     m600 = _classify_at(s, y0, 600.0)
-    assert int(m600.motion[0]) == pj.Motion.unsettled
+    assert int(m600.motion[0]) == pj.Motion.decaying
     assert float(m600.coning_angle_range[0]) > math.radians(2.0)  # beta still above 2 deg
     assert abs(float(m600.alpha_max[0]) - float(s.alpha0)) < math.radians(0.2)
     assert int(_classify_at(s, y0, 1200.0).motion[0]) == pj.Motion.glide
@@ -44,9 +44,9 @@ def test_decaying_glide_is_unsettled_not_a_pitching_oscillation():
     run = simulate_until_settled(s, y0, 600.0, max_t1=4800.0)
     assert int(run.summary.motion) == pj.Motion.glide
     assert float(run.t_settled) == 1200.0 and float(run.t_end) == 1200.0
-    # capped before it settles: reported as unsettled, with its measures
+    # capped before it settles: reported as decaying, with its measures
     capped = simulate_until_settled(s, y0, 600.0, max_t1=600.0)
-    assert int(capped.summary.motion) == pj.Motion.unsettled
+    assert int(capped.summary.motion) == pj.Motion.decaying
     assert np.isnan(float(capped.t_settled))
     assert float(capped.summary.pitch_amplitude) > 0
 

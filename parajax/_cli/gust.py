@@ -25,7 +25,9 @@ def register(sub) -> None:
         help="comma-separated RMS gust speeds sigma/V0, each in [0, 1]",
     )
     p.add_argument("--flights", type=int, default=1000, help="seeded flights per intensity")
-    p.add_argument("--scale", type=float, default=30.0, help="longitudinal scale length, in L")
+    p.add_argument(
+        "--scale", type=float, default=30.0, help="scale length of the isotropic turbulence, in L"
+    )
     p.add_argument("--t-turb", type=float, default=200.0, help="time in turbulence, t*")
     p.add_argument("--dt", type=float, default=0.1, help="SDE step, t*")
     p.add_argument("--seed", type=int, default=0, help="first noise seed")

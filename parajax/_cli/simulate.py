@@ -50,6 +50,9 @@ def run(args) -> int:
     s = pj.classify(traj)
     out = {
         "motion": pj.Motion(int(s.motion)).name,
+        "description": pj.describe(s, float(traj.t_end)),
+        "decay_exponent": float(s.decay_exponent),
+        "envelope_deg": math.degrees(float(s.envelope)),
         "glide_sign": int(s.glide_sign),
         "pitch_amplitude_deg": math.degrees(float(s.pitch_amplitude)),
         "lateral_amplitude_deg": math.degrees(float(s.lateral_amplitude)),

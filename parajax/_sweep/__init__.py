@@ -72,7 +72,7 @@ The store is a Zarr directory holding an xarray Dataset with one row per
 case (dimension ``case``): the inputs, ``motion`` (`Motion` code),
 ``glide_sign``, ``result`` (`Result` code), late amplitudes, beta, gamma-dot,
 alpha range, t_end, the solver step count and ``t_settled`` (the horizon
-at which the motion was classified; NaN where it is still ``unsettled``:
+at which the motion settled; NaN where it is still ``unsettled`` or ``decaying``:
 ``[run] max_t1`` extends those cases, see `simulate_until_settled`); ``chunk_done`` and
 ``chunk_digest`` (dimension ``chunk``) say which chunks are finished and
 what their rows hash to. Each Zarr chunk of the store is exactly one sweep

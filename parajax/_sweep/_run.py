@@ -45,7 +45,7 @@ def _solve_classify(system, y0, run, gust=None):
     settles from, `_wind.wind_start`, and no gust)."""
     import jax.numpy as jnp
 
-    from .._classify import Motion, classify, simulate_until_settled
+    from .._classify import classify, is_settled, simulate_until_settled
     from .._ensemble import simulate_ensemble
     from .._simulate import simulate
 
@@ -93,7 +93,7 @@ def _solve_classify(system, y0, run, gust=None):
     q_rms = jnp.sqrt(jnp.sum(jnp.where(window, traj.q**2, 0.0), -1) / cnt)
     q_rms = jnp.where(jnp.any(window, -1), q_rms, jnp.nan)
     # without settling, a case is settled at t1 or not at all
-    t_settled = jnp.where(s.motion != Motion.unsettled, run["t1"], jnp.nan)
+    t_settled = jnp.where(is_settled(s.motion), run["t1"], jnp.nan)
     out = _outputs(s, q_rms, traj.t_end, traj.num_steps, t_settled)
     hist = traj.state if run["history"] else None
     return out, hist

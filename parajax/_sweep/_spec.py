@@ -100,7 +100,7 @@ OUTPUTS = {
     "q_rms": ("float64", "late root-mean-square pitch rate q"),
     "t_end": ("float64", "time reached"),
     "num_steps": ("int32", "solver steps"),
-    "t_settled": ("float64", "horizon t* at which the motion was classified; NaN = unsettled"),
+    "t_settled": ("float64", "horizon t* at which the motion settled; NaN = unsettled or decaying"),
 }
 
 #: optional run keys (absent = off; not part of the canonical spec when absent)

@@ -28,7 +28,7 @@ WIND_KEYS = {
     "gust_heading_deg": ((-360.0, 360.0), False, "direction of the gust air, from x1 to y1"),
     "gust_elevation_deg": ((-90.0, 90.0), False, "gust air's angle above the horizontal"),
     "turbulence_intensity": ((0.0, 1.0), False, "RMS gust speed sigma, in V0"),
-    "turbulence_scale": ((0.0, 1e6), True, "longitudinal scale length, in L"),
+    "turbulence_scale": ((0.0, 1e6), True, "scale length of the isotropic turbulence, in L"),
     "turbulence_seed": ((0.0, 2.0**32 - 1), False, "noise seed (an integer)"),
     "turbulence_time": ((0.0, 1e5), True, "time in turbulence before settling, t*"),
     "turbulence_dt": ((0.0, 1.0), True, "SDE step, t*"),

@@ -54,7 +54,7 @@ class TurbulenceStudy:
 
     Fields:
         intensity: the RMS gust speeds sigma, in V0, shape (m,).
-        counts: flights ending in each `Motion`, shape (m, 6) (columns in
+        counts: flights ending in each `Motion`, shape (m, len(Motion)) (columns in
             `Motion` order).
         n: flights per intensity, shape (m,).
         seconds: wall time of each intensity's flights, shape (m,).
@@ -109,8 +109,8 @@ def turbulence_study(
         system: one System (no batch axes).
         intensities: RMS gust speeds sigma, in V0 (each in [0, 1]).
         n_flights: flights per intensity (1 to 10^6).
-        scale: longitudinal scale length of the turbulence, in L (the
-            transverse ones are half, `DrydenTurbulence.isotropic`).
+        scale: scale length of the turbulence, in L, the same in all three
+            components (`DrydenTurbulence.isotropic`).
         t_turb: time in turbulence, t*.
         dt: the SDE step (noise drawn per step, `noise="steps"`).
         t_settle, max_t1: first and largest horizon of the settling run in

@@ -46,10 +46,15 @@ def _f(x: ArrayLike | Sequence[ArrayLike]) -> Array:
 def dryden_psd(omega, sigma, scale, airspeed, form: str):
     """One-sided Dryden power spectral density in angular frequency omega
     (rad per unit time), normalised so that its integral over [0, inf) is
-    sigma^2 (MIL-F-8785C, section 3.7.2; MIL-HDBK-1797):
+    sigma^2, in the forms of MIL-F-8785C (section 3.7.2):
 
         longitudinal: sigma^2 2 L/(pi V) / (1 + (L omega/V)^2)
         transverse:   sigma^2 L/(pi V) (1 + 3 (L omega/V)^2) / (1 + (L omega/V)^2)^2
+
+    Their correlation functions over the separation r = V tau are
+    exp(-r/L) and (1 - r/(2 L)) exp(-r/L). MIL-HDBK-1797 writes the
+    transverse form with 2 L in place of L; with the forms here, isotropic
+    turbulence has equal scales (`DrydenTurbulence.isotropic`).
     """
     x = scale * omega / airspeed
     if form == "longitudinal":
@@ -65,8 +70,9 @@ class DrydenTurbulence(AbstractBatched):
 
     The descent path is vertical, so the vertical component z1 has the
     longitudinal (first-order) Dryden spectrum and the horizontal x1, y1
-    components the transverse (second-order) one, each with its own
-    intensity and scale length. In the dimensionless units of the model:
+    components the transverse (second-order) one (`dryden_psd`), each with
+    its own intensity and scale length. In the dimensionless units of the
+    model:
 
     Fields:
         intensity: RMS gust speeds (sigma_x1, sigma_y1, sigma_z1), in V0 (>= 0).
@@ -75,9 +81,10 @@ class DrydenTurbulence(AbstractBatched):
             1 is the glide speed).
         seed: the noise seed (an integer); the same seed gives the same air.
 
-    `DrydenTurbulence.isotropic(sigma, scale, seed)` gives the
-    high-altitude form of the standards: equal intensities, and the
-    transverse scale half the longitudinal one.
+    `DrydenTurbulence.isotropic(sigma, scale, seed)` gives isotropic
+    turbulence (equal intensities and equal scales, as MIL-F-8785C above
+    2000 ft); `DrydenTurbulence.low_altitude(...)` the standard's model
+    below 1000 ft.
     """
 
     intensity: Float[Array, "... 3"]
@@ -104,17 +111,33 @@ class DrydenTurbulence(AbstractBatched):
 
     @classmethod
     def isotropic(cls, sigma, scale, seed=0, airspeed=1.0) -> DrydenTurbulence:
-        """Equal intensities; longitudinal (vertical) scale `scale`, transverse
-        scales `scale`/2 (the Dryden form of MIL-F-8785C above 2000 ft)."""
+        """Isotropic Dryden turbulence: the same intensity `sigma` and the same
+        scale length `scale` in all three components, as in MIL-F-8785C
+        (section 3.7.2) above 2000 ft, where L_u = L_v = L_w = 1750 ft.
+
+        With the standard's spectral forms (`dryden_psd`), written with the
+        one scale L (x = L omega / V),
+
+            longitudinal (z1):   sigma^2 2 L/(pi V) / (1 + x^2)
+            transverse (x1, y1): sigma^2 L/(pi V) (1 + 3 x^2) / (1 + x^2)^2,
+
+        the correlation functions over a separation r = V tau along the path
+        are f(r) = exp(-r/L) (longitudinal) and
+        g(r) = (1 - r/(2 L)) exp(-r/L) (transverse). They satisfy the
+        isotropy relation g = f + (r/2) df/dr, which holds only with equal
+        scales in these forms. (MIL-HDBK-1797 writes the transverse form
+        with 2 L_v, and its isotropic relation is then L_u = 2 L_v; that
+        factor 2 does not belong to the forms used here.)
+
+        Arguments:
+            sigma: RMS gust speed of each component, in V0 (>= 0).
+            scale: scale length of each component, in L (> 0).
+            seed, airspeed: as for `DrydenTurbulence`.
+        """
         sigma = _f(sigma)
         scale = _f(scale)
         ones = jnp.ones(jnp.broadcast_shapes(sigma.shape, scale.shape) + (3,))
-        return cls(
-            sigma[..., None] * ones,
-            scale[..., None] * ones * jnp.array([0.5, 0.5, 1.0]),
-            seed,
-            airspeed,
-        )
+        return cls(sigma[..., None] * ones, scale[..., None] * ones, seed, airspeed)
 
     @classmethod
     def low_altitude(cls, altitude, wind20, V0, L, seed=0) -> DrydenTurbulence:
@@ -126,14 +149,20 @@ class DrydenTurbulence(AbstractBatched):
         intensity sigma_w = 0.1 W20 and the horizontal ones
         sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4, where W20 is
         the wind speed at 20 ft (about 7.7, 15 and 23 m/s for light, moderate
-        and severe turbulence). Those scales belong to the standard's own
-        spectral forms (longitudinal for u, transverse for v and w, for a
-        horizontal flight path). Here the path is vertical, so the vertical
-        component takes the longitudinal form and the horizontal ones the
-        transverse form. Each scale is carried over by the standard's
-        isotropic relation, longitudinal scale = 2 x transverse scale:
-        2 L_w for z1, and L_u / 2, L_v for x1, y1 (docs/wind.md). This
-        mapping is an assumption of parajax, not part of the standard.
+        and severe turbulence). The standard states its forms for a
+        horizontal flight path: u along the path takes the longitudinal
+        form with L_u, v and w across it the transverse form with L_v and
+        L_w. The longitudinal and transverse forms with the same scale are
+        an isotropic pair (`isotropic`). Here the path is vertical, so the
+        roles change: the horizontal components x1, y1 are across the
+        path and take the transverse form with the horizontal scale
+        L_u = L_v (and intensity sigma_u = sigma_v), and the vertical z1 is
+        along it and takes the longitudinal form with L_w (and sigma_w).
+        Each component keeps its own scale and intensity, so the two
+        horizontal components are alike, and at 1000 ft, where
+        L_u = L_v = L_w = 1000 ft and sigma_u = sigma_w, the model is
+        `isotropic` there (docs/wind.md). This mapping onto the vertical
+        path is parajax's convention, not part of the standard.
 
         Arguments:
             altitude: height above ground, m (3.048 to 304.8, i.e. 10 to 1000 ft).
@@ -154,7 +183,7 @@ class DrydenTurbulence(AbstractBatched):
         s_w = 0.1 * _f(wind20)
         s_uv = s_w / c**0.4
         sigma = jnp.stack(jnp.broadcast_arrays(s_uv, s_uv, s_w), -1) / V0
-        scale = jnp.stack(jnp.broadcast_arrays(L_uv / 2.0, L_uv, 2.0 * L_w), -1) / L
+        scale = jnp.stack(jnp.broadcast_arrays(L_uv, L_uv, L_w), -1) / L
         return cls(sigma, scale, seed)
 
     def core_ndims(self):

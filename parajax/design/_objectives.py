@@ -249,7 +249,8 @@ class TurbulenceResponse(AbstractObjective):
     deg^2; smaller is better ("stable in this turbulence").
 
     The flights start from the glide and cross isotropic Dryden turbulence
-    of RMS speed `sigma` (m/s) and longitudinal scale `scale` (m), for
+    of RMS speed `sigma` (m/s) and scale length `scale` (m, the same in
+    all three components, `DrydenTurbulence.isotropic`), for
     `duration` in units of L/V0 (`parajax.simulate_turbulence`, step `dt`).
     The same seeds at every design point: common random numbers, so the
     value is a smooth function of the design, and its gradient is the
