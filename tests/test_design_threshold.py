@@ -208,7 +208,10 @@ def test_grid_search_evaluates_threshold_terms_by_batched_search():
     gr = d.grid_search(p, obj, n=2)
     X, LAM = np.meshgrid(gr.x, gr.porosity, indexing="ij")
     ref = find_threshold(
-        jax.vmap(p.system)(jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel())), "-pitch", "pitch"
+        jax.vmap(p.system)(jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel())),
+        "-pitch",
+        "pitch",
+        t1=d.PitchThreshold().t1,  # the objective's horizon, not the system's default
     )
     thr = np.where(np.isfinite(ref.threshold_deg), ref.threshold_deg, 60.0)  # saturated
     margin = np.array(

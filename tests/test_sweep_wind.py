@@ -33,7 +33,7 @@ def test_turbulence_sweep_matches_the_study(tmp_path):
         t_settle=300.0,
         max_t1=1200.0,
     )
-    counts = np.stack([np.bincount(m, minlength=6) for m in motion])
+    counts = np.stack([np.bincount(m, minlength=len(pj.Motion)) for m in motion])
     np.testing.assert_array_equal(counts, study.counts)
     np.testing.assert_array_equal(np.asarray(ds["turbulence_seed"]).reshape(2, n)[1], np.arange(n))
 

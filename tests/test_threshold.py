@@ -228,7 +228,7 @@ def test_threshold_not_found_says_so_and_has_no_bracket(basic, capsys):
     assert np.all(np.isnan(r.bracket_deg))
     d = r.to_dict()
     assert d["bracket_deg"] is None and d["threshold_deg"] is None
-    assert d["message"] == "no pitch transition found up to 15 deg"
+    assert d["message"] == "no pitch transition found up to 15 deg at t* = 600"
     found = find_threshold(basic.replace(C_Na=np.array([0.552, 0.552])), "-pitch", "pitch")
     assert list(found.found) == [True, True] and found.to_dict()["bracket_deg"][0] is not None
 
@@ -236,10 +236,10 @@ def test_threshold_not_found_says_so_and_has_no_bracket(basic, capsys):
     assert main(args + ["--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert "bracket_deg" not in out and out["found"] is False
-    assert out["message"] == "no pitch transition found up to 15 deg"
+    assert out["message"] == "no pitch transition found up to 15 deg at t* = 600"
     assert main(args) == 0
     text = capsys.readouterr().out
-    assert "bracket" not in text and "no pitch transition found up to 15 deg" in text
+    assert "bracket" not in text and "no pitch transition found up to 15 deg at t* = 600" in text
     assert main(["threshold", "--mode", "pitch", "--t1", "600", "--max-t1", "300"]) == 2
     assert "--max-t1" in capsys.readouterr().err
 

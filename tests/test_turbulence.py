@@ -38,7 +38,7 @@ def test_generated_turbulence_has_the_dryden_spectrum():
     T = 2048.0
     ts = np.arange(0.0, T, DT)
     turb = pj.DrydenTurbulence.isotropic(SIGMA, SCALE, seed=jnp.array([11, 12]))
-    np.testing.assert_array_equal(turb.scale, [[SCALE] * 3] * 2)
+    np.testing.assert_array_equal(turb.scale, [SCALE] * 3)
     W = np.asarray(pj.sample_turbulence(turb, T, ts=ts, dt=DT))  # (2, n, 3)
     f, P = welch(W, fs=1.0 / DT, nperseg=2048, axis=1)
     P = P.mean(axis=0)  # the two independent seeds
@@ -46,7 +46,7 @@ def test_generated_turbulence_has_the_dryden_spectrum():
     edges = np.geomspace(0.02, 2.0, 9)
     for j, form in enumerate(["transverse", "transverse", "longitudinal"]):
         # per unit frequency f: Phi_f(f) = 2 pi Phi_omega(2 pi f)
-        L_j = float(turb.scale[0, j])
+        L_j = float(turb.scale[j])
         exact = 2 * math.pi * np.asarray(pj.dryden_psd(2 * math.pi * f, SIGMA, L_j, 1.0, form))
         for a, b in zip(edges[:-1], edges[1:]):
             sel = (f >= a) & (f < b)
@@ -169,13 +169,13 @@ def test_isotropic_filters_satisfy_the_isotropy_relation():
 def test_sampled_isotropic_air_has_isotropic_correlations():
     """On a long record of sampled `isotropic` air (16 seeds, each crossed at
     V = 1.25 over a distance of 8192: 32768 scale lengths in all; separation
-    r = V tau along the path, Taylor's hypothesis), the measured transverse correlation of x1 and of y1 at
-    r = L/4, L/2, L is within 0.05 of f + (r/2) f' computed from the
-    measured longitudinal correlation f of z1 (f' by central differences of
-    the measured f), and the measured f and g are within 0.03 of the
-    analytic ones (the standard error of each is about
-    sqrt(L / record) = 0.006). With transverse scales L/2, g(L/2) would be
-    0.18 and g(L) zero, against f + (r/2) f' = 0.45 and 0.18."""
+    r = V tau along the path, Taylor's hypothesis), the measured transverse
+    correlation of x1 and of y1 at r = L/4, L/2, L is within 0.05 of
+    f + (r/2) f' computed from the measured longitudinal correlation f of z1
+    (f' by central differences of the measured f), and the measured f and g
+    are within 0.03 of the analytic ones (the standard error of each is
+    about sqrt(L / record) = 0.006). With transverse scales L/2, g(L/2)
+    would be 0.19 and g(L) zero, against f + (r/2) f' = 0.46 and 0.19."""
     sig, L, V, dt, h = 0.1, 4.0, 1.25, 0.1, 0.2
     T = 8192.0 / V
     seeds = jnp.arange(16, dtype=jnp.uint32)

@@ -25,7 +25,13 @@ def register(sub) -> None:
         "--minimal-seed", action="store_true", help="smallest-norm seed over --components"
     )
     p.add_argument("--components", default="pitch,lateral", help="components of the minimal seed")
-    p.add_argument("--t1", type=float, default=600.0, help="classification horizon t*")
+    p.add_argument(
+        "--t1",
+        type=float,
+        default=None,
+        help="classification horizon t* (default: from the system's slowest time scales, "
+        "600 for the paper's basic system; the output says which and why)",
+    )
     p.add_argument(
         "--max-t1",
         type=float,
@@ -60,13 +66,20 @@ def run(args) -> int:
 
     for name in ("t1", "max_deg", "xtol_deg"):
         v = getattr(args, name)
+        if v is None:
+            continue
         if not math.isfinite(v) or v <= 0:
             raise CLIError(f"--{name.replace('_', '-')} must be a positive number, got {v}")
-    if args.max_t1 is not None and not (math.isfinite(args.max_t1) and args.max_t1 >= args.t1):
-        raise CLIError(f"--max-t1 must be a number >= --t1 = {args.t1:g}, got {args.max_t1}")
     if args.steps < 0 or args.directions < 2:
         raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
+    t1_default = args.t1 is None
+    if t1_default:
+        from .._horizon import default_horizon
+
+        args.t1, _ = default_horizon(system)
+    if args.max_t1 is not None and not (math.isfinite(args.max_t1) and args.max_t1 >= args.t1):
+        raise CLIError(f"--max-t1 must be a number >= --t1 = {args.t1:g}, got {args.max_t1}")
     note("parajax threshold: bisecting (the first run compiles the solver, later runs reuse it)")
     if args.minimal_seed:
         comps = [c.strip() for c in args.components.split(",") if c.strip()]
@@ -99,7 +112,7 @@ def run(args) -> int:
             system,
             direction,
             args.mode,
-            t1=args.t1,
+            t1=None if t1_default else args.t1,
             max_deg=args.max_deg,
             xtol_deg=args.xtol_deg,
             max_t1=args.max_t1,

@@ -15,7 +15,7 @@ import numpy as np
 
 from .checks import check_mode, parse_direction, search_opts
 from .functional import ThresholdSolvers, default_solvers, flat_system, take_members
-from .search import scan, solve_in_bracket, warm_brackets
+from .search import scan, scan_verdict, solve_in_bracket, warm_brackets
 
 
 class ImplicitGradient(NamedTuple):
@@ -211,17 +211,23 @@ def threshold_value_and_grad(
         win = np.maximum(math.radians(window_deg), 0.02 * np.nan_to_num(s0))
         lo, hi, warm = warm_brackets(solvers, sys_flat, d, mode_code, s0, win, max_s, opts, counts)
     found = warm.copy()
+    a_settled = np.ones(n, bool)
+    notes = {"open_below": [np.zeros(0)] * n, "open_codes": [np.zeros(0, int)] * n}
     start = np.where(warm, np.clip(np.nan_to_num(s0), lo, hi), 0.5 * (lo + hi))
     cold = np.flatnonzero(~warm)
     if cold.size:
         sub = take_members(sys_flat, jnp.asarray(cold))
-        clo, chi, cfound = scan(
+        clo, chi, cfound, cnotes = scan(
             solvers, sub, cold.size, d[cold], mode_code, float(max_deg), int(n_scan), opts
         )
         counts["solves"][cold] += int(n_scan)
         lo[cold], hi[cold], found[cold] = clo, chi, cfound
         start[cold] = 0.5 * (clo + chi)
-    s, verified, method, horizons, _ = solve_in_bracket(
+        a_settled[cold] = cnotes["lo_settled"]
+        for k, j in enumerate(cold):
+            notes["open_below"][j] = cnotes["open_below"][k]
+            notes["open_codes"][j] = cnotes["open_codes"][k]
+    s, verified, method, horizons, _, why = solve_in_bracket(
         solvers,
         sys_flat,
         d,
@@ -235,7 +241,9 @@ def threshold_value_and_grad(
         max_iter,
         opts,
         counts,
+        a_settled=a_settled,
     )
+    verified, _ = scan_verdict(found, verified, why, notes, opts)
     # The level m is held fixed: it is a convention inside the transition
     # layer (see above).
     ig = implicit_gradient(solvers, sys_flat, s, d, horizons, found, mode_code, opts)

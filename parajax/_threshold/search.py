@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from .._classify import Motion, is_settled
 from .checks import COMPONENTS, check_mode, parse_direction, search_opts
 from .functional import ThresholdSolvers, default_solvers, flat_system, repeat_system
 
@@ -25,9 +26,16 @@ class ThresholdResult:
     max_deg: the largest magnitude scanned.
     solves: trajectory integrations used (per member).
     newton_steps, bisection_steps: accepted steps of each kind.
-    verified: the final motions at threshold -+ xtol_deg are non-target /
-        target at t1.
+    verified: the final motions at threshold -+ xtol_deg are a settled
+        non-target class / the target at t1 (settled up to max_t1), and
+        every scanned magnitude below the threshold reached a final class;
+        never True while a solve it relied on was unsettled or decaying.
     method: "newton" or "bisection-fallback" per member.
+    t1, max_t1: the classification horizon the threshold holds at (and the
+        settle horizon, or None).
+    horizon_reason: why t1 is what it is (given, or `default_horizon`).
+    reason: per member, why it is not verified or why Newton was abandoned
+        (empty where verified by Newton).
     direction: the unit direction as {component: value}; a list of them, one
         per row, for a (k, 4) array of directions.
     """
@@ -44,6 +52,10 @@ class ThresholdResult:
     verified: np.ndarray
     method: np.ndarray
     horizon: np.ndarray
+    t1: float = math.nan
+    max_t1: float | None = None
+    horizon_reason: str = ""
+    reason: np.ndarray | str = ""
 
     @property
     def message(self):
@@ -51,14 +63,24 @@ class ThresholdResult:
         found = np.asarray(self.found)
         thr = np.asarray(self.threshold_deg)
 
-        def line(f, t):
-            if f:
-                return f"{self.mode} threshold {t:.4g} deg"
-            return f"no {self.mode} transition found up to {self.max_deg:g} deg"
+        ver = np.asarray(self.verified).reshape(-1)
+        why = np.broadcast_to(np.asarray(self.reason, dtype=object), found.shape).reshape(-1)
+        at = f" at t* = {self.t1:g}" + (
+            f" (settled up to {self.max_t1:g})" if self.max_t1 is not None else ""
+        )
 
-        if found.ndim == 0:
-            return line(bool(found), float(thr))
-        return [line(bool(f), float(t)) for f, t in zip(found.reshape(-1), thr.reshape(-1))]
+        def line(f, t, v, w):
+            if f:
+                tail = "" if v else f"; not verified: {w}"
+                return f"{self.mode} threshold {t:.4g} deg{at}{tail}"
+            tail = f"; {w}" if w else ""
+            return f"no {self.mode} transition found up to {self.max_deg:g} deg{at}{tail}"
+
+        lines = [
+            line(bool(f), float(t), bool(v), str(w))
+            for f, t, v, w in zip(found.reshape(-1), thr.reshape(-1), ver, why)
+        ]
+        return lines[0] if found.ndim == 0 else lines
 
     def to_dict(self):
         """JSON-ready dict; a member with no transition has threshold_deg and
@@ -109,10 +131,20 @@ def scan(solvers, system_flat, n, d, mode_code, max_deg, n_scan, opts):
     ).reshape(n, n_scan)
     hit = motion == mode_code
     found = hit.any(axis=1)
-    first = np.where(found, hit.argmax(axis=1), 0)
-    hi = grid[first]
+    first = np.where(found, hit.argmax(axis=1), n_scan)
+    hi = grid[np.minimum(first, n_scan - 1)]
     lo = np.where(first > 0, grid[np.maximum(first - 1, 0)], 0.0)
-    return lo, hi, found
+    # every magnitude below the first target must have reached a final
+    # class: one still unsettled or decaying may yet end in the target
+    below = np.arange(n_scan)[None, :] < first[:, None]
+    open_ = below & ~is_settled(motion)
+    notes = {
+        "lo_settled": ~np.take_along_axis(open_, np.maximum(first - 1, 0)[:, None], 1)[:, 0]
+        | (first == 0),
+        "open_below": [np.degrees(grid[row]) for row in open_],
+        "open_codes": [motion[j][open_[j]] for j in range(n)],
+    }
+    return lo, hi, found, notes
 
 
 def refine(solvers, system_flat, d, mode_code, lo, hi, s0, T, xtol, max_iter, opts, active, counts):
@@ -172,16 +204,38 @@ def refine(solvers, system_flat, d, mode_code, lo, hi, s0, T, xtol, max_iter, op
 
 
 def solve_in_bracket(
-    solvers, sys_flat, d, mode_code, a, b, found, s, T, xtol, max_iter, opts, counts
+    solvers,
+    sys_flat,
+    d,
+    mode_code,
+    a,
+    b,
+    found,
+    s,
+    T,
+    xtol,
+    max_iter,
+    opts,
+    counts,
+    a_settled=None,
 ):
     """Steps 3-4 of `find_threshold` (refine, verify, fall back) for members
     with a class bracket [a, b] (radians; non-target at a, target at b),
-    starting Newton from s at horizon T. Returns (s, verified, method,
-    horizons, ends): ends (n, 2) are the bracket ends of the last refinement,
-    whose mean F_T is the level m."""
+    starting Newton from s at horizon T. `a_settled` says whether the motion
+    at a reached a final class (`is_settled`; default True).
+
+    Returns (s, verified, method, horizons, ends, why): ends (n, 2) are the
+    bracket ends of the last refinement, whose mean F_T is the level m; why
+    (n,) says, where Newton was abandoned or the result is not verified,
+    why (empty strings elsewhere). A member is verified only when the
+    motion just below its threshold reached a final non-target class and
+    the one just above is the target, both at t1 (settled up to max_t1)."""
     import jax.numpy as jnp
 
     n = len(found)
+    a_settled = np.ones(n, bool) if a_settled is None else np.asarray(a_settled, bool).copy()
+    newton_why = np.full(n, "", dtype=object)
+    last_probe = np.full((n, 2), -1)
     rtol, atol = opts["rtol"], opts["atol"]
     verified = np.zeros(n, bool)
     method = np.array(["newton"] * n, dtype=object)
@@ -212,17 +266,33 @@ def solve_in_bracket(
             )
         ).reshape(n, 2)
         counts["solves"] += 2 * todo
-        ok = (mot[:, 0] != mode_code) & (mot[:, 1] == mode_code)
+        below_ok = (mot[:, 0] != mode_code) & is_settled(mot[:, 0])
+        ok = below_ok & (mot[:, 1] == mode_code)
         # a failed probe still narrows the class bracket
-        a = np.where(todo & (mot[:, 0] != mode_code), probe.reshape(n, 2)[:, 0], a)
+        move_a = todo & (mot[:, 0] != mode_code)
+        a = np.where(move_a, probe.reshape(n, 2)[:, 0], a)
+        a_settled = np.where(move_a, is_settled(mot[:, 0]), a_settled)
         b = np.where(todo & (mot[:, 1] == mode_code), probe.reshape(n, 2)[:, 1], b)
         verified |= todo & ok
+        last_probe = np.where(todo[:, None], mot, last_probe)
+        newton_why = np.where(
+            todo & ~separated,
+            f"F_T does not separate the bracket ends at horizon {T:g} (|F(b) - F(a)| <= 1):"
+            " no smooth transition to follow",
+            newton_why,
+        )
         todo &= ~ok & separated
         if T >= t1:
             break
         T = min(2 * T, float(t1))
     # Fallback: bisection on the final class for members not verified.
     left = found & ~verified
+    for j in np.flatnonzero(left & (newton_why == "")):
+        m0, m1 = (Motion(int(c)).name if c >= 0 else "?" for c in last_probe[j])
+        newton_why[j] = (
+            f"the Newton root failed its check at t1 = {opts['t1']:g}"
+            f" (just below: {m0}, just above: {m1})"
+        )
     if left.any():
         method = np.where(left, "bisection-fallback", method)
         s = np.where(left, 0.5 * (a + b), s)
@@ -246,13 +316,25 @@ def solve_in_bracket(
             ).reshape(n, 2)
             counts["solves"] += 2 * act
             hit = mot == mode_code
+            fin = is_settled(mot)
             na = np.where(hit[:, 0], a, np.where(hit[:, 1], p3[:, 0], p3[:, 1]))
+            na_fin = np.where(hit[:, 0], a_settled, np.where(hit[:, 1], fin[:, 0], fin[:, 1]))
             nb = np.where(hit[:, 0], p3[:, 0], np.where(hit[:, 1], p3[:, 1], b))
             a = np.where(act, na, a)
+            a_settled = np.where(act, na_fin, a_settled)
             b = np.where(act, nb, b)
         s = np.where(left, 0.5 * (a + b), s)
-        verified |= left
-    return s, verified, method, horizons, ends
+        # the class bracket holds: target at b; at a a final non-target class
+        verified |= left & a_settled
+    why = newton_why.copy()
+    for j in np.flatnonzero(found & ~verified):
+        lead = f"{why[j]}; " if why[j] else ""
+        why[j] = lead + (
+            f"the motion just below the threshold ({np.degrees(a[j]):.4g} deg) has not"
+            f" settled by t* = {opts['max_t1'] or opts['t1']:g} (unsettled or decaying):"
+            " it may still end in the target; extend the horizon (max_t1)"
+        )
+    return s, verified, method, horizons, ends, why
 
 
 def warm_brackets(solvers, sys_flat, d, mode_code, s0, window, max_s, opts, counts, tries=3):
@@ -290,7 +372,8 @@ def warm_brackets(solvers, sys_flat, d, mode_code, s0, window, max_s, opts, coun
             )
         ).reshape(n, 2)
         counts["solves"] += 2 * pending
-        lo_ok = mot[:, 0] != mode_code
+        # the lower end must have reached a final non-target class
+        lo_ok = (mot[:, 0] != mode_code) & is_settled(mot[:, 0])
         hi_ok = mot[:, 1] == mode_code
         good = pending & lo_ok & hi_ok & (hi > lo)
         ok |= good
@@ -312,7 +395,7 @@ def find_threshold(
     direction="pitch",
     mode: str = "pitch",
     *,
-    t1: float = 600.0,
+    t1: float | None = None,
     max_deg: float = 60.0,
     n_scan: int = 20,
     horizon: float = 200.0,
@@ -363,7 +446,9 @@ def find_threshold(
             a (k, 4) numpy array of k directions for an unbatched system (the
             directions then form the batch).
         mode: "pitch" or "coning".
-        t1: horizon of the final-motion classification (t*).
+        t1: horizon of the final-motion classification (t*); default
+            `default_horizon(system)`: 600 for the paper's basic system, longer
+            for a system whose slowest mode needs it.
         max_deg: largest magnitude scanned (degrees-equivalent).
         n_scan: magnitudes in the brute-force bracket scan.
         horizon: first horizon T of the smooth functional F_T (doubled on a
@@ -384,8 +469,14 @@ def find_threshold(
         transition is found up to max_deg, `found` is False, threshold_deg is
         NaN and there is no bracket (NaN).
     """
+    from .._horizon import default_horizon
+
     solvers = default_solvers() if solvers is None else solvers
     mode_code = check_mode(mode)
+    if t1 is None:
+        t1, horizon_reason = default_horizon(system)
+    else:
+        horizon_reason = f"t* = {float(t1):g}: given"
     multi = isinstance(direction, np.ndarray) and direction.ndim == 2
     if multi:
         if system.batch_shape:
@@ -404,9 +495,11 @@ def find_threshold(
     xtol = math.radians(xtol_deg)
     counts = {"solves": np.zeros(n, int), "newton": np.zeros(n, int), "bisection": np.zeros(n, int)}
 
-    lo, hi, found = scan(solvers, sys_flat, n, d, mode_code, float(max_deg), int(n_scan), opts)
+    lo, hi, found, notes = scan(
+        solvers, sys_flat, n, d, mode_code, float(max_deg), int(n_scan), opts
+    )
     counts["solves"] += int(n_scan)
-    s, verified, method, horizons, _ = solve_in_bracket(
+    s, verified, method, horizons, _, why = solve_in_bracket(
         solvers,
         sys_flat,
         d,
@@ -420,7 +513,9 @@ def find_threshold(
         max_iter,
         opts,
         counts,
+        a_settled=notes["lo_settled"],
     )
+    verified, why = scan_verdict(found, verified, why, notes, opts)
     thr = np.where(found, np.degrees(s), np.nan)
     r = lambda x: np.asarray(x).reshape(shape) if shape else np.asarray(x).reshape(())  # noqa: E731
     return ThresholdResult(
@@ -442,4 +537,31 @@ def find_threshold(
         verified=r(verified & found),
         method=r(np.where(found, method, "not-found")),
         horizon=r(horizons),
+        t1=float(t1),
+        max_t1=opts["max_t1"],
+        horizon_reason=horizon_reason,
+        reason=r(why),
     )
+
+
+def scan_verdict(found, verified, why, notes, opts):
+    """Withdraw the verification of members whose scan left a magnitude
+    below the bracket unsettled or decaying (it may end in the target at a
+    longer horizon), and say so; say the same for members with no transition
+    found whose scan left such magnitudes. Returns (verified, why)."""
+    verified = verified.copy()
+    why = why.copy()
+    t = opts["max_t1"] or opts["t1"]
+    for j, (mags, codes) in enumerate(zip(notes["open_below"], notes["open_codes"])):
+        if len(mags) == 0:
+            continue
+        kinds = sorted({Motion(int(c)).name for c in codes})
+        text = (
+            f"{len(mags)} scanned magnitude(s) from {mags[0]:.4g} to {mags[-1]:.4g} deg had"
+            f" not settled by t* = {t:g} ({', '.join(kinds)}): the threshold may be lower"
+            " at a longer horizon; extend it (max_t1)"
+        )
+        if found[j]:
+            verified[j] = False
+        why[j] = text if not why[j] else f"{why[j]}; {text}"
+    return verified, why

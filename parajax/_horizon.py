@@ -1,0 +1,99 @@
+"""Horizons in the system's own time: the default t* of a classification,
+from the slowest time scales of the linearised motion (docs/large-disturbance.md,
+"Horizons")."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ["TimeScales", "time_scales", "default_horizon"]
+
+#: the floor of every default horizon: the paper's basic system (Eq. 31)
+#: settles well inside it, so its results are unchanged by the rule below
+BASE_HORIZON = 600.0
+#: the horizon spans this many of the slowest periods, so that each of the
+#: four envelope sub-windows of `classify` (a sixteenth of the run each)
+#: holds at least half a period
+PERIODS = 16.0
+#: and this many e-folding times of the least-damped (or the fastest
+#: growing) longitudinal mode: a disturbance of the order of a radian has
+#: decayed far below the glide tolerance, or grown out of the glide, before
+#: the late window starts
+E_FOLDS = 24.0
+#: the largest default horizon (a nearly neutral mode would ask for more:
+#: such a motion is reported as decaying or unsettled, never guessed)
+MAX_HORIZON = 100_000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeScales:
+    """The slowest time scales of a system's linearised motion, in t*
+    (the largest over the members of a batch).
+
+    pitch_period: 2 pi / |Im| of the least-damped oscillatory longitudinal
+        root of the quartic (Eq. 18); NaN if none oscillates.
+    lateral_period: Eq. 30.
+    damping_time: 1 / |Re| of the least-damped (or fastest-growing)
+        longitudinal root; inf for a neutral one.
+    growing: whether that root grows (the glide is unstable, Eq. 24).
+    """
+
+    pitch_period: float
+    lateral_period: float
+    damping_time: float
+    growing: bool
+
+
+def time_scales(system) -> TimeScales:
+    """`TimeScales` of `system` (batch axes allowed: the slowest member)."""
+    from ._linear import lateral_period, quartic_roots
+
+    roots = np.asarray(quartic_roots(system)).reshape(-1, 4)
+    re, im = roots.real, np.abs(roots.imag)
+    # the root with the smallest |Re| rules the decay (or the growth)
+    j = np.argmin(np.abs(re), axis=1)
+    lam = re[np.arange(re.shape[0]), j]
+    with np.errstate(divide="ignore"):
+        tau = np.where(lam != 0.0, 1.0 / np.abs(lam), np.inf)
+        osc = np.where(im > 1e-12, 2.0 * math.pi / np.where(im > 1e-12, im, 1.0), np.nan)
+    pitch = np.nanmax(osc) if np.isfinite(osc).any() else math.nan
+    lat = float(np.max(np.asarray(lateral_period(system))))
+    k = int(np.argmax(tau))
+    return TimeScales(
+        pitch_period=float(pitch),
+        lateral_period=lat,
+        damping_time=float(tau[k]),
+        growing=bool(lam[k] > 0),
+    )
+
+
+def default_horizon(system) -> tuple[float, str]:
+    """The default classification horizon t* of `system`, and why.
+
+    t1 = max(600, 16 x the slowest period, 24 x the slowest e-folding time
+    of the longitudinal motion), rounded up to a multiple of 100 and at most
+    100 000. The paper's basic system (Eq. 31) gets 600, its horizon; a heavy
+    canopy on long lines, whose least-damped mode decays 7 times more slowly,
+    gets several thousand.
+
+    Returns:
+        (t1, reason): the horizon and one line saying which time scale set it.
+    """
+    ts = time_scales(system)
+    periods = [p for p in (ts.pitch_period, ts.lateral_period) if math.isfinite(p)]
+    slowest = max(periods) if periods else 0.0
+    cands = {
+        "the floor of the paper's basic system": BASE_HORIZON,
+        f"{PERIODS:g} periods of {slowest:.4g}": PERIODS * slowest,
+        f"{E_FOLDS:g} e-folding times of {ts.damping_time:.4g}"
+        f" ({'growing' if ts.growing else 'least-damped'} longitudinal mode)": (
+            E_FOLDS * ts.damping_time
+        ),
+    }
+    why, t1 = max(cands.items(), key=lambda kv: kv[1])
+    t1 = min(math.ceil(t1 / 100.0) * 100.0, MAX_HORIZON)
+    capped = " (capped)" if t1 == MAX_HORIZON else ""
+    return t1, f"t* = {t1:g}: {why}{capped}"
