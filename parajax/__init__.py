@@ -26,6 +26,10 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._classify import classify as classify
     from ._classify import describe as describe
     from ._classify import is_settled as is_settled
+    from ._horizon import TimeScales as TimeScales
+    from ._horizon import default_horizon as default_horizon
+    from ._horizon import descent_horizon as descent_horizon
+    from ._horizon import time_scales as time_scales
     from ._classify import simulate_until_settled as simulate_until_settled
     from ._config import ConfigError as ConfigError
     from ._config import load_config as load_config
@@ -101,6 +105,10 @@ _LAZY: dict[str, tuple[str, str | None]] = {
     "classify": ("_classify", "classify"),
     "describe": ("_classify", "describe"),
     "is_settled": ("_classify", "is_settled"),
+    "TimeScales": ("_horizon", "TimeScales"),
+    "default_horizon": ("_horizon", "default_horizon"),
+    "descent_horizon": ("_horizon", "descent_horizon"),
+    "time_scales": ("_horizon", "time_scales"),
     "simulate_until_settled": ("_classify", "simulate_until_settled"),
     "ConfigError": ("_config", "ConfigError"),
     "load_config": ("_config", "load_config"),

@@ -18,7 +18,7 @@ each member reached):
   state diverged;
 * ``failed``: the solver gave up (step budget, step-size failure);
 * ``decaying``: still on its way to the glide: the amplitude envelope
-  (the peak of max(beta, |alpha - alpha0|) over each of `n_envelope`
+  (the peak of beta, the tilt of the axis from the vertical, over each of `n_envelope`
   sub-windows) falls in every sub-window, at a rate that does not slow down
   (an algebraic t^-p or an exponential decay, not the approach to a limit
   cycle); `decay_exponent` and `decay_rate` measure it;
@@ -104,9 +104,9 @@ class MotionSummary(eqx.Module):
             sustained oscillation; below 1 while decaying, above while
             growing).
         coning_rate_range: late max - min of gamma-dot.
-        envelope: the amplitude at the horizon: the peak of
-            max(beta, |alpha - alpha0|) over the last sub-window of the late
-            window.
+        envelope: the amplitude at the horizon: the peak of beta (Eq. 33,
+            the tilt of the symmetry axis from the vertical, 0 at the glide)
+            over the last sub-window of the late window.
         decay_exponent: -d ln(envelope)/d ln(t), least squares over the
             sub-windows (0.5 for an amplitude falling as t^-1/2; negative
             while growing).
@@ -286,11 +286,11 @@ def classify(
     # keeps the ratio finite for an exactly steady theta
     ratio = amp2 / jnp.maximum(amp1, 1e-300)
 
-    # the envelope: the peak distance from the glide point per sub-window
-    dev = jnp.maximum(beta, jnp.abs(alpha - a0[..., None]))
-    peaks, centres, full = _envelope(
-        ts, dev, traj.valid, window, t_lo, t_end, int(n_envelope)
-    )
+    # the envelope: the peak tilt of the symmetry axis from the vertical per
+    # sub-window (0 at the glide). Not |alpha - alpha0|: alpha is unsigned,
+    # so where the cross-flow passes through zero |alpha - alpha0| peaks in
+    # a cusp, which no parabola refines and sparse samples miss by phase.
+    peaks, centres, full = _envelope(ts, beta, traj.valid, window, t_lo, t_end, int(n_envelope))
     # a floor keeps the logarithm finite for a member exactly at the glide
     log_env = jnp.log(jnp.maximum(peaks, 1e-12))
     exponent = -_slope(jnp.log(jnp.maximum(centres, 1e-300)), log_env)

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-__all__ = ["TimeScales", "time_scales", "default_horizon"]
+__all__ = ["TimeScales", "time_scales", "default_horizon", "descent_horizon"]
 
 #: the floor of every default horizon: the paper's basic system (Eq. 31)
 #: settles well inside it, so its results are unchanged by the rule below
@@ -23,9 +23,9 @@ PERIODS = 16.0
 #: decayed far below the glide tolerance, or grown out of the glide, before
 #: the late window starts
 E_FOLDS = 24.0
-#: the largest default horizon (a nearly neutral mode would ask for more:
-#: such a motion is reported as decaying or unsettled, never guessed)
-MAX_HORIZON = 100_000.0
+#: the largest default horizon, 600 x 2^7 (a nearly neutral mode would ask
+#: for more: such a motion is reported as decaying or unsettled, never guessed)
+MAX_HORIZON = BASE_HORIZON * 2**7
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,10 +74,12 @@ def default_horizon(system) -> tuple[float, str]:
     """The default classification horizon t* of `system`, and why.
 
     t1 = max(600, 16 x the slowest period, 24 x the slowest e-folding time
-    of the longitudinal motion), rounded up to a multiple of 100 and at most
-    100 000. The paper's basic system (Eq. 31) gets 600, its horizon; a heavy
-    canopy on long lines, whose least-damped mode decays 7 times more slowly,
-    gets several thousand.
+    of the longitudinal motion), rounded up to 600 x a power of two (the
+    horizons of `simulate_until_settled`'s doublings, so that a settled run
+    and a default one share their windows) and at most 600 x 2^7 = 76 800.
+    The paper's basic system (Eq. 31) gets 600, its horizon; a heavy canopy
+    on long lines, whose least-damped mode decays 7 times more slowly, gets
+    several thousand.
 
     Returns:
         (t1, reason): the horizon and one line saying which time scale set it.
@@ -93,7 +95,38 @@ def default_horizon(system) -> tuple[float, str]:
             E_FOLDS * ts.damping_time
         ),
     }
-    why, t1 = max(cands.items(), key=lambda kv: kv[1])
-    t1 = min(math.ceil(t1 / 100.0) * 100.0, MAX_HORIZON)
-    capped = " (capped)" if t1 == MAX_HORIZON else ""
-    return t1, f"t* = {t1:g}: {why}{capped}"
+    why, raw = max(cands.items(), key=lambda kv: kv[1])
+    doublings = max(0, math.ceil(math.log2(raw / BASE_HORIZON) - 1e-12))
+    t1 = min(BASE_HORIZON * 2.0**doublings, MAX_HORIZON)
+    if raw == BASE_HORIZON:
+        return t1, f"t* = {t1:g}: {why}"
+    capped = ", capped" if t1 < raw else ""
+    return t1, f"t* = {t1:g}: {why} = {raw:.4g}, rounded up to 600 x 2^n{capped}"
+
+
+def descent_horizon(config, altitude0: float, *, to_altitude: float = 0.0) -> tuple[float, str]:
+    """The horizon of a real drop: the t* that an undisturbed descent from
+    `altitude0` to `to_altitude` lasts (`descend`, 1976 standard atmosphere;
+    t* in the units V0, L of the release altitude).
+
+    Arguments:
+        config: a TOML config in physical units, or `descend`'s mapping.
+        altitude0, to_altitude: release and target altitudes, m.
+
+    Returns:
+        (t1, reason): the horizon and one line with the descent's time in s.
+    """
+    from ._wind.descent import descend
+
+    d = descend(config, float(altitude0), to_altitude=float(to_altitude))
+    if not bool(d.landed):
+        raise ValueError(
+            f"descent_horizon: the descent from {altitude0:g} m did not reach"
+            f" {to_altitude:g} m (result {int(d.result)})"
+        )
+    t1 = float(np.asarray(d.t_star)[-1])
+    secs = float(d.time_to_ground)
+    return t1, (
+        f"t* = {t1:.4g}: the descent from {altitude0:g} m to {to_altitude:g} m"
+        f" ({secs:.4g} s at V0 = {float(d.V0):.3g} m/s, L = {float(d.L):.3g} m)"
+    )

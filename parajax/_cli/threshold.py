@@ -33,6 +33,14 @@ def register(sub) -> None:
         "600 for the paper's basic system; the output says which and why)",
     )
     p.add_argument(
+        "--descent-from",
+        type=float,
+        default=None,
+        metavar="ALTITUDE",
+        help="with --config: classify at the t* a descent from this altitude (m) to the "
+        "ground lasts, the horizon of a real drop (replaces --t1)",
+    )
+    p.add_argument(
         "--max-t1",
         type=float,
         default=None,
@@ -73,6 +81,15 @@ def run(args) -> int:
     if args.steps < 0 or args.directions < 2:
         raise CLIError("--steps must be >= 0 and --directions >= 2")
     system = system_from_args(args)
+    descent_reason = None
+    if args.descent_from is not None:
+        if not args.config:
+            raise CLIError("--descent-from needs --config (a system in physical units)")
+        if args.t1 is not None:
+            raise CLIError("give --t1 or --descent-from, not both")
+        from .._horizon import descent_horizon
+
+        args.t1, descent_reason = descent_horizon(args.config, args.descent_from)
     t1_default = args.t1 is None
     if t1_default:
         from .._horizon import default_horizon
@@ -118,6 +135,8 @@ def run(args) -> int:
             max_t1=args.max_t1,
         )
         out = res.to_dict()
+        if descent_reason is not None:
+            out["horizon_reason"] = descent_reason
         out["direction_name"] = direction if isinstance(direction, str) else None
         if out["bracket_deg"] is None:
             # nothing was bracketed: no bracket to print

@@ -28,6 +28,11 @@ class MinimalSeedResult:
     history: (direction angle, norm_deg) of each optimiser iterate.
     gradients: d norm_deg / d direction angles (degrees per radian) at each
         iterate where a step was taken.
+    verified: the threshold along the seed's direction verified
+        (`ThresholdResult.verified`: settled on both sides at t1), and the
+        motion just past the seed is the target.
+    reason: why it is not verified ("" where it is).
+    t1: the horizon the seed holds at.
     """
 
     norm_deg: float
@@ -39,10 +44,16 @@ class MinimalSeedResult:
     history: list
     start_norm_deg: float
     gradients: list = dataclasses.field(default_factory=list)
+    verified: bool = False
+    reason: str = ""
+    t1: float = math.nan
 
     def to_dict(self):
         out = {
             "norm_deg": self.norm_deg,
+            "verified": self.verified,
+            "reason": self.reason,
+            "t1": self.t1,
             "mode": self.mode,
             "components": self.components,
             "final_motion": self.final_motion,
@@ -114,7 +125,7 @@ def minimal_seed(
     n_directions: int = 16,
     steps: int = 12,
     learning_rate: float = 0.08,
-    t1: float = 600.0,
+    t1: float | None = None,
     max_deg: float = 60.0,
     horizon: float = 200.0,
     xtol_deg: float = 0.01,
@@ -148,7 +159,8 @@ def minimal_seed(
         n_directions: directions of the coarse start.
         steps, learning_rate: Adam iterations and step size (radians).
         t1, max_deg, horizon, xtol_deg, **kw: options of `find_threshold`,
-            used by every threshold and gradient solved here.
+            used by every threshold and gradient solved here (t1: default
+            `default_horizon(system)`).
 
     Returns:
         a `MinimalSeedResult`.
@@ -157,7 +169,10 @@ def minimal_seed(
     import optax
 
     from .._classify import Motion
+    from .._horizon import default_horizon
 
+    if t1 is None:
+        t1 = default_horizon(system)[0]
     mode_code = check_mode(mode)
     comps = list(components)
     idx = check_components(components)
@@ -174,17 +189,21 @@ def minimal_seed(
     if k > 2:
         rng = np.random.default_rng(0)
         thetas = rng.uniform(-math.pi, math.pi, size=(n_directions, k - 1))
-    best = (np.inf, None, None)  # (norm, theta, horizon of F_T where it verified)
+    # (norm, theta, horizon of F_T where it verified, verified, reason)
+    best = (np.inf, None, None, False, "")
     batch = np.stack([sphere_direction(th, idx)[0] for th in thetas])
     res = find_threshold(system, batch, mode, solvers=solvers, **opts)
     solves = int(np.sum(res.solves))
-    for th, thr, hor in zip(thetas, np.asarray(res.threshold_deg), np.asarray(res.horizon)):
+    reasons = np.broadcast_to(np.asarray(res.reason, dtype=object), thetas.shape[:1])
+    for th, thr, hor, ver, why in zip(
+        thetas, np.asarray(res.threshold_deg), np.asarray(res.horizon), res.verified, reasons
+    ):
         if np.isfinite(thr) and float(thr) < best[0]:
-            best = (float(thr), np.atleast_1d(th).astype(float), float(hor))
+            best = (float(thr), np.atleast_1d(th).astype(float), float(hor), bool(ver), str(why))
     if best[1] is None:
         raise ValueError(f"no {mode} transition found up to {max_deg} deg in any direction")
     start_norm = best[0]
-    s_deg, theta, hor = best
+    s_deg, theta, hor = best[:3]
     theta = theta.copy()
     opt = optax.adam(learning_rate)
     state = opt.init(jnp.asarray(theta))
@@ -212,8 +231,8 @@ def minimal_seed(
         s_deg, hor = float(r.threshold_deg), float(r.horizon)
         history.append((theta.tolist(), s_deg))
         if s_deg < best[0]:
-            best = (s_deg, theta.copy(), hor)
-    s_deg, theta, _ = best
+            best = (s_deg, theta.copy(), hor, bool(r.verified), str(r.reason))
+    s_deg, theta, _, verified, reason = best
     d = sphere_direction(theta, idx)[0]
     seed = {c: float(s_deg * d[COMPONENTS.index(c)]) for c in comps}
     mot = int(
@@ -232,6 +251,9 @@ def minimal_seed(
         )[0]
     )
     solves += 1
+    if verified and mot != mode_code:
+        verified = False
+        reason = f"the motion just past the seed is {Motion(mot).name}, not {mode}"
     return MinimalSeedResult(
         norm_deg=float(s_deg),
         seed=seed,
@@ -242,4 +264,7 @@ def minimal_seed(
         history=[(list(map(float, t)), float(v)) for t, v in history],
         start_norm_deg=float(start_norm),
         gradients=gradients,
+        verified=verified,
+        reason=reason,
+        t1=float(t1),
     )

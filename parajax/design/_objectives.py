@@ -8,6 +8,7 @@ See docs/design.md, "Objectives".
 
 import abc
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -240,6 +241,14 @@ class PitchThreshold(AbstractObjective):
 
         r = find_threshold(ev.system, self.direction, "pitch", **self.threshold_options())
         thr = np.asarray(r.threshold_deg, dtype=float)
+        unverified = np.asarray(r.found) & ~np.asarray(r.verified)
+        if unverified.any():
+            why = np.broadcast_to(np.asarray(r.reason, dtype=object), unverified.shape)
+            warnings.warn(
+                f"PitchThreshold: {int(unverified.sum())} threshold(s) not verified at"
+                f" t* = {r.t1:g}: {why[unverified].reshape(-1)[0]}",
+                stacklevel=2,
+            )
         return jnp.asarray(np.where(np.isfinite(thr), thr, float(self.max_deg)))
 
 
