@@ -516,3 +516,37 @@ def test_verification_reads_runs_of_finished_chunks(finished, tmp_path):
     code, _, err = cli("sweep", path, "--out", store, "--resume", "--no-progress")
     assert code == 0, err
     assert_same_store(load_store(store), ref)
+
+
+# -- spec numbers the code after the spec cannot hold ---------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[run]\nmax_steps = 1e30\n", "{path}:2: key 'run.max_steps': must be an integer in [1, "),
+        ("[run]\nmax_steps = 1e19\n", "key 'run.max_steps': must be an integer in [1, 2147483647]"),
+        ("[run]\nmax_steps = 2147483648\n", "key 'run.max_steps': must be an integer in [1, "),
+        ("[run]\nn_history = 1e19\n", "key 'run.n_history': must be an integer in [2, 11184810]"),
+        ("[run]\nn_late = 1e19\n", "key 'run.n_late': must be an integer in [2, 11184810]"),
+        ("seed = 9223372036854775808\n", "key 'seed': out of range"),
+    ],
+)
+def test_spec_numbers_out_of_range_create_no_store(tmp_path, text, match):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--no-progress")
+    assert_one_line_error(code, err, match.format(path=path))
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_spec_that_would_not_read_back_creates_no_store(tmp_path, monkeypatch):
+    """Any spec whose recorded form fails to load again is refused before the
+    store is made (the store could never be opened, resumed or verified)."""
+    import parajax._sweep._spec as sp
+
+    spec = load_spec(tiny())
+    monkeypatch.setattr(sp.SweepSpec, "to_json", lambda self: '{"seed": -1}')
+    with pytest.raises(ValueError, match="cannot be recorded in a store: key 'seed'"):
+        sweep(spec, tmp_path / "x.zarr", workers=1, progress=False)
+    assert os.listdir(tmp_path) == []

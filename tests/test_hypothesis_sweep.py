@@ -150,6 +150,26 @@ specs = st.fixed_dictionaries(
 ).map(lambda s: {"run": TINY_RUN, **s})
 
 
+@settings(SETTINGS, max_examples=300)
+@given(
+    spec=specs,
+    run=st.dictionaries(
+        st.sampled_from(["max_steps", "n_late", "n_history", "t1", "max_t1"]), values, max_size=2
+    ),
+)
+def test_accepted_spec_reads_back_from_its_record(spec, run):
+    """Whatever spec is accepted, its recorded form (the store's spec attribute)
+    loads again to the same spec: no store is made that could not be reopened."""
+    from parajax._sweep import SweepSpec
+
+    spec = {**spec, "run": {**TINY_RUN, **run}} if isinstance(spec.get("run"), dict) else spec
+    try:
+        s = SweepSpec(spec)
+    except ValueError:
+        return
+    assert SweepSpec(json.loads(s.to_json())).to_json() == s.to_json()
+
+
 @SETTINGS
 @given(spec=specs)
 def test_any_spec_exits_cleanly(spec):

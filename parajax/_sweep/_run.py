@@ -246,6 +246,7 @@ def sweep(
         )
     try:
         if created:
+            _check_recorded_spec(spec)
             _store.create_store(spec, store)
         _sweep_locked(
             spec,
@@ -263,6 +264,18 @@ def sweep(
         if conn is not None:
             _exec.dask_close(*conn)
     return _store.open_sweep(store, verify=False)
+
+
+def _check_recorded_spec(spec) -> None:
+    """Refuse a spec whose recorded form (the store's ``spec`` attribute) would
+    not load again: a store made from it could never be opened, resumed or
+    verified. Checked before the store is created."""
+    try:
+        again = SweepSpec(json.loads(spec.to_json()))
+    except ValueError as exc:
+        raise ValueError(f"the spec cannot be recorded in a store: {exc}") from None
+    if again.to_json() != spec.to_json():
+        raise ValueError("the spec cannot be recorded in a store: it does not read back the same")
 
 
 def _sweep_locked(

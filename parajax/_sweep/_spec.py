@@ -34,6 +34,7 @@ __all__ = [
     "MAX_CHUNK_SIZE",
     "MAX_CHUNK_FLOATS",
     "MAX_STORE_BYTES",
+    "MAX_STEPS",
     "MAX_T1_FACTOR",
     "OUTPUTS",
 ]
@@ -48,6 +49,16 @@ MAX_CHUNK_FLOATS = 2**27
 MAX_STORE_BYTES = 2**40
 #: run.max_t1 at most this many times run.t1 (each doubling of the horizon is one more solve)
 MAX_T1_FACTOR = 2**10
+#: run.max_steps at most this: the solvers count steps in int32 (and store num_steps so)
+MAX_STEPS = 2**31 - 1
+#: integer keys of [run] -> (least, most, why the most): what the code after the
+#: spec can hold. n_late and n_history are saved states of one case at least, so
+#: one case alone must fit the chunk limit.
+RUN_INT_LIMITS = {
+    "max_steps": (1, MAX_STEPS, "steps are counted in int32"),
+    "n_late": (2, MAX_CHUNK_FLOATS // 12, "one case's saved states within 1 GiB"),
+    "n_history": (2, MAX_CHUNK_FLOATS // 12, "one case's saved states within 1 GiB"),
+}
 
 #: keys the practical and physical constructors share (apparent mass and aero)
 _SHARED_KEYS = ("C_T0", "B_m", "B_i", "porosity", "alpha0_deg", "C_Na", "C_Ta")
@@ -126,7 +137,7 @@ def _num(where: str, x, *, integer: bool = False, positive: bool = False):
         if exc.reason == "overflow":
             raise _err(where, f"out of range, got {show_value(x)}") from None
         finite = None
-    if isinstance(x, int) and abs(x) > 2**63:
+    if isinstance(x, int) and not -(2**63) <= x < 2**63:  # an int64, as stores hold it
         raise _err(where, f"out of range, got {show_value(x)}")
     if integer and (not float(x).is_integer()):
         raise _err(where, f"must be an integer, got {show_value(x)}")
@@ -240,8 +251,15 @@ class SweepSpec:
                 if not isinstance(val, bool):
                     raise _err("run.history", f"must be true or false, got {show_value(val)}")
                 run[key] = val
-            elif key in ("n_late", "n_history", "max_steps"):
-                run[key] = _num(f"run.{key}", val, integer=True, positive=True)
+            elif key in RUN_INT_LIMITS:
+                lo, hi, why = RUN_INT_LIMITS[key]
+                n = _num(f"run.{key}", val, integer=True)
+                if not lo <= n <= hi:
+                    raise _err(
+                        f"run.{key}",
+                        f"must be an integer in [{lo}, {hi}] ({why}), got {show_value(val)}",
+                    )
+                run[key] = n
             else:
                 run[key] = _num(f"run.{key}", val, positive=True)
         if not 0 < run["late_fraction"] <= 1:
@@ -249,9 +267,6 @@ class SweepSpec:
         for key in ("rtol", "atol"):
             if not run[key] < 1:
                 raise _err(f"run.{key}", f"must be in (0, 1), got {run[key]:g}")
-        for key in ("n_late", "n_history"):
-            if run[key] < 2:
-                raise _err(f"run.{key}", f"must be >= 2, got {run[key]}")
         if "max_t1" in run:
             if not run["max_t1"] >= run["t1"]:
                 raise _err(
