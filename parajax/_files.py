@@ -21,9 +21,15 @@ __all__ = [
     "one_line",
     "read_input_text",
     "parse_toml",
+    "MAX_NESTING",
+    "nesting_depth",
 ]
 
 MAX_INPUT_BYTES = 4 * 1024 * 1024  # far above any real config; a table file has its own loader
+#: the deepest nesting of tables and arrays an input file may have. The
+#: deepest real input (a design spec) nests 3 levels; the limit keeps every
+#: later step (copies, comparisons, reprs) far from Python's recursion limit.
+MAX_NESTING = 64
 
 
 def one_line(text: str) -> str:
@@ -105,16 +111,38 @@ def read_input_text(path: str | os.PathLike, *, what: str, max_bytes: int = MAX_
         raise InputFileError(path, f"{what} is not UTF-8 text", line) from None
 
 
+def nesting_depth(value, limit: int = MAX_NESTING) -> int:
+    """The depth of nested dicts and lists in `value` (a scalar is 0), counted
+    without recursion; stops counting once past `limit` (returns limit + 1)."""
+    deepest = 0
+    stack = [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, dict):
+            children = v.values()
+        elif isinstance(v, (list, tuple)):
+            children = v
+        else:
+            continue
+        deepest = max(deepest, d)
+        if deepest > limit:
+            return deepest
+        stack.extend((c, d + 1) for c in children)
+    return deepest
+
+
 def parse_toml(text: str, *, path: str, what: str) -> dict:
     """`tomllib.loads`, with the parser's other failures reported as input errors.
 
     `tomllib.TOMLDecodeError` is re-raised unchanged, so a caller can read
     its line and column. A `RecursionError` (arrays or inline tables nested
-    too deeply for the parser) and the `ValueError` of an integer literal
-    longer than Python's integer-string limit become `InputFileError`.
+    too deeply for the parser), tables and arrays nested more than
+    `MAX_NESTING` levels (``[a.a.a...]`` headers), and the `ValueError` of an
+    integer literal longer than Python's integer-string limit become
+    `InputFileError`.
     """
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError:
         raise
     except RecursionError:
@@ -124,3 +152,11 @@ def parse_toml(text: str, *, path: str, what: str) -> dict:
         # Python's own advice (raise the interpreter's limit) is not the user's remedy
         first = first.split("; use sys.set_int_max_str_digits")[0]
         raise InputFileError(path, f"{what}: a value cannot be read: {first}") from None
+    # [a.a.a...] headers nest tables without limit and without recursion in
+    # the parser; whatever reads the data next may recurse, so refuse it here
+    if nesting_depth(data) > MAX_NESTING:
+        raise InputFileError(
+            path,
+            f"{what}: values nested too deeply (tables and arrays at most {MAX_NESTING} levels)",
+        )
+    return data

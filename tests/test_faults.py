@@ -550,3 +550,46 @@ def test_spec_that_would_not_read_back_creates_no_store(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="cannot be recorded in a store: key 'seed'"):
         sweep(spec, tmp_path / "x.zarr", workers=1, progress=False)
     assert os.listdir(tmp_path) == []
+
+
+# -- nesting beyond the stated limit: one line, for every file kind ---------------------
+
+
+def _deep_header(levels):
+    return "[" + ".".join(["a"] * levels) + "]\nx = 1\n"
+
+
+@pytest.mark.parametrize("kind", ["sweep", "config", "design", "descend"])
+def test_deep_table_header_is_one_line(tmp_path, kind):
+    from parajax._files import MAX_NESTING
+
+    path = tmp_path / "f.toml"
+    path.write_text(_deep_header(500))
+    argv = {
+        "sweep": ["sweep", path, "--out", tmp_path / "x.zarr"],
+        "config": ["stability", "--config", path],
+        "design": ["design", path],
+        "descend": ["descend", path, "--from", 100],
+    }[kind]
+    code, _, err = cli(*argv)
+    assert_one_line_error(code, err, f"nested too deeply (tables and arrays at most {MAX_NESTING}")
+    assert str(path) in err
+    assert not (tmp_path / "x.zarr").exists()
+
+
+def test_deep_spec_from_python_is_one_error(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(_deep_header(500))
+    with pytest.raises(ValueError, match="nested too deeply"):
+        sweep(path, tmp_path / "x.zarr", progress=False)
+    deep = {}
+    node = deep
+    for _ in range(5000):
+        node["a"] = node = {}
+    with pytest.raises(ValueError, match="a sweep spec: values nested too deeply"):
+        sweep({"grid": deep}, tmp_path / "x.zarr", progress=False)
+    assert os.listdir(tmp_path) == ["s.toml"]
+    # a shallow header of a real nesting is still read (and refused as an unknown key)
+    path.write_text(_deep_header(3))
+    with pytest.raises(ValueError, match="key 'a': unknown key"):
+        load_spec(path)

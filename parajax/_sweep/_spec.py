@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import MAX_NESTING, nesting_depth
 from .._toml import (
     NotANumber,
     TomlKeyError,
@@ -197,6 +198,12 @@ class SweepSpec:
     def __init__(self, spec: Mapping[str, Any]):
         if not isinstance(spec, Mapping):
             raise _err(None, f"a sweep spec must be a table/dict, got {type(spec).__name__}")
+        if nesting_depth(spec) > MAX_NESTING:  # before deepcopy, which recurses
+            raise _err(
+                None,
+                f"a sweep spec: values nested too deeply (tables and arrays at most "
+                f"{MAX_NESTING} levels)",
+            )
         spec = copy.deepcopy(dict(spec))
         for key in spec:
             if key not in _TOP_KEYS:
@@ -532,10 +539,7 @@ def load_spec(spec) -> SweepSpec:
         text, data = read_toml(path, what="sweep spec", error=SweepSpecError)
         with placed_in(path, text):
             return SweepSpec(data)
-    try:
-        return SweepSpec(spec)
-    except RecursionError:
-        raise _err(None, "a sweep spec: values nested too deeply") from None
+    return SweepSpec(spec)
 
 
 @functools.lru_cache(maxsize=8)
