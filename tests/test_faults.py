@@ -593,3 +593,46 @@ def test_deep_spec_from_python_is_one_error(tmp_path):
     path.write_text(_deep_header(3))
     with pytest.raises(ValueError, match="key 'a': unknown key"):
         load_spec(path)
+
+
+# -- draws that cannot be valid: refused before the run ---------------------------------
+
+
+@pytest.mark.parametrize(
+    "name, dist, match",
+    [
+        ("k", {"mean": 1.0, "std": 1.0}, "key 'random.k': k must be in (0, inf)"),
+        ("k", {"mean": 1.0, "std": 0.5, "high": 2.0}, "key 'random.k': k must be in (0, inf)"),
+        (
+            "turbulence_intensity",
+            {"mean": 0.1, "std": 0.05},
+            "key 'random.turbulence_intensity': turbulence_intensity must be in [0, 1]",
+        ),
+    ],
+)
+def test_untruncated_normal_of_a_bounded_parameter_is_refused(tmp_path, name, dist, match):
+    spec = {"samples": 4, "run": RUN, "random": {name: {"dist": "normal", **dist}}}
+    path = tmp_path / "s.toml"
+    path.write_text(sweep_spec_toml(spec))
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--no-progress")
+    assert_one_line_error(code, err, match)
+    assert "give low and high inside the allowed range" in err
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_normal_checked_over_every_value_it_can_draw():
+    from parajax._sweep._cases import _draw, draw_extremes
+
+    # truncated into range, or narrow enough that no draw leaves it: accepted
+    load_spec(
+        {"samples": 4, "random": {"k": {"dist": "normal", "mean": 1.0, "std": 1.0, "low": 0.1}}}
+    )
+    load_spec({"samples": 4, "random": {"k": {"dist": "normal", "mean": 1.0, "std": 0.1}}})
+    # the extremes bound every draw, even of the extreme uniforms
+    import jax
+
+    d = {"dist": "normal", "mean": 0.0, "std": 1.0}
+    lo, hi = draw_extremes(d)
+    keys = jax.random.split(jax.random.PRNGKey(0), 4096)
+    z = np.asarray(_draw(d, keys))
+    assert lo <= z.min() and z.max() <= hi and 8.0 < hi == -lo < 8.5

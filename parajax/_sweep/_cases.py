@@ -11,7 +11,7 @@ import numpy as np
 if TYPE_CHECKING:
     from ._spec import SweepSpec
 
-__all__ = ["build_case_inputs", "chunk_params"]
+__all__ = ["build_case_inputs", "chunk_params", "draw_extremes"]
 
 
 def build_case_inputs(spec: SweepSpec, params: Mapping[str, np.ndarray]):
@@ -111,6 +111,35 @@ def build_case_inputs(spec: SweepSpec, params: Mapping[str, np.ndarray]):
     return system, y0
 
 
+#: the shift of the uniform behind a normal draw (half its spacing, so u is in (0, 1))
+_U_SHIFT = 2.0**-53
+
+
+def draw_extremes(dist: Mapping[str, Any]) -> np.ndarray:
+    """The least and the largest value `_draw` can give for `dist`: its bounds,
+    or for a normal without one, the quantile of the extreme uniform (about
+    8.2 standard deviations from the mean), so a spec check of these two
+    values covers every draw."""
+    kind = dist["dist"]
+    if kind == "choice":
+        return np.asarray([min(dist["values"]), max(dist["values"])], dtype=float)
+    if kind != "normal":
+        return np.asarray([dist["low"], dist["high"]], dtype=float)
+    from scipy.stats import truncnorm
+
+    lo = (dist.get("low", -math.inf) - dist["mean"]) / dist["std"]
+    hi = (dist.get("high", math.inf) - dist["mean"]) / dist["std"]
+    # jax's float64 uniforms are multiples of 2**-52 in [0, 1)
+    u = np.asarray([0.0, 1.0 - 2.0**-52]) + _U_SHIFT
+    z = truncnorm.ppf(u, lo, hi)
+    out = dist["mean"] + dist["std"] * z
+    if "low" in dist:
+        out[0] = dist["low"]
+    if "high" in dist:
+        out[1] = dist["high"]
+    return out
+
+
 def _draw(dist: Mapping[str, Any], keys):
     import jax
     import jax.numpy as jnp
@@ -133,7 +162,7 @@ def _draw(dist: Mapping[str, Any], keys):
         # inverse CDF (and jax.random.truncated_normal) to the bound itself.
         # The uniform is moved off 0 by half its spacing, so u is in (0, 1).
         u = jax.vmap(lambda k: jax.random.uniform(k, dtype=jnp.float64))(keys)
-        u = np.asarray(u) + 2.0**-53
+        u = np.asarray(u) + _U_SHIFT
         z = truncnorm.ppf(u, lo, hi)
         return dist["mean"] + dist["std"] * z
     if kind == "choice":

@@ -22,7 +22,7 @@ from .._toml import (
     show_value,
     suggest,
 )
-from ._cases import build_case_inputs
+from ._cases import build_case_inputs, draw_extremes
 from ._wind import WIND_KEYS, build_case_wind, has_wind, parse_wind_table
 
 __all__ = [
@@ -60,6 +60,9 @@ RUN_INT_LIMITS = {
     "n_late": (2, MAX_CHUNK_FLOATS // 12, "one case's saved states within 1 GiB"),
     "n_history": (2, MAX_CHUNK_FLOATS // 12, "one case's saved states within 1 GiB"),
 }
+
+#: how far an untruncated normal draw can reach, in std (`draw_extremes`)
+_Z_REACH = float(draw_extremes({"dist": "normal", "mean": 0.0, "std": 1.0})[1])
 
 #: keys the practical and physical constructors share (apparent mass and aero)
 _SHARED_KEYS = ("C_T0", "B_m", "B_i", "porosity", "alpha0_deg", "C_Na", "C_Ta")
@@ -489,16 +492,21 @@ class SweepSpec:
         probe = {}
         for n, v in self.grid_values.items():
             probe[n] = np.asarray(v)
+        open_normal = {}
         for n, d in self.data["random"].items():
             if d["dist"] == "choice":
                 probe[n] = np.asarray(d["values"])
-            elif d["dist"] in ("uniform", "loguniform"):
-                probe[n] = np.asarray([d["low"], d["high"]])
-            elif "low" in d and "high" in d:
-                probe[n] = np.asarray([d["low"], d["high"]])
             else:
-                probe[n] = np.asarray([d["mean"]])
+                # every value a draw can take lies between these two (a normal
+                # without a bound reaches about 8.2 std beyond its mean)
+                probe[n] = draw_extremes(d)
+                if d["dist"] == "normal" and not ("low" in d and "high" in d):
+                    open_normal[n] = d
+        # the first value: the mean of a normal (its extremes are tried below)
         first = {n: v[:1] for n, v in probe.items()}
+        for n, d in self.data["random"].items():
+            if d["dist"] == "normal":
+                first[n] = np.clip(np.asarray([d["mean"]]), *draw_extremes(d))
         # The fixed values with the first of each swept one (an error there
         # names the parameter, which may be fixed or swept), then each swept
         # variable's extremes in turn (an error names that variable).
@@ -514,6 +522,13 @@ class SweepSpec:
                 build_case_wind(self.wind, params, n)
             except ValueError as exc:
                 message = str(exc).splitlines()[0]
+                name = key.split(".", 1)[1] if key else None
+                if name in open_normal:
+                    message += (
+                        f" (a normal draws from {probe[name][0]:g} to {probe[name][1]:g}, "
+                        f"within {_Z_REACH:.1f} std of its mean, unless low and high bound it); "
+                        "give low and high inside the allowed range (a truncated normal)"
+                    )
                 raise _err(key, message, line_key=None if key else "system") from None
 
 
