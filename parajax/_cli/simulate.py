@@ -14,7 +14,13 @@ def register(sub) -> None:
     p.add_argument("--lateral", type=float, default=0.0, help="lateral displacement phi, deg")
     p.add_argument("--p", type=float, default=0.0, help="initial roll rate p (dimensionless)")
     p.add_argument("--q", type=float, default=0.0, help="initial pitch rate q (dimensionless)")
-    p.add_argument("--t1", type=float, default=300.0, help="final time t*")
+    p.add_argument(
+        "--t1",
+        type=float,
+        default=None,
+        help="final time t* (default: half the system's classification horizon, "
+        "300 for the paper's basic system; the output says which and why)",
+    )
     p.add_argument("--rtol", type=float, default=1e-8, help="relative tolerance of the solver")
     p.add_argument("--atol", type=float, default=1e-10, help="absolute tolerance of the solver")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -27,7 +33,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import parajax as pj
 
-    if not math.isfinite(args.t1) or args.t1 <= 0:
+    if args.t1 is not None and (not math.isfinite(args.t1) or args.t1 <= 0):
         raise CLIError(f"--t1 must be a positive number of time units, got {args.t1}")
     for name in ("pitch", "lateral"):
         val = getattr(args, name)
@@ -42,6 +48,12 @@ def run(args) -> int:
         if not (math.isfinite(val) and 0 < val < 1):
             raise CLIError(f"--{name} must be in (0, 1), got {val}")
     system = system_from_args(args)
+    if args.t1 is None:
+        horizon, why = pj.default_horizon(system)
+        args.t1 = horizon / 2.0
+        t1_reason = f"t* = {args.t1:g}: half the default horizon ({why})"
+    else:
+        t1_reason = f"t* = {args.t1:g}: given"
     y0 = pj.disturb(
         system, math.radians(args.pitch), math.radians(args.lateral), p=args.p, q=args.q
     )
@@ -61,6 +73,8 @@ def run(args) -> int:
         "alpha_min_deg": math.degrees(float(s.alpha_min)),
         "alpha_max_deg": math.degrees(float(s.alpha_max)),
         "result": pj.Result(int(s.result)).name,
+        "t1": float(args.t1),
+        "t1_reason": t1_reason,
         "t_end": float(traj.t_end),
         "num_steps": int(traj.num_steps),
     }

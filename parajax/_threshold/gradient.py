@@ -132,7 +132,7 @@ def threshold_value_and_grad(
     t1: float = 600.0,
     max_deg: float = 60.0,
     n_scan: int = 20,
-    horizon: float = 200.0,
+    horizon: float | None = None,
     xtol_deg: float = 0.01,
     max_iter: int = 30,
     n_late: int = 61,
@@ -180,6 +180,8 @@ def threshold_value_and_grad(
     """
     solvers = default_solvers() if solvers is None else solvers
     mode_code = check_mode(mode)
+    if horizon is None:
+        horizon = float(t1) / 3.0  # as find_threshold
     d0 = parse_direction(direction)
     opts = search_opts(
         t1,

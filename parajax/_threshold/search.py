@@ -398,7 +398,7 @@ def find_threshold(
     t1: float | None = None,
     max_deg: float = 60.0,
     n_scan: int = 20,
-    horizon: float = 200.0,
+    horizon: float | None = None,
     xtol_deg: float = 0.01,
     max_iter: int = 30,
     n_late: int = 61,
@@ -452,7 +452,8 @@ def find_threshold(
         max_deg: largest magnitude scanned (degrees-equivalent).
         n_scan: magnitudes in the brute-force bracket scan.
         horizon: first horizon T of the smooth functional F_T (doubled on a
-            failed verification, at most t1).
+            failed verification, at most t1); default t1/3 (200 on the
+            paper's basic system, in proportion on a slower one).
         xtol_deg: tolerance on the threshold.
         n_late: save times in the late window of F_T and of the
             classification.
@@ -477,6 +478,8 @@ def find_threshold(
         t1, horizon_reason = default_horizon(system)
     else:
         horizon_reason = f"t* = {float(t1):g}: given"
+    if horizon is None:
+        horizon = float(t1) / 3.0
     multi = isinstance(direction, np.ndarray) and direction.ndim == 2
     if multi:
         if system.batch_shape:

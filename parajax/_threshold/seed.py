@@ -127,7 +127,7 @@ def minimal_seed(
     learning_rate: float = 0.08,
     t1: float | None = None,
     max_deg: float = 60.0,
-    horizon: float = 200.0,
+    horizon: float | None = None,
     xtol_deg: float = 0.01,
     **kw,
 ):
@@ -173,6 +173,8 @@ def minimal_seed(
 
     if t1 is None:
         t1 = default_horizon(system)[0]
+    if horizon is None:
+        horizon = float(t1) / 3.0  # as find_threshold
     mode_code = check_mode(mode)
     comps = list(components)
     idx = check_components(components)
