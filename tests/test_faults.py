@@ -636,3 +636,70 @@ def test_normal_checked_over_every_value_it_can_draw():
     keys = jax.random.split(jax.random.PRNGKey(0), 4096)
     z = np.asarray(_draw(d, keys))
     assert lo <= z.min() and z.max() <= hi and 8.0 < hi == -lo < 8.5
+
+
+# -- options that would quietly do something else, or never finish -------------------
+
+
+def test_empty_scheduler_is_refused(finished, tmp_path):
+    path = finished[0]
+    for addr in ("", "  "):
+        code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--scheduler", addr)
+        assert_one_line_error(code, err, "--scheduler: empty address")
+    with pytest.raises(ValueError, match="scheduler: empty address"):
+        sweep(tiny(), tmp_path / "x.zarr", scheduler="", progress=False)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--dt", "1e-12"], "--dt must be in [0.0001, 1] t*, got 1e-12"),
+        (["--dt", "0.001", "--t-turb", "60000"], "is 60000000 filter steps per flight; the limit"),
+        (["--t-turb", "1e5"], "--t-turb must be in (0, 65536], got 100000"),
+        (["--intensities", "0,,0.1"], "(item 2 of 3 is empty)"),
+        (["--intensities", "0.1,"], "(item 2 of 2 is empty)"),
+        (["--intensities", ""], "(item 1 of 1 is empty)"),
+    ],
+)
+def test_gust_options_that_would_not_finish_are_refused(argv, match):
+    code, _, err = cli("gust", "--flights", 1, *argv)
+    assert_one_line_error(code, err, match)
+
+
+@pytest.mark.parametrize(
+    "wind, match",
+    [
+        ({"turbulence_dt": 1e-12}, "key 'wind.turbulence_dt': must be in [0.0001, 1]"),
+        (
+            {"turbulence_dt": 0.001, "turbulence_time": 60000.0},
+            "key 'wind.turbulence_dt': wind.turbulence_time / wind.turbulence_dt = 60000 / 0.001",
+        ),
+        ({"turbulence_time": 1e5}, "key 'wind.turbulence_time': must be in (0, 65536]"),
+    ],
+)
+def test_sweep_turbulence_step_limits(tmp_path, wind, match):
+    path = tmp_path / "s.toml"
+    table = {"turbulence_intensity": 0.1, **wind}
+    path.write_text(
+        "[run]\nt1 = 5.0\n[wind]\n" + "".join(f"{k} = {v!r}\n" for k, v in table.items())
+    )
+    code, _, err = cli("sweep", path, "--out", tmp_path / "x.zarr", "--no-progress")
+    assert_one_line_error(code, err, match)
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_turbulence_limits_agree_and_bind_the_library():
+    from parajax._cli import gust
+    from parajax._sweep._wind import WIND_KEYS
+    from parajax._wind import turbulence as tu
+
+    assert gust.MIN_DT == tu.MIN_TURBULENCE_DT == WIND_KEYS["turbulence_dt"][0][0]
+    assert gust.MAX_STEPS == tu.MAX_TURBULENCE_STEPS
+    assert gust.T_AIR == tu.T_AIR == WIND_KEYS["turbulence_time"][0][1]
+    s = pj.presets.get("white-wolf")
+    turb = tu.DrydenTurbulence.isotropic(0.1, 30.0, seed=0)
+    with pytest.raises(ValueError, match=r"dt must be >= 0.0001 t\*"):
+        tu.simulate_turbulence(s, pj.glide_state(s), 10.0, turb, dt=1e-12)
+    with pytest.raises(ValueError, match="steps per flight"):
+        tu.sample_turbulence(turb, 60000.0, dt=1e-3)

@@ -58,7 +58,7 @@ def test_study_counts_and_resumes(tmp_path):
         (["--intensities", "a,b"], "--intensities must be comma-separated numbers"),
         (["--intensities", "0.1,0.1"], "may appear only once"),
         (["--flights", "0"], "--flights must be an integer in [1, 1000000], got 0"),
-        (["--dt", "5"], "--dt must be in (0, 1], got 5"),
+        (["--dt", "5"], "--dt must be in [0.0001, 1] t*, got 5"),
         (["--scale", "nan"], "--scale must be in (0, 1e+06], got nan"),
         (["--seed", "-1"], "--seed must be an integer in [0, 2^31)"),
     ],

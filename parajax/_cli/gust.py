@@ -10,6 +10,13 @@ from .common import CLIError, add_system_args, emit_json, note, system_from_args
 
 MAX_FLIGHTS = 1_000_000
 MAX_INTENSITIES = 1000
+#: the smallest --dt and the most filter steps of one flight (as
+#: parajax._wind.turbulence's MIN_TURBULENCE_DT and MAX_TURBULENCE_STEPS; a
+#: test checks they agree, so --help loads no JAX)
+MIN_DT = 1e-4
+MAX_STEPS = 2**22
+#: the longest --t-turb: the span the seeded air is defined on (T_AIR)
+T_AIR = 65536.0
 
 
 def register(sub) -> None:
@@ -44,8 +51,15 @@ def register(sub) -> None:
 
 
 def _intensities(text: str) -> list[float]:
+    items = text.split(",")
+    for n, x in enumerate(items, start=1):
+        if not x.strip():
+            raise CLIError(
+                f"--intensities must be comma-separated numbers, got {text!r} "
+                f"(item {n} of {len(items)} is empty)"
+            )
     try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
+        vals = [float(x) for x in items]
     except ValueError:
         raise CLIError(f"--intensities must be comma-separated numbers, got {text!r}") from None
     if not 1 <= len(vals) <= MAX_INTENSITIES:
@@ -62,11 +76,19 @@ def run(args) -> int:
     sigmas = _intensities(args.intensities)
     if not 1 <= args.flights <= MAX_FLIGHTS:
         raise CLIError(f"--flights must be an integer in [1, {MAX_FLIGHTS}], got {args.flights}")
-    for name, v, hi in (("--scale", args.scale, 1e6), ("--t-turb", args.t_turb, 1e5)):
+    for name, v, hi in (("--scale", args.scale, 1e6), ("--t-turb", args.t_turb, T_AIR)):
         if not (math.isfinite(v) and 0.0 < v <= hi):
             raise CLIError(f"{name} must be in (0, {hi:g}], got {v:g}")
-    if not (math.isfinite(args.dt) and 0.0 < args.dt <= min(1.0, args.t_turb)):
-        raise CLIError(f"--dt must be in (0, {min(1.0, args.t_turb):g}], got {args.dt:g}")
+    if not (math.isfinite(args.dt) and MIN_DT <= args.dt <= min(1.0, args.t_turb)):
+        raise CLIError(
+            f"--dt must be in [{MIN_DT:g}, {min(1.0, args.t_turb):g}] t*, got {args.dt:g}"
+        )
+    if args.t_turb / args.dt > MAX_STEPS:
+        raise CLIError(
+            f"--dt {args.dt:g} over --t-turb {args.t_turb:g} is "
+            f"{math.ceil(args.t_turb / args.dt)} filter steps per flight; the limit is "
+            f"{MAX_STEPS}: raise --dt to at least {args.t_turb / MAX_STEPS:.3g} or lower --t-turb"
+        )
     if not 0 <= args.seed < 2**31:
         raise CLIError(f"--seed must be an integer in [0, 2^31), got {args.seed}")
     csv_path = None

@@ -92,7 +92,7 @@ def _verify(args) -> int:
 
     if args.spec is not None or args.out is not None or args.resume or args.plot:
         raise CLIError("--verify STORE takes no SPEC.toml, --out, --resume or --plot")
-    if args.scheduler or args.dask_workers:
+    if args.scheduler is not None or args.dask_workers is not None:
         raise CLIError("--verify recomputes in local worker processes: use --workers, not Dask")
     summary = verify_sweep(args.verify, workers=args.workers or 1, progress=not args.no_progress)
     if args.json:
@@ -116,6 +116,11 @@ def run(args) -> int:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise CLIError(
+            f"--scheduler: empty address {args.scheduler!r}; give tcp://HOST:PORT, "
+            "or leave --scheduler out to run locally"
+        )
     try:
         if args.verify is not None:
             return _verify(args)

@@ -136,6 +136,11 @@ def _executor_args(scheduler, dask_workers, workers):
             raise ValueError(f"{name} must be an integer >= 1, got {val!r}")
     if scheduler is not None and not isinstance(scheduler, str):
         raise ValueError(f"scheduler must be an address string, got {scheduler!r}")
+    if scheduler is not None and not scheduler.strip():
+        # an empty address is not "no scheduler": it would quietly run locally
+        raise ValueError(
+            f"scheduler: empty address {scheduler!r}; give tcp://HOST:PORT, or none to run locally"
+        )
 
 
 def _run_chunks(

@@ -30,8 +30,10 @@ WIND_KEYS = {
     "turbulence_intensity": ((0.0, 1.0), False, "RMS gust speed sigma, in V0"),
     "turbulence_scale": ((0.0, 1e6), True, "scale length of the isotropic turbulence, in L"),
     "turbulence_seed": ((0.0, 2.0**32 - 1), False, "noise seed (an integer)"),
-    "turbulence_time": ((0.0, 1e5), True, "time in turbulence before settling, t*"),
-    "turbulence_dt": ((0.0, 1.0), True, "SDE step, t*"),
+    # at most parajax._wind.turbulence.T_AIR, the span the seeded air is defined on
+    "turbulence_time": ((0.0, 65536.0), True, "time in turbulence before settling, t*"),
+    # the least step is parajax._wind.turbulence.MIN_TURBULENCE_DT (a test checks)
+    "turbulence_dt": ((1e-4, 1.0), False, "SDE step, t*"),
 }
 #: defaults of the wind parameters that have one
 WIND_DEFAULTS = {
@@ -83,6 +85,19 @@ def parse_wind_table(table: Mapping, err, number) -> dict:
         if reason:
             raise err(where, reason)
         out[key] = v
+    if "turbulence_time" in out or "turbulence_dt" in out:
+        from .._wind.turbulence import MAX_TURBULENCE_STEPS
+
+        t, dt = (out.get(k, WIND_DEFAULTS[k]) for k in ("turbulence_time", "turbulence_dt"))
+        if t / dt > MAX_TURBULENCE_STEPS:
+            key = "wind.turbulence_dt" if "turbulence_dt" in out else "wind.turbulence_time"
+            raise err(
+                key,
+                f"wind.turbulence_time / wind.turbulence_dt = {t:g} / {dt:g} is "
+                f"{math.ceil(t / dt)} steps per case; the limit is {MAX_TURBULENCE_STEPS}: "
+                f"raise turbulence_dt to at least {t / MAX_TURBULENCE_STEPS:.3g} or lower "
+                "turbulence_time",
+            )
     return dict(sorted(out.items()))
 
 

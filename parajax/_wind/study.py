@@ -23,7 +23,13 @@ from .._classify import Motion, simulate_until_settled
 from .._state import glide_state
 from .._system import System
 from .._validate import check_range
-from .turbulence import DrydenTurbulence, simulate_turbulence
+from .turbulence import (
+    MIN_TURBULENCE_DT,
+    T_AIR,
+    DrydenTurbulence,
+    check_turbulence_step,
+    simulate_turbulence,
+)
 
 __all__ = ["TurbulenceStudy", "turbulence_study", "wilson_interval", "plot_turbulence_study"]
 
@@ -135,8 +141,9 @@ def turbulence_study(
         raise ValueError(f"n_flights must be an integer, got {n_flights!r}")
     check_range("n_flights", n_flights, 1, 1e6)
     check_range("scale", scale, 0.0, 1e6, lo_open=True)
-    check_range("t_turb", t_turb, 0.0, 1e5, lo_open=True)
-    check_range("dt", dt, 0.0, min(1.0, t_turb), lo_open=True)
+    check_range("t_turb", t_turb, 0.0, T_AIR, lo_open=True)
+    check_range("dt", dt, MIN_TURBULENCE_DT, min(1.0, t_turb))
+    check_turbulence_step(dt, t_turb, span_name="t_turb")
     check_range("t_settle", t_settle, 0.0, 1e5, lo_open=True)
     check_range("max_t1", max_t1, t_settle, 1e6)
     if system.batch_shape != ():

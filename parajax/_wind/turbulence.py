@@ -34,6 +34,9 @@ __all__ = [
     "dryden_psd",
     "sample_turbulence",
     "simulate_turbulence",
+    "MIN_TURBULENCE_DT",
+    "MAX_TURBULENCE_STEPS",
+    "check_turbulence_step",
 ]
 
 N_FILTER = 5  # filter states: z1 (first order), x1 and y1 (second order each)
@@ -265,6 +268,28 @@ AIR_TOL = 2.0**-10
 
 NOISES = ("tree", "steps")
 
+#: the smallest fixed SDE step, t*: below it a flight of any useful length
+#: would not finish (and the Brownian path is resolved only to AIR_TOL anyway)
+MIN_TURBULENCE_DT = 1e-4
+#: the most fixed steps of one flight through turbulence: 2**22 steps is about
+#: 4 x 10^5 t* at the default dt = 0.1, beyond the span the air is defined on
+MAX_TURBULENCE_STEPS = 2**22
+
+
+def check_turbulence_step(dt, span, *, dt_name: str = "dt", span_name: str = "t1 - t0") -> None:
+    """Refuse a fixed step `dt` below `MIN_TURBULENCE_DT`, or one that would take
+    more than `MAX_TURBULENCE_STEPS` steps over `span`; the message names the
+    options as the caller's user gave them (`dt_name`, `span_name`)."""
+    dt, span = float(dt), float(span)
+    if not (math.isfinite(dt) and dt >= MIN_TURBULENCE_DT):
+        raise ValueError(f"{dt_name} must be >= {MIN_TURBULENCE_DT:g} t*, got {dt:g}")
+    if math.isfinite(span) and span / dt > MAX_TURBULENCE_STEPS:
+        raise ValueError(
+            f"{dt_name} = {dt:g} over {span_name} = {span:g} is {math.ceil(span / dt)} steps; "
+            f"the limit is {MAX_TURBULENCE_STEPS} steps per flight: raise {dt_name} to at "
+            f"least {span / MAX_TURBULENCE_STEPS:.3g} or shorten {span_name}"
+        )
+
 
 def _air(turb: DrydenTurbulence, stationary, noise):
     """The seeded air of one member: its filters, its Brownian path and its
@@ -378,6 +403,7 @@ def _check_times(t0, t1, dt, ts):
     dt = float(dt)
     if not (math.isfinite(dt) and 0.0 < dt <= t1 - t0):
         raise ValueError(f"dt must be in (0, t1 - t0] = (0, {t1 - t0:g}], got {dt}")
+    check_turbulence_step(dt, t1 - t0)
     if ts is None:
         ts = np.linspace(t0, t1, min(2001, int((t1 - t0) / 0.5) + 1))
     ts = np.asarray(ts, dtype=float)
