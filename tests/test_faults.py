@@ -703,3 +703,78 @@ def test_turbulence_limits_agree_and_bind_the_library():
         tu.simulate_turbulence(s, pj.glide_state(s), 10.0, turb, dt=1e-12)
     with pytest.raises(ValueError, match="steps per flight"):
         tu.sample_turbulence(turb, 60000.0, dt=1e-3)
+
+
+# -- nothing left beside a store --------------------------------------------------------
+
+
+def _dead_pid():
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_stale_creating_dirs_of_dead_processes_are_removed(finished, tmp_path):
+    _, ref_store, ref = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    alive = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    try:
+        stale = tmp_path / f"s.zarr.creating-{_dead_pid()}"
+        live = tmp_path / f"s.zarr.creating-{alive.pid}"
+        other = tmp_path / f"t.zarr.creating-{_dead_pid()}"
+        for d in (stale, live, other):
+            (d / "zarr.json").parent.mkdir()
+            (d / "zarr.json").write_text("{}")
+        sweep(tiny(), store, resume=True, progress=False)
+        assert not stale.exists()
+        assert live.exists() and other.exists()  # a living creator's, another store's
+    finally:
+        alive.kill()
+        alive.wait()
+    assert_same_store(load_store(store), ref)
+
+
+def test_finished_store_leaves_no_lock_file(finished, tmp_path):
+    from parajax._sweep._store import StoreLock
+
+    _, ref_store, _ = finished
+    assert not os.path.exists(f"{ref_store}.lock")
+    store = str(tmp_path / "s.zarr")
+    shutil.copytree(ref_store, store)
+    verify_sweep(store)
+    assert os.listdir(tmp_path) == ["s.zarr"]
+    # held: a second taker is refused; released: the file is gone and the lock free
+    with StoreLock(store):
+        assert os.path.exists(f"{store}.lock")
+        with pytest.raises(ValueError, match="being written by another parajax process"):
+            StoreLock(store).__enter__()
+    assert not os.path.exists(f"{store}.lock")
+    # a file left by a writer killed outright is taken over (and removed at the end)
+    open(f"{store}.lock", "w").close()
+    with StoreLock(store):
+        pass
+    assert not os.path.exists(f"{store}.lock")
+
+
+def test_lock_taken_on_a_removed_file_is_not_held(tmp_path, monkeypatch):
+    """A taker that opened the lock file just before its holder removed it
+    must not think it holds the lock (else two writers could run at once)."""
+    import parajax._sweep._store as st
+
+    store = str(tmp_path / "s.zarr")
+    lock_path = f"{store}.lock"
+    real_open = os.open
+    calls = []
+
+    def racing_open(path, *args, **kw):
+        fd = real_open(path, *args, **kw)
+        if path == lock_path and not calls:
+            calls.append(path)
+            os.unlink(path)  # the holder ends between our open and our flock
+        return fd
+
+    monkeypatch.setattr(st.os, "open", racing_open)
+    with st.StoreLock(store) as lock:
+        assert os.fstat(lock._fd).st_ino == os.stat(lock_path).st_ino
+    assert calls == [lock_path] and not os.path.exists(lock_path)

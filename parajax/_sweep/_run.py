@@ -241,6 +241,7 @@ def sweep(
     store = os.fspath(store)
     _executor_args(scheduler, dask_workers, workers)
     _store.check_store_path(store)
+    _store.remove_stale_creations(store)  # left by a run killed while creating the store
     created = not os.path.exists(store)
     conn = None
     if created and (scheduler or dask_workers):
