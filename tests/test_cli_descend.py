@@ -28,7 +28,7 @@ PERSONNEL = str(Path(pj.__file__).parent / "examples" / "personnel.toml")
         (["--from", "3000", "--to", "-6000"], r"--to must be in \[-5000, 86000\] m"),
         (["--from", "3000", "--to", "3500"], r"--to must be below --from = 3000 m, got 3500"),
         (["--from", "3000", "--pitch", "200"], r"--pitch must be in \[-180, 180\] degrees"),
-        (["--from", "3000", "--max-time", "0"], r"--max-time must be a positive number"),
+        (["--from", "3000", "--max-time", "0"], r"--max-time must be in \(0, 1e\+06\] s"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(capsys, args, message):

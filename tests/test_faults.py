@@ -778,3 +778,15 @@ def test_lock_taken_on_a_removed_file_is_not_held(tmp_path, monkeypatch):
     with st.StoreLock(store) as lock:
         assert os.fstat(lock._fd).st_ino == os.stat(lock_path).st_ino
     assert calls == [lock_path] and not os.path.exists(lock_path)
+
+
+def test_descend_names_the_option_given():
+    """`--max-time 1e12` once said "save_every must be at least ...", an option
+    the CLI does not have; the message names --max-time and its limit."""
+    config = os.path.join(os.path.dirname(pj.__file__), "examples", "personnel.toml")
+    code, _, err = cli("descend", config, "--from", 100, "--max-time", 1e12)
+    assert_one_line_error(code, err, "--max-time must be in (0, 1e+06] s")
+    assert "save_every" not in err
+    # from Python both are named, either may be the one to change
+    with pytest.raises(ValueError, match=r"max_time must be at most 1e\+06 s, or save_every"):
+        pj.descend(config, 100.0, max_time=1e12)

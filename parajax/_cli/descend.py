@@ -47,7 +47,7 @@ def register(sub) -> None:
 def run(args) -> int:
     import parajax as pj
 
-    from .._wind.descent import summary, write_descent
+    from .._wind.descent import MAX_SAVES, summary, write_descent
 
     for name in ("pitch", "lateral"):
         val = getattr(args, name)
@@ -61,8 +61,15 @@ def run(args) -> int:
         raise CLIError(
             f"--to must be below --from = {args.altitude0:g} m, got {args.to_altitude:g}"
         )
-    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
-        raise CLIError(f"--max-time must be a positive number of seconds, got {args.max_time}")
+    # the history is saved every second (descend's save_every), at most MAX_SAVES points
+    most = MAX_SAVES * 1.0
+    if args.max_time is not None and not (
+        math.isfinite(args.max_time) and 0 < args.max_time <= most
+    ):
+        raise CLIError(
+            f"--max-time must be in (0, {most:g}] s (the flight is saved every second, at most "
+            f"{MAX_SAVES} points), got {args.max_time:g}"
+        )
     note("parajax descend: solving (the first run compiles the solver, later runs reuse it)")
     d = pj.descend(
         args.config,

@@ -431,9 +431,11 @@ def descend(
         max_time = 4.0 * (h0 - h1) / (v_slow * math.cos(float(system0.alpha0)))
     t_scale = float(L / V0)  # seconds per unit t*
     if max_time / save_every > MAX_SAVES:
+        # name both: a caller may have given either (the CLI gives max_time only)
         raise ValueError(
-            f"save_every must be at least max_time / {MAX_SAVES} = {max_time / MAX_SAVES:g} s, "
-            f"got {save_every:g}"
+            f"max_time / save_every = {max_time:g} s / {save_every:g} s is over the limit of "
+            f"{MAX_SAVES} saved points: max_time must be at most {MAX_SAVES * save_every:g} s, "
+            f"or save_every at least {max_time / MAX_SAVES:g} s"
         )
     times = np.arange(0.0, max_time, save_every)
     y0 = disturb(system0, pitch, lateral)
