@@ -790,3 +790,43 @@ def test_descend_names_the_option_given():
     # from Python both are named, either may be the one to change
     with pytest.raises(ValueError, match=r"max_time must be at most 1e\+06 s, or save_every"):
         pj.descend(config, 100.0, max_time=1e12)
+
+
+# -- a chunk copied over another ----------------------------------------------------------
+
+
+def test_chunk_copied_over_another_fails_verification(finished, tmp_path):
+    """The digest covers the chunk's index and the spec, and the inputs are
+    recomputed: all of chunk 1's files (digest included) over chunk 2's fail."""
+    import zarr
+
+    path, ref_store, ref = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    for var in os.listdir(store):
+        src, dst = store / var / "c" / "1", store / var / "c" / "2"
+        if src.is_file():
+            shutil.copyfile(src, dst)
+    g = zarr.open_group(store, mode="r")
+    assert g["chunk_digest"][1] == g["chunk_digest"][2]
+    summary = verify_sweep(store)
+    assert summary["damaged"] == [2]
+    assert_same_store(load_store(store), ref)
+
+
+def test_inputs_that_differ_from_the_spec_fail_verification(finished, tmp_path):
+    import zarr
+
+    from parajax._sweep._store import chunk_digest, data_names
+
+    _, ref_store, _ = finished
+    store = tmp_path / "s.zarr"
+    shutil.copytree(ref_store, store)
+    g = zarr.open_group(store, mode="r+")
+    spec = load_spec(json.loads(g.attrs["spec"]))
+    # rows and digest rewritten consistently, with an input the spec does not give
+    rows = {k: np.asarray(g[k][0:2]) for k in data_names(spec)}
+    rows["pitch_deg"] = rows["pitch_deg"] + 1.0
+    g["pitch_deg"][0:2] = rows["pitch_deg"]
+    g["chunk_digest"][0] = np.uint64(chunk_digest(spec, rows, 0))
+    assert verify_sweep(store)["damaged"] == [0]

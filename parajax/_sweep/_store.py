@@ -1,7 +1,8 @@
 """The Zarr store of a sweep: layout, creation, one writer, chunk digests, masked reading.
 
 Every finished chunk carries a digest (BLAKE2b, 64 bits) of all its rows in
-every variable, written with its done flag. `verify_chunks` recomputes the
+every variable, its index and the spec, written with its done flag; its
+inputs are also recomputed from the spec and compared. `verify_chunks` recomputes the
 digests of the finished chunks; a chunk whose file is missing, truncated,
 flipped or undecodable fails and is recomputed by ``--resume`` or
 ``--verify``. `open_sweep` reads rows of unfinished or failed chunks as fill
@@ -31,7 +32,9 @@ __all__ = [
     "remove_stale_creations",
 ]
 
-STORE_FORMAT = "parajax-sweep/3"
+#: /4: the chunk digest covers the chunk's index and the spec (a /3 store is
+#: refused by name: its digests would let a chunk copied over another pass)
+STORE_FORMAT = "parajax-sweep/4"
 
 #: what the rows of an unfinished or damaged chunk read as (no class, no value)
 FILL = {"int8": -1, "int32": -1, "float64": float("nan")}
@@ -86,10 +89,15 @@ def data_names(spec) -> list[str]:
     return [k for k in variables(spec) if k not in ("chunk_done", "chunk_digest")]
 
 
-def chunk_digest(spec, values) -> int:
-    """The digest of one chunk's rows (`values`: name -> array of its valid rows)."""
+def chunk_digest(spec, values, chunk_index: int) -> int:
+    """The digest of one chunk's rows (`values`: name -> array of its valid rows).
+
+    It covers the spec and the chunk's index too, so the rows of another
+    chunk, or of the same chunk of another store, copied in its place fail."""
     specs = variables(spec)
     h = hashlib.blake2b(digest_size=8)
+    h.update(hashlib.blake2b(spec.to_json().encode(), digest_size=16).digest())
+    h.update(np.int64(chunk_index).tobytes())
     for name in data_names(spec):
         a = np.ascontiguousarray(values[name], dtype=specs[name][2])
         h.update(name.encode())
@@ -404,7 +412,7 @@ def write_chunk(spec, arrays, res) -> None:
     names = data_names(spec)
     for name in names:
         arrays[name][a:b] = res[name]
-    arrays["chunk_digest"][ci] = np.uint64(chunk_digest(spec, {k: res[k] for k in names}))
+    arrays["chunk_digest"][ci] = np.uint64(chunk_digest(spec, {k: res[k] for k in names}, ci))
     arrays["chunk_done"][ci] = 1
 
 
@@ -446,9 +454,25 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
             for name in names:
                 d = data[name]
                 vals[name] = d[c] if isinstance(d, dict) else d[a - a0 : b - a0]
-            if chunk_digest(spec, vals) != int(digests[c]):
+            if chunk_digest(spec, vals, c) != int(digests[c]) or not _inputs_match(
+                spec, c, vals
+            ):
                 damaged.append(c)
     return damaged
+
+
+def _inputs_match(spec, c: int, vals) -> bool:
+    """Whether a chunk's stored inputs are those its spec gives it (recomputed:
+    the grid values and the random draws of its cases)."""
+    if not spec.inputs:
+        return True
+    from ._cases import chunk_params
+
+    params, n = chunk_params(spec, c)
+    return all(
+        np.array_equal(np.asarray(params[k], dtype=np.float64)[:n], vals[k], equal_nan=True)
+        for k in spec.inputs
+    )
 
 
 def chunk_runs(chunks, most: int):
