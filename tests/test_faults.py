@@ -198,7 +198,11 @@ def _refused_quickly(tmp_path, spec_path):
         "    rc = main(['sweep', sys.argv[1], '--out', sys.argv[2]])\n"
         "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
         "io_ = dict(line.split(': ') for line in open('/proc/self/io').read().splitlines())\n"
-        "print(repr((rc, err.getvalue(), ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024,"
+        # VmHWM, not ru_maxrss: Linux carries the parent's peak into ru_maxrss across
+        # the exec, so it would measure the test process, not this child
+        "st = dict(l.split(':', 1) for l in open('/proc/self/status').read().splitlines())\n"
+        "hwm = int(st['VmHWM'].split()[0]) / 1024\n"
+        "print(repr((rc, err.getvalue(), ru.ru_utime + ru.ru_stime, hwm,"
         " int(io_['rchar']))))\n"
     )
     env = dict(os.environ, PYTHONPATH=ROOT)
