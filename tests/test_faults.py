@@ -834,3 +834,67 @@ def test_inputs_that_differ_from_the_spec_fail_verification(finished, tmp_path):
     g["pitch_deg"][0:2] = rows["pitch_deg"]
     g["chunk_digest"][0] = np.uint64(chunk_digest(spec, rows, 0))
     assert verify_sweep(store)["damaged"] == [0]
+
+
+# -- local workers whose parent dies ----------------------------------------------------
+
+
+def _children(pid):
+    """The pids of `pid`'s child processes (Linux /proc)."""
+    kids = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            kids += [int(p) for p in f.read().split()]
+    return kids
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_exit_quietly_when_the_parent_is_killed(tmp_path):
+    """A parent SIGKILLed while its local workers solve chunks: each worker
+    exits by itself, and prints no BrokenPipeError traceback."""
+    import signal
+    import time
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(sweep_spec_toml(tiny(n_pitch=8, n_lat=2, chunk_size=1)))
+    store = tmp_path / "s.zarr"
+    log = open(tmp_path / "stderr.txt", "w")
+    # each worker holds its result 3 s before sending it: the parent is killed
+    # while a worker is about to write to its pipe
+    env = dict(os.environ, PYTHONPATH=ROOT, PARAJAX_TEST_WORKER_SLEEP="3")
+    parent = subprocess.Popen(
+        [sys.executable, "-m", "parajax._cli", "sweep", str(spec), "--out", str(store)]
+        + ["--workers", "2", "--no-progress"],
+        stdout=subprocess.DEVNULL,
+        stderr=log,
+        env=env,
+    )
+    try:
+        deadline = time.monotonic() + 240
+        while not (store / "chunk_done" / "c").is_dir() or not os.listdir(
+            store / "chunk_done" / "c"
+        ):
+            assert parent.poll() is None, open(tmp_path / "stderr.txt").read()
+            assert time.monotonic() < deadline, "no chunk finished"
+            time.sleep(0.2)
+        workers = _children(parent.pid)
+        assert len(workers) == 2, workers
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        while any(_alive(w) for w in workers):
+            assert time.monotonic() < deadline + 60, "a worker outlived its parent"
+            time.sleep(0.2)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+        log.close()
+    err = (tmp_path / "stderr.txt").read_text()
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err

@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import time
 
 __all__ = ["SweepError", "MAX_CHUNK_RETRIES", "default_workers"]
 
@@ -22,6 +23,11 @@ MAX_CHUNK_RETRIES = 3
 #: itself with SIGKILL before solving it; the value ``always`` makes every
 #: worker do so. Used by the tests of worker replacement.
 KILL_HOOK = "PARAJAX_TEST_KILL_WORKER"
+
+#: Test hook: a local worker process waits this many seconds after solving a
+#: chunk before it sends the result. Used by the tests of a parent that dies
+#: while its workers are busy.
+SLEEP_HOOK = "PARAJAX_TEST_WORKER_SLEEP"
 
 #: seconds to wait for a Dask scheduler to answer
 DASK_CONNECT_TIMEOUT = 5
@@ -201,10 +207,24 @@ def _kill_hook() -> bool:
         return False
 
 
+def _exit_with_parent(parent: int) -> None:  # pragma: no cover - worker processes
+    """End this worker, quietly, soon after the process that started it dies
+    (SIGKILL included): a chunk nobody will read is not worth finishing."""
+    import threading
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True, name="parajax-parent-watch").start()
+
+
 def worker_main() -> None:  # pragma: no cover - runs in the worker processes
     import sys
     import traceback
 
+    _exit_with_parent(os.getppid())
     # The protocol owns the real stdout; anything printed goes to stderr.
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
@@ -221,7 +241,7 @@ def worker_main() -> None:  # pragma: no cover - runs in the worker processes
     while True:
         try:
             spec_json, ci = _recv(inp)
-        except EOFError:
+        except (EOFError, OSError):  # the parent closed the pipe, or died
             return
         if _kill_hook():
             os.kill(os.getpid(), signal.SIGKILL)
@@ -233,7 +253,13 @@ def worker_main() -> None:  # pragma: no cover - runs in the worker processes
                 "error",
                 (ci, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"),
             )
-        _send(out, msg)
+        if os.environ.get(SLEEP_HOOK):
+            time.sleep(float(os.environ[SLEEP_HOOK]))
+        try:
+            _send(out, msg)
+        except OSError:  # BrokenPipeError: the parent died; nobody reads the result
+            # _exit: the interpreter's own flush at exit would fail the same way
+            os._exit(0)
 
 
 def local_results(spec_json, todo, workers):
