@@ -898,3 +898,49 @@ def test_workers_exit_quietly_when_the_parent_is_killed(tmp_path):
         log.close()
     err = (tmp_path / "stderr.txt").read_text()
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+# -- a Dask cluster whose workers are all gone ---------------------------------------------
+
+
+def test_dask_run_without_live_workers_exits_and_keeps_chunks(many_chunks, tmp_path):
+    """A cluster whose workers are all closed: the sweep ends (exit 2, one
+    line naming the scheduler) after --worker-timeout instead of waiting
+    forever, and the chunks finished before are kept for --resume."""
+    distributed = pytest.importorskip("distributed")
+    import time
+
+    path, ref = many_chunks
+    store = tmp_path / "s.zarr"
+    sweep(load_spec(path), store, workers=1, progress=False, max_chunks=2)
+    with (
+        distributed.LocalCluster(
+            n_workers=1,
+            threads_per_worker=1,
+            processes=False,
+            protocol="tcp",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        address = cluster.scheduler_address
+        cluster.scale(0)  # every worker closed
+        deadline = time.monotonic() + 60
+        while client.nthreads():
+            assert time.monotonic() < deadline, "the worker did not close"
+            time.sleep(0.1)
+        env = dict(os.environ, PYTHONPATH=ROOT)
+        argv = ["sweep", str(path), "--out", str(store), "--resume", "--scheduler", address]
+        r = subprocess.run(
+            [sys.executable, "-m", "parajax._cli", *argv, "--worker-timeout", "3", "--no-progress"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=300,  # the guard: without the fix the run never returns
+        )
+    assert_one_line_error(r.returncode, r.stderr, f"the Dask scheduler {address} has had no live")
+    assert r.stderr.startswith("parajax sweep: error: ") and "--resume continues" in r.stderr
+    assert load_store(store).chunk_done.values.sum() == 2
+    code, _, err = cli("sweep", path, "--out", store, "--resume", "--workers", 1, "--no-progress")
+    assert code == 0, err
+    assert_same_store(load_store(store), ref)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 
+from .._sweep._exec import DEFAULT_WORKER_TIMEOUT
 from .common import CLIError, emit_json, note
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
@@ -50,6 +51,13 @@ def register(sub) -> None:
         default=None,
         metavar="N",
         help="start a Dask LocalCluster of N workers (at most one per core)",
+    )
+    p.add_argument(
+        "--worker-timeout",
+        type=float,
+        default=DEFAULT_WORKER_TIMEOUT,
+        metavar="SECONDS",
+        help="with Dask, give up (exit 2) once the cluster has had no live worker this long",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write the basin figure here")
@@ -116,6 +124,8 @@ def run(args) -> int:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"--workers must be >= 1, got {args.workers}")
+    if not 0 < args.worker_timeout < float("inf"):
+        raise CLIError(f"--worker-timeout must be in (0, inf) s, got {args.worker_timeout:g}")
     if args.scheduler is not None and not args.scheduler.strip():
         raise CLIError(
             f"--scheduler: empty address {args.scheduler!r}; give tcp://HOST:PORT, "
@@ -145,6 +155,7 @@ def run(args) -> int:
             scheduler=args.scheduler,
             dask_workers=args.dask_workers,
             progress=not args.no_progress,
+            worker_timeout=args.worker_timeout,
         )
     except SweepError as exc:
         raise CLIError(str(exc).splitlines()[0]) from None

@@ -13,7 +13,7 @@ import os
 import signal
 import time
 
-__all__ = ["SweepError", "MAX_CHUNK_RETRIES", "default_workers"]
+__all__ = ["SweepError", "MAX_CHUNK_RETRIES", "DEFAULT_WORKER_TIMEOUT", "default_workers"]
 
 #: times a chunk is retried after the worker process running it died
 MAX_CHUNK_RETRIES = 3
@@ -31,6 +31,11 @@ SLEEP_HOOK = "PARAJAX_TEST_WORKER_SLEEP"
 
 #: seconds to wait for a Dask scheduler to answer
 DASK_CONNECT_TIMEOUT = 5
+
+#: seconds a Dask run waits while its cluster has no live worker, by default
+DEFAULT_WORKER_TIMEOUT = 60.0
+#: seconds between two looks at the cluster's workers while no chunk is ready
+_WORKER_POLL = 0.5
 
 
 class SweepError(RuntimeError):
@@ -331,9 +336,19 @@ def dask_close(client, cluster) -> None:
             cluster.close()
 
 
-def dask_results(spec_json, todo, client):
+def _live_workers(client) -> int:
+    """Workers the scheduler knows now (0 where it cannot be asked)."""
+    try:
+        return len(client.nthreads())
+    except Exception:  # noqa: BLE001 - the scheduler is gone or not answering
+        return 0
+
+
+def dask_results(spec_json, todo, client, worker_timeout=DEFAULT_WORKER_TIMEOUT):
     """Results of the chunks `todo` on a Dask cluster, in a sliding window
-    of 2 x workers + 1 futures."""
+    of 2 x workers + 1 futures. Raises `SweepError` once the cluster has had
+    no live worker for `worker_timeout` s (a scheduler waits for workers
+    forever; the user would see nothing happen)."""
     from distributed import as_completed
 
     from ._run import run_chunk
@@ -341,6 +356,7 @@ def dask_results(spec_json, todo, client):
     nworkers = max(len(client.scheduler_info().get("workers", {})), 1)
     tag = str(abs(hash(spec_json)) % 10**12)
     it = iter(todo)
+    address = getattr(client.scheduler, "address", None) or "?"
 
     def submit(ci):
         # Only the client writes the store; workers return arrays. A
@@ -354,20 +370,40 @@ def dask_results(spec_json, todo, client):
     # would pull one chunk more than it submits and lose it.
     futs = {submit(ci): ci for ci in itertools.islice(it, 2 * nworkers + 1)}
     ac = as_completed(list(futs))
-    for fut in ac:
-        ci = futs.pop(fut)
-        try:
-            res = fut.result()
-        except Exception as exc:  # noqa: BLE001 - KilledWorker, lost scheduler, ...
-            msg = str(exc).splitlines()[0][:200] if str(exc) else ""
-            raise SweepError(
-                f"chunk {ci} failed on the Dask cluster ({type(exc).__name__}: {msg}); "
-                "the finished chunks are kept, --resume continues"
-            ) from None
-        fut.release()
-        nxt = next(it, None)
-        if nxt is not None:
-            f = submit(nxt)
-            futs[f] = nxt
-            ac.add(f)
-        yield res
+    idle_since = None  # when the cluster was first seen without workers
+    poll = min(_WORKER_POLL, worker_timeout / 4)
+    while not ac.is_empty():
+        if not ac.has_ready():
+            if _live_workers(client):
+                idle_since = None
+            elif idle_since is None:
+                idle_since = time.monotonic()
+            elif time.monotonic() - idle_since >= worker_timeout:
+                raise SweepError(
+                    f"the Dask scheduler {address} has had no live workers for "
+                    f"{worker_timeout:g} s ({len(futs)} chunk(s) waiting); the finished "
+                    "chunks are kept, --resume continues"
+                )
+            time.sleep(poll)
+            continue
+        for fut in ac.next_batch(block=False):
+            yield _dask_result(futs, fut)
+            nxt = next(it, None)
+            if nxt is not None:
+                f = submit(nxt)
+                futs[f] = nxt
+                ac.add(f)
+
+
+def _dask_result(futs, fut):
+    ci = futs.pop(fut)
+    try:
+        res = fut.result()
+    except Exception as exc:  # noqa: BLE001 - KilledWorker, lost scheduler, ...
+        msg = str(exc).splitlines()[0][:200] if str(exc) else ""
+        raise SweepError(
+            f"chunk {ci} failed on the Dask cluster ({type(exc).__name__}: {msg}); "
+            "the finished chunks are kept, --resume continues"
+        ) from None
+    fut.release()
+    return res

@@ -126,7 +126,11 @@ def run_chunk(spec_json: str, chunk_index: int) -> dict[str, np.ndarray]:
 # ---------------------------------------------------------------------------
 
 
-def _executor_args(scheduler, dask_workers, workers):
+def _executor_args(scheduler, dask_workers, workers, worker_timeout=_exec.DEFAULT_WORKER_TIMEOUT):
+    if isinstance(worker_timeout, bool) or not isinstance(worker_timeout, (int, float, np.number)):
+        raise ValueError(f"worker_timeout must be a number of seconds, got {worker_timeout!r}")
+    if not 0 < worker_timeout < math.inf:
+        raise ValueError(f"worker_timeout must be in (0, inf) s, got {worker_timeout!r}")
     if scheduler and dask_workers:
         raise ValueError("give either scheduler or dask_workers, not both")
     for name, val in (("dask_workers", dask_workers), ("workers", workers)):
@@ -144,7 +148,18 @@ def _executor_args(scheduler, dask_workers, workers):
 
 
 def _run_chunks(
-    spec, store, arrays, done, todo, *, workers, scheduler, dask_workers, progress, conn=None
+    spec,
+    store,
+    arrays,
+    done,
+    todo,
+    *,
+    workers,
+    scheduler,
+    dask_workers,
+    progress,
+    conn=None,
+    worker_timeout=_exec.DEFAULT_WORKER_TIMEOUT,
 ):
     """Compute the chunks `todo` with the chosen executor and write them.
     `conn`: a Dask (client, cluster) already connected, else one is made here."""
@@ -169,7 +184,7 @@ def _run_chunks(
     )
     try:
         if client is not None:
-            results = _exec.dask_results(spec_json, todo, client)
+            results = _exec.dask_results(spec_json, todo, client, worker_timeout)
         else:
             if workers is None:
                 # Each worker process pays its own import and compilation
@@ -209,6 +224,7 @@ def sweep(
     dask_workers: int | None = None,
     progress: bool = True,
     max_chunks: int | None = None,
+    worker_timeout: float = _exec.DEFAULT_WORKER_TIMEOUT,
 ):
     """Run a sweep into a Zarr store, chunk by chunk.
 
@@ -226,6 +242,8 @@ def sweep(
             processes (one thread each; at most one per core and per chunk left).
         progress: show a tqdm bar (cases done, rate, time left).
         max_chunks: stop after this many chunks (for tests and benchmarks).
+        worker_timeout: with Dask, give up (`SweepError`) once the cluster has
+            had no live worker for this many seconds.
 
     Returns:
         the store's xarray Dataset (lazy; see `open_sweep`).
@@ -239,7 +257,7 @@ def sweep(
     """
     spec = load_spec(spec)
     store = os.fspath(store)
-    _executor_args(scheduler, dask_workers, workers)
+    _executor_args(scheduler, dask_workers, workers, worker_timeout)
     _store.check_store_path(store)
     _store.remove_stale_creations(store)  # left by a run killed while creating the store
     created = not os.path.exists(store)
@@ -265,6 +283,7 @@ def sweep(
             progress,
             max_chunks,
             conn,
+            worker_timeout,
         )
     finally:
         if conn is not None:
@@ -285,7 +304,17 @@ def _check_recorded_spec(spec) -> None:
 
 
 def _sweep_locked(
-    spec, store, created, resume, workers, scheduler, dask_workers, progress, max_chunks, conn
+    spec,
+    store,
+    created,
+    resume,
+    workers,
+    scheduler,
+    dask_workers,
+    progress,
+    max_chunks,
+    conn,
+    worker_timeout=_exec.DEFAULT_WORKER_TIMEOUT,
 ):
     """The part of `sweep` that runs under the store's lock."""
     with _store.StoreLock(store):
@@ -320,6 +349,7 @@ def _sweep_locked(
                 dask_workers=dask_workers,
                 progress=progress,
                 conn=conn,
+                worker_timeout=float(worker_timeout),
             )
 
 
