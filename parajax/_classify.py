@@ -18,10 +18,11 @@ each member reached):
   state diverged;
 * ``failed``: the solver gave up (step budget, step-size failure);
 * ``decaying``: still on its way to the glide: the amplitude envelope
-  (the peak of beta, the tilt of the axis from the vertical, over each of `n_envelope`
-  sub-windows) falls in every sub-window, at a rate that does not slow down
-  (an algebraic t^-p or an exponential decay, not the approach to a limit
-  cycle); `decay_exponent` and `decay_rate` measure it;
+  (the peak of beta, the tilt of the axis from the vertical, over each of
+  `n_envelope` sub-windows) falls in every sub-window, at a rate that does
+  not slow down (an algebraic t^-p or an exponential decay, not the
+  approach to a limit cycle), while the least tilt does not rise (not a
+  swing closing in on a cone); `decay_exponent` and `decay_rate` measure it;
 * ``unsettled``: the run ended before the motion met any of the tests above
   (an envelope still growing, a coning or an oscillation still building up,
   a decay that is levelling off). Its measures are reported as for any
@@ -180,18 +181,19 @@ def _peak(ts, x, valid, w):
 
 def _envelope(ts, dev, valid, window, t_lo, t_end, n_env):
     """Envelope of `dev` over `n_env` equal sub-windows of the late window:
-    (peaks (..., n_env), centre times (..., n_env), every sub-window holds a
-    sample)."""
+    (peaks (..., n_env), troughs (..., n_env), centre times (..., n_env),
+    every sub-window holds a sample)."""
     span = (t_end - t_lo) / n_env
-    peaks, centres, full = [], [], []
+    peaks, troughs, centres, full = [], [], [], []
     for j in range(n_env):
         a = t_lo + j * span
         w = window & (ts >= a) & ((ts < a + span) if j < n_env - 1 else True)
         peaks.append(_peak(ts, dev, valid, w))
+        troughs.append(jnp.min(jnp.where(w, dev, jnp.inf), axis=-1))
         centres.append((a + 0.5 * span)[..., 0])
         full.append(jnp.any(w, axis=-1))
     full = jnp.all(jnp.stack(full, -1), axis=-1)
-    return jnp.stack(peaks, -1), jnp.stack(centres, -1), full
+    return jnp.stack(peaks, -1), jnp.stack(troughs, -1), jnp.stack(centres, -1), full
 
 
 def _slope(x, y):
@@ -290,7 +292,9 @@ def classify(
     # sub-window (0 at the glide). Not |alpha - alpha0|: alpha is unsigned,
     # so where the cross-flow passes through zero |alpha - alpha0| peaks in
     # a cusp, which no parabola refines and sparse samples miss by phase.
-    peaks, centres, full = _envelope(ts, beta, traj.valid, window, t_lo, t_end, int(n_envelope))
+    peaks, troughs, centres, full = _envelope(
+        ts, beta, traj.valid, window, t_lo, t_end, int(n_envelope)
+    )
     # a floor keeps the logarithm finite for a member exactly at the glide
     log_env = jnp.log(jnp.maximum(peaks, 1e-12))
     exponent = -_slope(jnp.log(jnp.maximum(centres, 1e-300)), log_env)
@@ -313,6 +317,10 @@ def classify(
         & (exponent > trend_tol)
         & jnp.all(steps < 0.0, axis=-1)
         & (p_late >= 0.5 * p_early)
+        # shrinking towards the axis, not closing in on a cone: the least
+        # tilt does not rise (a swing falling onto a coning orbit has its
+        # peaks fall and its troughs rise to the cone angle)
+        & (troughs[..., -1] - troughs[..., 0] <= 0.05 * peaks[..., 0])
     )
 
     is_glide = (
@@ -479,6 +487,7 @@ def simulate_until_settled(
     atol: float = 1e-10,
     max_steps: int = 200_000,
     devices: int | None = None,
+    max_late_bytes: int = 2**30,
     **classify_kwargs,
 ) -> SettledRun:
     """Integrate to `t1`, classify, and extend the members not yet settled.
@@ -497,7 +506,13 @@ def simulate_until_settled(
         system, y0: as `simulate` (batch axes broadcast together).
         t1: first horizon t*.
         max_t1: largest horizon (>= t1).
-        late_fraction, n_late: the late window and its number of save times.
+        late_fraction, n_late: the late window and its number of save times
+            (returned in `late_ts`, `late_state`). Each window is classified
+            on a multiple of them, enough to resolve the system's fastest
+            linear oscillation (`late_samples`; the same samples where
+            n_late already does).
+        max_late_bytes: the most memory the classified samples of one run
+            may take (coarser beyond it).
         growth: horizon factor per extension (> 1).
         rtol, atol, max_steps, devices: as `simulate_ensemble` (max_steps per
             run).
@@ -513,6 +528,7 @@ def simulate_until_settled(
     """
     from ._batch import flatten_batch, tree_batch_shape, unflatten_batch
     from ._ensemble import simulate_ensemble
+    from ._horizon import late_samples
 
     t1 = float(t1)
     max_t1 = float(max_t1)
@@ -533,9 +549,16 @@ def simulate_until_settled(
     y_flat = np.asarray(jnp.broadcast_to(y0, shape + (y0.shape[-1],)).reshape(n, -1))
 
     def run(idx, t_start, y_start, horizon):
-        ts = np.linspace(horizon * (1.0 - late_fraction), horizon, int(n_late))
+        sub = _take(sys_flat, idx)
+        # classified on samples that resolve the fastest linear oscillation
+        # (`late_samples`), at most `max_late_bytes` of states in all;
+        # returned on every m-th of them, the n_late points of the window
+        dense = late_samples(sub, horizon, n_late, late_fraction)
+        cap = max(1, (int(max_late_bytes) // (96 * len(idx)) - 1) // (int(n_late) - 1))
+        m = min((dense - 1) // (int(n_late) - 1), cap)
+        ts = np.linspace(horizon * (1.0 - late_fraction), horizon, (int(n_late) - 1) * m + 1)
         traj = simulate_ensemble(
-            _take(sys_flat, idx),
+            sub,
             y_start,
             horizon,
             t0=t_start,
@@ -546,6 +569,10 @@ def simulate_until_settled(
             devices=devices,
         )
         summ = classify(traj, late_fraction=1.0, **classify_kwargs)
+        if m > 1:
+            traj = eqx.tree_at(
+                lambda t: (t.ts, t.state), traj, (traj.ts[::m], traj.state[:, ::m])
+            )
         return traj, summ
 
     idx = np.arange(n)

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-__all__ = ["TimeScales", "time_scales", "default_horizon", "descent_horizon"]
+__all__ = ["TimeScales", "time_scales", "default_horizon", "descent_horizon", "late_samples"]
 
 #: the floor of every default horizon: the paper's basic system (Eq. 31)
 #: settles well inside it, so its results are unchanged by the rule below
@@ -39,12 +39,15 @@ class TimeScales:
     damping_time: 1 / |Re| of the least-damped (or fastest-growing)
         longitudinal root; inf for a neutral one.
     growing: whether that root grows (the glide is unstable, Eq. 24).
+    fastest_period: the shortest oscillation period of the linear motion
+        (longitudinal roots and Eq. 30; the smallest over the members).
     """
 
     pitch_period: float
     lateral_period: float
     damping_time: float
     growing: bool
+    fastest_period: float = math.nan
 
 
 def time_scales(system) -> TimeScales:
@@ -60,13 +63,16 @@ def time_scales(system) -> TimeScales:
         tau = np.where(lam != 0.0, 1.0 / np.abs(lam), np.inf)
         osc = np.where(im > 1e-12, 2.0 * math.pi / np.where(im > 1e-12, im, 1.0), np.nan)
     pitch = np.nanmax(osc) if np.isfinite(osc).any() else math.nan
-    lat = float(np.max(np.asarray(lateral_period(system))))
+    lats = np.asarray(lateral_period(system)).reshape(-1)
+    lat = float(np.max(lats))
+    fast = np.concatenate([osc[np.isfinite(osc)], lats[np.isfinite(lats)]])
     k = int(np.argmax(tau))
     return TimeScales(
         pitch_period=float(pitch),
         lateral_period=lat,
         damping_time=float(tau[k]),
         growing=bool(lam[k] > 0),
+        fastest_period=float(fast.min()) if fast.size else math.nan,
     )
 
 
@@ -130,3 +136,24 @@ def descent_horizon(config, altitude0: float, *, to_altitude: float = 0.0) -> tu
         f"t* = {t1:.4g}: the descent from {altitude0:g} m to {to_altitude:g} m"
         f" ({secs:.4g} s at V0 = {float(d.V0):.3g} m/s, L = {float(d.L):.3g} m)"
     )
+
+
+#: save points per fastest linear period over a late window: the peaks of
+#: beta (a swing's tilt peaks twice a period) then fall 8 samples apart,
+#: so the sampled crest is within about 1 % of the true one and no
+#: stroboscopic alias can pass for a trend
+SAMPLES_PER_PERIOD = 16
+
+
+def late_samples(system, t1: float, n_late: int, late_fraction: float = 0.25) -> int:
+    """Save points for the late window of a run to `t1` that resolve the
+    system's fastest linear oscillation (`SAMPLES_PER_PERIOD` a period), at
+    least `n_late`, and of the form (n_late - 1) m + 1, so that every m-th
+    of them is `numpy.linspace` of `n_late` points over the same window."""
+    n_late = int(n_late)
+    fast = time_scales(system).fastest_period
+    if not (math.isfinite(fast) and fast > 0):
+        return n_late
+    need = late_fraction * float(t1) * SAMPLES_PER_PERIOD / fast + 1
+    m = max(1, math.ceil((need - 1) / (n_late - 1)))
+    return (n_late - 1) * m + 1

@@ -8,7 +8,8 @@ Run from the repository root:
 Systems are drawn over the ranges a user can give (k != i, C_Na 0.05-0.8,
 alpha0 8-35 deg, C_Ta -0.4-0, with the Eq. 32 polynomial curves), each with
 one random disturbance. Each is integrated to its own `default_horizon` T
-and, separately, to 8 T, and classified over the last quarter of each run.
+and, separately, to 8 T, and classified over the last quarter of each run,
+sampled 16 times per fastest linear period (`late_samples`).
 It prints the Markdown table of the docs and writes docs/data/random-systems.csv
 (random-systems-planar.csv with `planar`: pitch disturbances alone).
 `tests/test_random_systems.py` runs the same code on a smaller draw.
@@ -26,7 +27,7 @@ import time
 import numpy as np
 
 import parajax as pj
-from parajax._horizon import default_horizon
+from parajax._horizon import default_horizon, late_samples
 
 #: the horizon factor of the long run
 FACTOR = 8
@@ -86,9 +87,12 @@ def member(system, j):
     return eqx.combine(jax.tree_util.tree_map(lambda x: x[j], arrays), static)
 
 
-def classify_at(system, y0, t1, n_late=121):
-    """Classes and summaries of a batch over the last quarter of a run to t1."""
-    ts = np.linspace(0.75 * t1, t1, n_late)
+def classify_at(system, y0, t1, n_late=121, max_bytes=2**30):
+    """Classes and summaries of a batch over the last quarter of a run to t1,
+    sampled finely enough for the batch's fastest linear oscillation
+    (`late_samples`), within `max_bytes` of saved states."""
+    n = min(late_samples(system, t1, n_late), max(n_late, max_bytes // (96 * len(y0))))
+    ts = np.linspace(0.75 * t1, t1, n)
     traj = pj.simulate_ensemble(system, y0, t1, ts=ts, max_steps=50_000_000)
     return pj.classify(traj, late_fraction=1.0)
 

@@ -13,7 +13,7 @@ import pytest
 import random_systems_table as rst
 
 import parajax as pj
-from parajax._horizon import default_horizon
+from parajax._horizon import default_horizon, late_samples
 
 CARGO = Path(pj.__file__).resolve().parent / "examples" / "cargo.toml"
 M = pj.Motion
@@ -83,8 +83,10 @@ def test_cargo_canopy_horizon_and_threshold_are_its_own():
     # the direct scan at the same horizon: every lateral seed from 3 deg up
     # is either coning or not yet settled; none is a settled glide
     lat = np.radians([3.0, 6.0, 9.0])
+    n = late_samples(s, t1, 121)  # 16 samples a period of its fastest mode
+    assert n > 2000
     traj = pj.simulate_ensemble(
-        s, pj.disturb(s, 0.0 * lat, lat), t1, ts=np.linspace(0.75 * t1, t1, 121)
+        s, pj.disturb(s, 0.0 * lat, lat), t1, ts=np.linspace(0.75 * t1, t1, n)
     )
     motion = np.asarray(pj.classify(traj, late_fraction=1.0).motion)
     assert not np.any(motion == M.glide) and not np.any(motion == M.decaying), motion

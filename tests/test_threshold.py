@@ -11,7 +11,10 @@ import parajax as pj
 from parajax._threshold import find_threshold, minimal_seed, parse_direction
 
 T1 = 600.0
-TS = np.linspace(450.0, 600.0, 31)  # coarse late window for the reference
+# the reference's late window, sampled as the library samples it (16 a
+# period of the fastest linear mode, `late_samples`): the envelope's trend
+# needs some 15 samples a sub-window
+TS = np.linspace(450.0, 600.0, 241)
 
 
 def final_motion(system, pitch_deg, lateral_deg):
@@ -255,7 +258,8 @@ def test_minimal_seed_gradient_uses_the_thresholds_horizon_and_window(basic):
     from parajax._threshold.functional import default_solvers
     from parajax._threshold.seed import sphere_direction, threshold_gradient
 
-    kw = dict(horizon=50.0, n_late=5, xtol_deg=1e-4, max_deg=15.0, n_scan=6)
+    # max_t1: the glide just below the threshold is still decaying at 600
+    kw = dict(horizon=50.0, n_late=5, xtol_deg=1e-4, max_deg=15.0, n_scan=6, max_t1=2400.0)
     res = minimal_seed(basic, "coning", ("pitch", "lateral"), n_directions=8, steps=1, **kw)
     (theta0,), s0 = res.history[0]
     g = res.gradients[0][0]

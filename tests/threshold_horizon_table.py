@@ -8,7 +8,8 @@ Run from the repository root:
 For each canopy (parajax/examples/cargo.toml, personnel.toml) and each horizon
 T = factor x `default_horizon` (factors 1, 2, 4, 8, 16 by default), it runs
 `find_threshold(system, "lateral", "coning", t1=T)` and a direct scan of
-lateral seeds 0.5-40 deg in 0.5 deg steps classified at T (the first coning
+lateral seeds 0.5-40 deg in 0.5 deg steps classified at T (sampled as
+`late_samples` says; the first coning
 seed, and how many seeds below it have not settled), and the same at the
 horizon of a descent from 2000 m (`descent_horizon`). It prints the Markdown
 table of the docs and writes docs/data/threshold-horizon.csv.
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import parajax as pj
+from parajax._horizon import late_samples
 
 EXAMPLES = Path(pj.__file__).resolve().parent / "examples"
 CANOPIES = ("cargo", "personnel")
@@ -36,11 +38,12 @@ RELEASE_M = 2000.0
 def direct_scan(system, t1):
     """(first coning seed in deg or NaN, unsettled/decaying seeds below it)."""
     lat = np.radians(SEEDS_DEG)
+    n = min(late_samples(system, t1, 121), 2**30 // (96 * lat.size))
     traj = pj.simulate_ensemble(
         system,
         pj.disturb(system, 0.0 * lat, lat),
         t1,
-        ts=np.linspace(0.75 * t1, t1, 121),
+        ts=np.linspace(0.75 * t1, t1, n),
         max_steps=20_000_000,
     )
     motion = np.asarray(pj.classify(traj, late_fraction=1.0).motion)

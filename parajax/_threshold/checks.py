@@ -93,8 +93,19 @@ def search_opts(
     return {
         "t1": float(t1),
         "n_late": int(n_late),
+        # save points of a classification's late window (`with_system`)
+        "n_classify": int(n_late),
         "rtol": rtol,
         "atol": atol,
         "max_steps": int(max_steps),
         "max_t1": None if max_t1 is None else float(max_t1),
     }
+
+
+def with_system(opts: dict, system) -> dict:
+    """`opts` with the classification's late window sampled finely enough
+    for `system`'s fastest linear oscillation (`late_samples`; the F_T
+    functional keeps `n_late`)."""
+    from .._horizon import late_samples
+
+    return {**opts, "n_classify": late_samples(system, opts["t1"], opts["n_late"])}

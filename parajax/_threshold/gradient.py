@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checks import check_mode, parse_direction, search_opts
+from .checks import check_mode, parse_direction, search_opts, with_system
 from .functional import ThresholdSolvers, default_solvers, flat_system, take_members
 from .search import scan, scan_verdict, solve_in_bracket, warm_brackets
 
@@ -196,6 +196,7 @@ def threshold_value_and_grad(
         max_t1,
         window_deg=window_deg,
     )
+    opts = with_system(opts, system)
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = flat_system(system, n)

@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from .._classify import Motion, is_settled
-from .checks import COMPONENTS, check_mode, parse_direction, search_opts
+from .checks import COMPONENTS, check_mode, parse_direction, search_opts, with_system
 from .functional import ThresholdSolvers, default_solvers, flat_system, repeat_system
 
 
@@ -122,7 +122,7 @@ def scan(solvers, system_flat, n, d, mode_code, max_deg, n_scan, opts):
             s,
             dd,
             opts["t1"],
-            opts["n_late"],
+            opts["n_classify"],
             opts["rtol"],
             opts["atol"],
             opts["max_steps"],
@@ -258,7 +258,7 @@ def solve_in_bracket(
                 jnp.asarray(probe),
                 dd2,
                 opts["t1"],
-                opts["n_late"],
+                opts["n_classify"],
                 rtol,
                 atol,
                 opts["max_steps"],
@@ -307,7 +307,7 @@ def solve_in_bracket(
                     jnp.asarray(p3.reshape(-1)),
                     dd2,
                     opts["t1"],
-                    opts["n_late"],
+                    opts["n_classify"],
                     rtol,
                     atol,
                     opts["max_steps"],
@@ -364,7 +364,7 @@ def warm_brackets(solvers, sys_flat, d, mode_code, s0, window, max_s, opts, coun
                 jnp.asarray(probe),
                 dd2,
                 opts["t1"],
-                opts["n_late"],
+                opts["n_classify"],
                 opts["rtol"],
                 opts["atol"],
                 opts["max_steps"],
@@ -491,6 +491,7 @@ def find_threshold(
     opts = search_opts(
         t1, max_deg, horizon, xtol_deg, n_scan, n_late, rtol, atol, max_steps, max_t1
     )
+    opts = with_system(opts, system)
     shape = tuple(system.batch_shape)
     n = int(np.prod(shape)) if shape else 1
     sys_flat = flat_system(system, n)

@@ -9,7 +9,14 @@ import math
 
 import numpy as np
 
-from .checks import COMPONENTS, SOLVE_DEFAULTS, check_components, check_mode, search_opts
+from .checks import (
+    COMPONENTS,
+    SOLVE_DEFAULTS,
+    check_components,
+    check_mode,
+    search_opts,
+    with_system,
+)
 from .functional import default_solvers, flat_system
 from .gradient import implicit_gradient
 from .search import find_threshold
@@ -183,7 +190,7 @@ def minimal_seed(
     solvers = default_solvers() if solvers is None else solvers
     # the options of every threshold solved here, and of its gradient
     solve_kw = {**SOLVE_DEFAULTS, **{n: v for n, v in kw.items() if n in SOLVE_DEFAULTS}}
-    sopts = search_opts(t1, max_deg, horizon, xtol_deg, **solve_kw)
+    sopts = with_system(search_opts(t1, max_deg, horizon, xtol_deg, **solve_kw), system)
     opts = dict(t1=t1, max_deg=max_deg, horizon=horizon, xtol_deg=xtol_deg, **kw)
     solves = 0
     # (1) coarse start over directions, one batched call per direction set
@@ -244,7 +251,7 @@ def minimal_seed(
                 np.array([math.radians(s_deg) * (1 + 1e-3)]),
                 d[None],
                 sopts["t1"],
-                sopts["n_late"],
+                sopts["n_classify"],
                 sopts["rtol"],
                 sopts["atol"],
                 sopts["max_steps"],
