@@ -944,3 +944,77 @@ def test_dask_run_without_live_workers_exits_and_keeps_chunks(many_chunks, tmp_p
     code, _, err = cli("sweep", path, "--out", store, "--resume", "--workers", 1, "--no-progress")
     assert code == 0, err
     assert_same_store(load_store(store), ref)
+
+
+# -- refusals that need no JAX come before it loads -----------------------------------------
+
+
+def _refused_without_jax(argv):
+    """Run `parajax *argv` in a child process: (rc, stderr, whether JAX was
+    imported, CPU seconds, peak RSS MiB). Wall time is not measured."""
+    probe = (
+        "import contextlib, io, json, resource, sys\n"
+        "from parajax._cli.main import main\n"
+        "err = io.StringIO()\n"
+        "with contextlib.redirect_stderr(err):\n"
+        "    rc = main(sys.argv[1:])\n"
+        "ru = resource.getrusage(resource.RUSAGE_SELF)\n"
+        "st = dict(l.split(':', 1) for l in open('/proc/self/status').read().splitlines())\n"
+        "print(json.dumps([rc, err.getvalue(), 'jax' in sys.modules,"
+        " ru.ru_utime + ru.ru_stime, int(st['VmHWM'].split()[0]) / 1024]))\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", probe, *map(str, argv)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=ROOT),
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("case", ["locked", "not-a-store", "a-file", "verify-locked"])
+def test_store_refusals_come_before_jax(finished, tmp_path, case):
+    path, ref_store, _ = finished
+    store = tmp_path / "s.zarr"
+    holder = None
+    if case in ("locked", "verify-locked"):
+        shutil.copytree(ref_store, store)
+        holder = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "import fcntl, os, sys, time\n"
+                "fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)\n"
+                "fcntl.flock(fd, fcntl.LOCK_EX)\n"
+                "print('locked', flush=True); time.sleep(120)\n",
+                f"{store}.lock",
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        assert holder.stdout.readline().strip() == "locked"
+        match = "being written by another parajax process"
+    elif case == "not-a-store":
+        store.mkdir()
+        (store / "data.txt").write_text("mine")
+        match = "delete it or choose another --out"
+    else:
+        store.write_text("x")
+        match = "exists and is not a directory"
+    argv = ["sweep", "--verify", store] if case == "verify-locked" else ["sweep", path]
+    if case != "verify-locked":
+        argv += ["--out", store, "--resume"]
+    try:
+        rc, err, jax_loaded, cpu_s, rss = _refused_without_jax(argv)
+    finally:
+        if holder is not None:
+            holder.kill()
+            holder.wait()
+    assert_one_line_error(rc, err, match)
+    assert err.startswith("parajax sweep: error: ")
+    assert not jax_loaded
+    # Python, numpy and zarr only: far below JAX's import (and the run's)
+    assert cpu_s < 15.0, cpu_s
+    assert rss < 250, rss

@@ -128,6 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     if extra:  # reported by the command's own parser, which names the command
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     try:
+        # refusals that need no JAX come before it loads (seconds): a command
+        # may set `precheck` beside `func`
+        precheck = getattr(args, "precheck", None)
+        if precheck is not None:
+            precheck(args)
         _prepare_runtime()
         code = args.func(args)
     except CLIError as exc:

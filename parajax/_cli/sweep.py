@@ -62,7 +62,7 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write the basin figure here")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, precheck=precheck)
 
 
 def check_plot_path(path: str) -> None:
@@ -116,9 +116,12 @@ def _verify(args) -> int:
     return 0
 
 
-def run(args) -> int:
-    from .._basin import class_fractions, plot_basin
-    from .._sweep import SweepError, load_spec, sweep
+def precheck(args) -> None:
+    """The refusals of the options and the store that need no JAX, made before
+    it loads: a bad count or address, --out that is not a store, a store
+    another process is writing (`run` and `sweep` check them again)."""
+    from .._sweep import SweepError
+    from .._sweep._store import precheck_store
 
     if args.dask_workers is not None and args.dask_workers < 1:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
@@ -131,6 +134,22 @@ def run(args) -> int:
             f"--scheduler: empty address {args.scheduler!r}; give tcp://HOST:PORT, "
             "or leave --scheduler out to run locally"
         )
+    try:
+        if args.verify is not None:
+            precheck_store(args.verify)
+        elif args.spec is not None and args.out is not None:
+            if args.plot is not None:
+                check_plot_path(args.plot)
+            precheck_store(args.out)
+    except SweepError as exc:
+        raise CLIError(str(exc).splitlines()[0]) from None
+
+
+def run(args) -> int:
+    from .._basin import class_fractions, plot_basin
+    from .._sweep import SweepError, load_spec, sweep
+
+    precheck(args)  # again: `run` may be called without `main`
     try:
         if args.verify is not None:
             return _verify(args)

@@ -319,6 +319,45 @@ def _read_flags(arr, n: int, default) -> np.ndarray:
         return out
 
 
+def _check_format(path, gattrs) -> None:
+    """Refuse a store whose attributes are not this version's sweep format."""
+    fmt = gattrs.get("format")
+    if isinstance(fmt, str) and fmt.startswith("parajax-sweep/") and fmt != STORE_FORMAT:
+        _refuse(
+            path,
+            f"is in the older store format {fmt!r} (this parajax reads and writes "
+            f"{STORE_FORMAT!r}, with chunk digests); rerun the sweep into a new --out",
+        )
+    if fmt != STORE_FORMAT:
+        _refuse(
+            path,
+            f"is not a parajax sweep store (format {gattrs.get('format')!r}, "
+            f"expected {STORE_FORMAT!r}); delete it or choose another --out",
+        )
+
+
+def precheck_store(path: str) -> None:
+    """The refusals of a store that need neither the spec's systems nor JAX:
+    its path (`check_store_path`), an existing directory that is not a sweep
+    store of this format, and a lock held by another writer. The command line
+    runs them before it loads JAX (seconds); `sweep` checks all again."""
+    import zarr
+
+    check_store_path(path)
+    if os.path.isdir(path):
+        try:
+            gattrs = dict(zarr.open_group(path, mode="r").attrs)
+        except Exception as exc:  # noqa: BLE001 - any failure means unusable
+            _refuse(
+                path,
+                f"is not a readable Zarr store ({type(exc).__name__}: {str(exc)[:200]}); "
+                "delete it or choose another --out",
+            )
+        _check_format(path, gattrs)
+        with StoreLock(path):  # refused here if another process holds it
+            pass
+
+
 def check_store(spec, path: str, mode: str = "r+"):
     """Open an existing store; refuse it if it is not a parajax sweep store,
     its metadata is damaged, or it was made from another spec or version.
@@ -336,19 +375,7 @@ def check_store(spec, path: str, mode: str = "r+"):
             f"is not a readable Zarr store ({type(exc).__name__}: {str(exc)[:200]}); "
             "delete it or choose another --out",
         )
-    fmt = gattrs.get("format")
-    if isinstance(fmt, str) and fmt.startswith("parajax-sweep/") and fmt != STORE_FORMAT:
-        _refuse(
-            path,
-            f"is in the older store format {fmt!r} (this parajax reads and writes "
-            f"{STORE_FORMAT!r}, with chunk digests); rerun the sweep into a new --out",
-        )
-    if fmt != STORE_FORMAT:
-        _refuse(
-            path,
-            f"is not a parajax sweep store (format {gattrs.get('format')!r}, "
-            f"expected {STORE_FORMAT!r}); delete it or choose another --out",
-        )
+    _check_format(path, gattrs)
     stored = gattrs.get("spec")
     if stored != spec.to_json():
         _refuse(
@@ -454,9 +481,7 @@ def verify_chunks(spec, arrays, done: np.ndarray) -> list[int]:
             for name in names:
                 d = data[name]
                 vals[name] = d[c] if isinstance(d, dict) else d[a - a0 : b - a0]
-            if chunk_digest(spec, vals, c) != int(digests[c]) or not _inputs_match(
-                spec, c, vals
-            ):
+            if chunk_digest(spec, vals, c) != int(digests[c]) or not _inputs_match(spec, c, vals):
                 damaged.append(c)
     return damaged
 
