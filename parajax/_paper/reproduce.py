@@ -79,7 +79,9 @@ def _step_threshold(out):
 
     # the paper's C_Na and one just above C_Na(min) = 0.352, in one batch
     pair = system.replace(C_Na=np.array([float(system.aero.C_Na), 0.40]))
-    res = {d: find_threshold(pair, d, "pitch") for d in ("-pitch", "pitch")}
+    # at the paper's horizon: the pair's own default (its slowest member,
+    # C_Na = 0.40, barely damped) would be longer
+    res = {d: find_threshold(pair, d, "pitch", t1=600.0) for d in ("-pitch", "pitch")}
     thr = {d: [float(x) for x in r.threshold_deg] for d, r in res.items()}
     rows = []
     for direction, r in res.items():
@@ -91,7 +93,7 @@ def _step_threshold(out):
                 f"{half:g}",
                 thr[direction][0],
                 "deg",
-                f"find_threshold, {int(r.solves[0])} solves, verified at t* = 600: "
+                f"find_threshold, {int(r.solves[0])} solves, verified at t* = {r.t1:g}: "
                 f"{bool(r.verified[0])}. The paper states a rule of thumb, not a computation: "
                 "its own runs only bracket the threshold between 10° (damps) and 20° (jumps), "
                 "which the −pitch value meets (the paper's 20° run is our −20°; +20° damps to "

@@ -448,7 +448,8 @@ def find_threshold(
         mode: "pitch" or "coning".
         t1: horizon of the final-motion classification (t*); default
             `default_horizon(system)`: 600 for the paper's basic system, longer
-            for a system whose slowest mode needs it.
+            for a system whose slowest mode needs it (for a batch, that of
+            its slowest member: the batch advances in lockstep).
         max_deg: largest magnitude scanned (degrees-equivalent).
         n_scan: magnitudes in the brute-force bracket scan.
         horizon: first horizon T of the smooth functional F_T (doubled on a
