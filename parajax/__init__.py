@@ -26,10 +26,6 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._classify import classify as classify
     from ._classify import describe as describe
     from ._classify import is_settled as is_settled
-    from ._horizon import TimeScales as TimeScales
-    from ._horizon import default_horizon as default_horizon
-    from ._horizon import descent_horizon as descent_horizon
-    from ._horizon import time_scales as time_scales
     from ._classify import simulate_until_settled as simulate_until_settled
     from ._config import ConfigError as ConfigError
     from ._config import load_config as load_config
@@ -40,6 +36,10 @@ if _typing.TYPE_CHECKING:  # what type checkers and the docs see
     from ._coning import coning_state as coning_state
     from ._dynamics import vector_field as vector_field
     from ._ensemble import simulate_ensemble as simulate_ensemble
+    from ._horizon import TimeScales as TimeScales
+    from ._horizon import default_horizon as default_horizon
+    from ._horizon import descent_horizon as descent_horizon
+    from ._horizon import time_scales as time_scales
     from ._linear import Linearization as Linearization
     from ._linear import cna_min as cna_min
     from ._linear import cna_min_conservative as cna_min_conservative

@@ -323,11 +323,7 @@ def classify(
         & (troughs[..., -1] - troughs[..., 0] <= 0.05 * peaks[..., 0])
     )
 
-    is_glide = (
-        (b_max < glide_tol)
-        & (jnp.maximum(a_max - a0, a0 - a_min) < glide_tol)
-        & ~growing
-    )
+    is_glide = (b_max < glide_tol) & (jnp.maximum(a_max - a0, a0 - a_min) < glide_tol) & ~growing
     is_cone = (
         (b_min > glide_tol)
         & (b_max - b_min < steady_tol)
@@ -570,9 +566,7 @@ def simulate_until_settled(
         )
         summ = classify(traj, late_fraction=1.0, **classify_kwargs)
         if m > 1:
-            traj = eqx.tree_at(
-                lambda t: (t.ts, t.state), traj, (traj.ts[::m], traj.state[:, ::m])
-            )
+            traj = eqx.tree_at(lambda t: (t.ts, t.state), traj, (traj.ts[::m], traj.state[:, ::m]))
         return traj, summ
 
     idx = np.arange(n)

@@ -85,12 +85,18 @@ def main(argv):
             rows.append(row(name, system, f * t0, f"{f:g} x default"))
             print(rows[-1], flush=True)
     print()
-    print("| canopy | horizon | t* | threshold (deg) | verified | direct scan: first coning (deg) |"
-          " seeds below it not settled |")
+    print(
+        "| canopy | horizon | t* | threshold (deg) | verified | direct scan: first coning (deg) |"
+        " seeds below it not settled |"
+    )
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         thr = "—" if not np.isfinite(r["threshold_deg"]) else f"{r['threshold_deg']:.2f}"
-        scan = "—" if not np.isfinite(r["scan_first_coning_deg"]) else f"{r['scan_first_coning_deg']:g}"
+        scan = (
+            "—"
+            if not np.isfinite(r["scan_first_coning_deg"])
+            else f"{r['scan_first_coning_deg']:g}"
+        )
         print(
             f"| {r['canopy']} | {r['horizon']} | {r['t1']:.4g} | {thr} | {r['verified']} |"
             f" {scan} | {r['scan_unsettled_below']} |"
