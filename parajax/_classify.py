@@ -50,6 +50,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from ._envelope import envelope, slope
 from ._simulate import Trajectory
 from ._solve import Result
 
@@ -151,58 +152,6 @@ def _axis_azimuth_rate(traj: Trajectory):
     return jnp.where(safe, (ex * dey - ey * dex) / jnp.where(safe, h2, 1.0), 0.0)
 
 
-def _peak(ts, x, valid, w):
-    """Peak of x over the samples `w` (..., n), refined by the parabola
-    through the largest sample and its two neighbours (where both are valid
-    samples and the three bend down): sampled maxima of an oscillation fall
-    short of its crest by up to 1 - cos(pi/N) at N samples a period, enough
-    to fake a trend between sub-windows; the vertex removes most of it."""
-    n = x.shape[-1]
-    xm = jnp.where(w, x, -jnp.inf)
-    i = jnp.argmax(xm, axis=-1)[..., None]
-    im, ip = jnp.maximum(i - 1, 0), jnp.minimum(i + 1, n - 1)
-
-    def at(a, j):
-        return jnp.take_along_axis(jnp.broadcast_to(a, x.shape), j, axis=-1)[..., 0]
-
-    x0, xl, xr = at(x, i), at(x, im), at(x, ip)
-    t0, tl, tr = at(ts, i), at(ts, im), at(ts, ip)
-    ok = (i[..., 0] > 0) & (i[..., 0] < n - 1) & at(valid, im) & at(valid, ip)
-    h1 = jnp.where(ok, t0 - tl, 1.0)
-    h2 = jnp.where(ok, tr - t0, 1.0)
-    d1 = (x0 - jnp.where(ok, xl, x0)) / h1
-    d2 = (jnp.where(ok, xr, x0) - x0) / h2
-    c = (d2 - d1) / (h1 + h2)  # half the second derivative of the parabola
-    b = d1 + c * h1  # its slope at the largest sample
-    bend = ok & (c < 0)
-    vertex = x0 - b**2 / (4.0 * jnp.where(bend, c, -1.0))
-    return jnp.where(bend, jnp.maximum(vertex, x0), x0)
-
-
-def _envelope(ts, dev, valid, window, t_lo, t_end, n_env):
-    """Envelope of `dev` over `n_env` equal sub-windows of the late window:
-    (peaks (..., n_env), troughs (..., n_env), centre times (..., n_env),
-    every sub-window holds a sample)."""
-    span = (t_end - t_lo) / n_env
-    peaks, troughs, centres, full = [], [], [], []
-    for j in range(n_env):
-        a = t_lo + j * span
-        w = window & (ts >= a) & ((ts < a + span) if j < n_env - 1 else True)
-        peaks.append(_peak(ts, dev, valid, w))
-        troughs.append(jnp.min(jnp.where(w, dev, jnp.inf), axis=-1))
-        centres.append((a + 0.5 * span)[..., 0])
-        full.append(jnp.any(w, axis=-1))
-    full = jnp.all(jnp.stack(full, -1), axis=-1)
-    return jnp.stack(peaks, -1), jnp.stack(troughs, -1), jnp.stack(centres, -1), full
-
-
-def _slope(x, y):
-    """Least-squares slope of y against x along the last axis."""
-    xc = x - jnp.mean(x, axis=-1, keepdims=True)
-    yc = y - jnp.mean(y, axis=-1, keepdims=True)
-    return jnp.sum(xc * yc, axis=-1) / jnp.maximum(jnp.sum(xc * xc, axis=-1), 1e-300)
-
-
 # Jitted: run eagerly, the ~60 small array operations below would each be
 # compiled on first use for every new batch shape (several seconds of CPU,
 # e.g. on every CLI call); one compiled function is cheaper and, unlike the
@@ -292,13 +241,13 @@ def classify(
     # sub-window (0 at the glide). Not |alpha - alpha0|: alpha is unsigned,
     # so where the cross-flow passes through zero |alpha - alpha0| peaks in
     # a cusp, which no parabola refines and sparse samples miss by phase.
-    peaks, troughs, centres, full = _envelope(
+    peaks, troughs, centres, full = envelope(
         ts, beta, traj.valid, window, t_lo, t_end, int(n_envelope)
     )
     # a floor keeps the logarithm finite for a member exactly at the glide
     log_env = jnp.log(jnp.maximum(peaks, 1e-12))
-    exponent = -_slope(jnp.log(jnp.maximum(centres, 1e-300)), log_env)
-    rate = -_slope(centres, log_env)
+    exponent = -slope(jnp.log(jnp.maximum(centres, 1e-300)), log_env)
+    rate = -slope(centres, log_env)
     steps = jnp.diff(log_env, axis=-1)
     # at rest (under 0.006 deg): a trend there is the solver's noise
     resting = peaks[..., -1] < 1e-4
@@ -309,8 +258,8 @@ def classify(
     # for e^-rt, smaller on the approach to a limit cycle of finite size)
     half = int(n_envelope) // 2
     lt = jnp.log(jnp.maximum(centres, 1e-300))
-    p_early = -_slope(lt[..., : half + 1], log_env[..., : half + 1])
-    p_late = -_slope(lt[..., half:], log_env[..., half:])
+    p_early = -slope(lt[..., : half + 1], log_env[..., : half + 1])
+    p_late = -slope(lt[..., half:], log_env[..., half:])
     is_decay = (
         full
         & ~resting
