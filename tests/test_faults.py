@@ -740,7 +740,7 @@ def test_stale_creating_dirs_of_dead_processes_are_removed(finished, tmp_path):
 
 
 def test_finished_store_leaves_no_lock_file(finished, tmp_path):
-    from parajax._sweep._store import StoreLock
+    from parajax._sweep._lock import StoreLock
 
     _, ref_store, _ = finished
     assert not os.path.exists(f"{ref_store}.lock")
@@ -764,7 +764,7 @@ def test_finished_store_leaves_no_lock_file(finished, tmp_path):
 def test_lock_taken_on_a_removed_file_is_not_held(tmp_path, monkeypatch):
     """A taker that opened the lock file just before its holder removed it
     must not think it holds the lock (else two writers could run at once)."""
-    import parajax._sweep._store as st
+    import parajax._sweep._lock as st
 
     store = str(tmp_path / "s.zarr")
     lock_path = f"{store}.lock"

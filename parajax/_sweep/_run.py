@@ -8,7 +8,7 @@ import os
 
 import numpy as np
 
-from . import _exec, _store
+from . import _exec, _lock, _store
 from ._cases import build_case_inputs, chunk_params
 from ._exec import SweepError, default_workers
 from ._spec import OUTPUTS, SweepSpec, load_spec, save_times, spec_from_json
@@ -259,7 +259,7 @@ def sweep(
     store = os.fspath(store)
     _executor_args(scheduler, dask_workers, workers, worker_timeout)
     _store.check_store_path(store)
-    _store.remove_stale_creations(store)  # left by a run killed while creating the store
+    _lock.remove_stale_creations(store)  # left by a run killed while creating the store
     created = not os.path.exists(store)
     conn = None
     if created and (scheduler or dask_workers):
@@ -317,7 +317,7 @@ def _sweep_locked(
     worker_timeout=_exec.DEFAULT_WORKER_TIMEOUT,
 ):
     """The part of `sweep` that runs under the store's lock."""
-    with _store.StoreLock(store):
+    with _lock.StoreLock(store):
         arrays, done = _store.check_store(spec, store)
         damaged = _store.verify_chunks(spec, arrays, done)
         if damaged and not resume:
@@ -379,7 +379,7 @@ def verify_sweep(
         spec = SweepSpec(json.loads(stored["spec"]))
     except Exception as exc:  # noqa: BLE001
         raise ValueError(f"store {store!r} has a damaged spec attribute: {exc}") from None
-    with _store.StoreLock(store):
+    with _lock.StoreLock(store):
         arrays, done = _store.check_store(spec, store)
         checked = int(done.sum())
         damaged = _store.verify_chunks(spec, arrays, done)
