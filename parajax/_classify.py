@@ -452,10 +452,11 @@ def simulate_until_settled(
         t1: first horizon t*.
         max_t1: largest horizon (>= t1).
         late_fraction, n_late: the late window and its number of save times
-            (returned in `late_ts`, `late_state`). Each window is classified
-            on a multiple of them, enough to resolve the system's fastest
-            linear oscillation (`late_samples`; the same samples where
-            n_late already does).
+            (returned in `late_ts`, `late_state`). The window at t1 is
+            classified on them; each extended window on a multiple of them,
+            enough to resolve the system's fastest linear oscillation
+            (`late_samples`), so a longer window is never sampled more
+            sparsely than the system needs.
         max_late_bytes: the most memory the classified samples of one run
             may take (coarser beyond it).
         growth: horizon factor per extension (> 1).
@@ -498,7 +499,9 @@ def simulate_until_settled(
         # classified on samples that resolve the fastest linear oscillation
         # (`late_samples`), at most `max_late_bytes` of states in all;
         # returned on every m-th of them, the n_late points of the window
-        dense = late_samples(sub, horizon, n_late, late_fraction)
+        # (the first window, at t1, as the caller samples it: a sweep's
+        # run.n_late, the threshold search's own late_samples)
+        dense = late_samples(sub, horizon, n_late, late_fraction) if horizon > t1 else n_late
         cap = max(1, (int(max_late_bytes) // (96 * len(idx)) - 1) // (int(n_late) - 1))
         m = min((dense - 1) // (int(n_late) - 1), cap)
         ts = np.linspace(horizon * (1.0 - late_fraction), horizon, (int(n_late) - 1) * m + 1)

@@ -80,13 +80,16 @@ def test_bad_max_t1_is_one_line_from_the_cli(tmp_path):
 
 def test_max_t1_equal_to_t1_is_the_single_solve(tmp_path):
     """With max_t1 = t1 no case is extended: every stored variable, t_settled
-    included, is bit-identical to the run without max_t1."""
+    included, is bit-identical to the run without max_t1 (the chunk digests
+    apart: they cover the spec, which differs)."""
     a = sweep(tiny(), tmp_path / "a.zarr", workers=1, progress=False).load()
     b = sweep(tiny(max_t1=5.0), tmp_path / "b.zarr", workers=1, progress=False).load()
     assert set(a.data_vars) == set(b.data_vars)
     for name in a.data_vars:
-        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    unsettled = a.motion.values == pj.Motion.unsettled
+        if name != "chunk_digest":
+            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+    assert not np.array_equal(a.chunk_digest.values, b.chunk_digest.values)
+    unsettled = ~pj.is_settled(a.motion.values)
     assert unsettled.any() and not unsettled.all()
     assert np.isnan(a.t_settled.values[unsettled]).all()
     assert (a.t_settled.values[~unsettled] == 5.0).all()
@@ -99,7 +102,7 @@ def test_decaying_glide_settles_with_max_t1(tmp_path):
     plain = sweep(decaying(), tmp_path / "plain.zarr", workers=1, progress=False).load()
     settled = sweep(decaying(max_t1=1200.0), tmp_path / "s.zarr", workers=1, progress=False).load()
     # case 0: the decaying glide; case 1: the small pitch, a glide by t* = 600
-    assert list(plain.motion.values) == [pj.Motion.unsettled, pj.Motion.glide]
+    assert list(plain.motion.values) == [pj.Motion.decaying, pj.Motion.glide]
     assert math.isnan(plain.t_settled.values[0]) and plain.t_settled.values[1] == 600.0
     assert list(settled.motion.values) == [pj.Motion.glide, pj.Motion.glide]
     assert 600.0 < settled.t_settled.values[0] <= 1200.0

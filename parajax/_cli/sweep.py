@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 
-from .._sweep._exec import DEFAULT_WORKER_TIMEOUT
 from .common import CLIError, emit_json, note
 
 #: figure formats `--plot` accepts (matplotlib's Agg/vector backends)
@@ -55,9 +54,10 @@ def register(sub) -> None:
     p.add_argument(
         "--worker-timeout",
         type=float,
-        default=DEFAULT_WORKER_TIMEOUT,
+        default=None,
         metavar="SECONDS",
-        help="with Dask, give up (exit 2) once the cluster has had no live worker this long",
+        help="with Dask, give up (exit 2) once the cluster has had no live worker this long "
+        "(default: parajax.sweep's worker_timeout, 60 s)",
     )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write the basin figure here")
@@ -121,8 +121,11 @@ def precheck(args) -> None:
     it loads: a bad count or address, --out that is not a store, a store
     another process is writing (`run` and `sweep` check them again)."""
     from .._sweep import SweepError
+    from .._sweep._exec import DEFAULT_WORKER_TIMEOUT
     from .._sweep._store import precheck_store
 
+    if args.worker_timeout is None:  # resolved here: --help loads no library module
+        args.worker_timeout = DEFAULT_WORKER_TIMEOUT
     if args.dask_workers is not None and args.dask_workers < 1:
         raise CLIError(f"--dask-workers must be >= 1, got {args.dask_workers}")
     if args.workers is not None and args.workers < 1:
