@@ -9,7 +9,14 @@ import math
 
 import numpy as np
 
-__all__ = ["TimeScales", "time_scales", "default_horizon", "descent_horizon", "late_samples"]
+__all__ = [
+    "TimeScales",
+    "time_scales",
+    "default_horizon",
+    "member_horizons",
+    "descent_horizon",
+    "late_samples",
+]
 
 #: the floor of every default horizon: the paper's basic system (Eq. 31)
 #: settles well inside it, so its results are unchanged by the rule below
@@ -102,8 +109,7 @@ def default_horizon(system) -> tuple[float, str]:
         ),
     }
     why, raw = max(cands.items(), key=lambda kv: kv[1])
-    doublings = max(0, math.ceil(math.log2(raw / BASE_HORIZON) - 1e-12))
-    t1 = min(BASE_HORIZON * 2.0**doublings, MAX_HORIZON)
+    t1 = float(_rounded(np.asarray(raw)))
     if raw == BASE_HORIZON:
         return t1, f"t* = {t1:g}: {why}"
     capped = ", capped" if t1 < raw else ""
@@ -136,6 +142,30 @@ def descent_horizon(config, altitude0: float, *, to_altitude: float = 0.0) -> tu
         f"t* = {t1:.4g}: the descent from {altitude0:g} m to {to_altitude:g} m"
         f" ({secs:.4g} s at V0 = {float(d.V0):.3g} m/s, L = {float(d.L):.3g} m)"
     )
+
+
+def _rounded(raw):
+    """Horizons rounded up to 600 x 2^n, at most MAX_HORIZON (arrays)."""
+    ratio = np.maximum(raw, BASE_HORIZON) / BASE_HORIZON
+    doublings = np.maximum(0, np.ceil(np.log2(ratio) - 1e-12))
+    return np.minimum(BASE_HORIZON * 2.0**doublings, MAX_HORIZON)
+
+
+def member_horizons(system) -> np.ndarray:
+    """`default_horizon` of each member of a batched system (flat array, one
+    per member; the rule of `default_horizon`, member by member)."""
+    from ._linear import lateral_period, quartic_roots
+
+    roots = np.asarray(quartic_roots(system)).reshape(-1, 4)
+    re, im = roots.real, np.abs(roots.imag)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        osc = np.where(im > 1e-12, 2.0 * math.pi / np.where(im > 1e-12, im, 1.0), 0.0)
+        least = np.min(np.abs(re), axis=1)
+        tau = np.where(least > 0, 1.0 / np.where(least > 0, least, 1.0), np.inf)
+    lat = np.broadcast_to(np.asarray(lateral_period(system)).reshape(-1), tau.shape)
+    slowest = np.maximum(osc.max(axis=1), np.where(np.isfinite(lat), lat, 0.0))
+    raw = np.maximum.reduce([np.full(tau.shape, BASE_HORIZON), PERIODS * slowest, E_FOLDS * tau])
+    return _rounded(raw)
 
 
 #: save points per fastest linear period over a late window: the peaks of

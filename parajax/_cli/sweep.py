@@ -149,6 +149,8 @@ def precheck(args) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+
     from .._basin import class_fractions, plot_basin
     from .._sweep import SweepError, load_spec, sweep
 
@@ -189,6 +191,14 @@ def run(args) -> int:
         "n_chunks": spec.n_chunks,
         "fractions": {str(m): float(f) for m, f in zip(fr.motion.values, fr.fraction.values)},
     }
+    t1 = float(spec.data["run"]["t1"])
+    hz = ds.default_horizon.values if "default_horizon" in ds else np.zeros(0)
+    longer = int(np.sum(hz > t1))
+    summary["horizon"] = {
+        "t1": t1,
+        "cases_with_a_longer_default_horizon": longer,
+        "longest_default_horizon": float(np.nanmax(hz)) if np.isfinite(hz).any() else None,
+    }
     if args.plot:
         import matplotlib
 
@@ -211,5 +221,11 @@ def run(args) -> int:
             print(
                 f"  {str(m):>22}: {int(row['count']):8d}  {float(row.fraction):.4f} "
                 f"[{float(row.lower):.4f}, {float(row.upper):.4f}]"
+            )
+        if longer:
+            print(
+                f"  note: {longer} case(s) have a default horizon longer than run.t1 = {t1:g}"
+                f" (up to {summary['horizon']['longest_default_horizon']:g}): their class holds"
+                " at that t1 only; raise [run] t1 or max_t1 (docs/large-disturbance.md, Horizons)"
             )
     return 0

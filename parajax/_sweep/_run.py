@@ -18,7 +18,7 @@ from ._wind import build_case_wind, wind_start
 __all__ = ["sweep", "verify_sweep", "run_chunk"]
 
 
-def _outputs(s, q_rms, t_end, num_steps, t_settled):
+def _outputs(s, q_rms, t_end, num_steps, t_settled, horizon):
     """The per-case outputs (`OUTPUTS`) from a `MotionSummary` and the run's extras."""
     deg = 180.0 / math.pi
     return {
@@ -36,6 +36,7 @@ def _outputs(s, q_rms, t_end, num_steps, t_settled):
         "t_end": t_end,
         "num_steps": num_steps,
         "t_settled": t_settled,
+        "default_horizon": horizon,
     }
 
 
@@ -47,7 +48,11 @@ def _solve_classify(system, y0, run, gust=None):
 
     from .._classify import classify, is_settled, simulate_until_settled
     from .._ensemble import simulate_ensemble
+    from .._horizon import member_horizons
     from .._simulate import simulate
+
+    n_cases = int(np.shape(y0)[0])
+    horizon = np.broadcast_to(member_horizons(system), (n_cases,)) if n_cases else np.zeros(0)
 
     if "max_t1" in run:
         # History is refused with max_t1 (SweepSpec), so only the late
@@ -69,7 +74,7 @@ def _solve_classify(system, y0, run, gust=None):
         cnt = jnp.maximum(jnp.sum(ok, -1), 1)
         q_rms = jnp.sqrt(jnp.sum(jnp.where(ok, q**2, 0.0), -1) / cnt)
         q_rms = jnp.where(jnp.any(ok, -1), q_rms, jnp.nan)
-        return _outputs(r.summary, q_rms, r.t_end, r.num_steps, r.t_settled), None
+        return _outputs(r.summary, q_rms, r.t_end, r.num_steps, r.t_settled, horizon), None
 
     ts, lf = save_times(run)
     # The fast ensemble path (benchmarks/README.md): a sweep needs no
@@ -94,7 +99,7 @@ def _solve_classify(system, y0, run, gust=None):
     q_rms = jnp.where(jnp.any(window, -1), q_rms, jnp.nan)
     # without settling, a case is settled at t1 or not at all
     t_settled = jnp.where(is_settled(s.motion), run["t1"], jnp.nan)
-    out = _outputs(s, q_rms, traj.t_end, traj.num_steps, t_settled)
+    out = _outputs(s, q_rms, traj.t_end, traj.num_steps, t_settled, horizon)
     hist = traj.state if run["history"] else None
     return out, hist
 

@@ -103,6 +103,10 @@ DISTS = {
 #: per-case outputs: name -> (dtype, description)
 OUTPUTS = {
     "motion": ("int8", "final motion, parajax.Motion code"),
+    "default_horizon": (
+        "float64",
+        "the case's own default horizon t* (parajax.default_horizon); it is classified at run.t1",
+    ),
     "glide_sign": ("int8", "+1/-1 glide at +-alpha0, 0 otherwise"),
     "result": ("int8", "solver outcome, parajax.Result code"),
     "pitch_amplitude_deg": ("float64", "late (max-min)/2 of theta, deg"),
