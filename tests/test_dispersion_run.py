@@ -16,12 +16,14 @@ from pathlib import Path
 import geojson
 import numpy as np
 import pytest
+import zarr
 
 import parajax as pj
 from parajax._cli.main import main
+from parajax._dispersion import fly as fly_mod
 from parajax._dispersion import read_profile
-from parajax._dispersion import run as run_mod
-from parajax._dispersion.run import rotate, run_dispersion
+from parajax._dispersion.fly import rotate
+from parajax._dispersion.run import run_dispersion
 from parajax._dispersion.spec import DispersionSpecError, load_dispersion
 
 EXAMPLES = Path(pj.__file__).resolve().parent / "examples"
@@ -119,7 +121,7 @@ def test_resume_after_interruption_gives_identical_results(tmp_path, monkeypatch
 
     # interrupted after its first chunk
     calls = []
-    real = run_mod.descend_batch
+    real = fly_mod.descend_batch
 
     def dies_second(*a, **k):
         calls.append(1)
@@ -127,11 +129,13 @@ def test_resume_after_interruption_gives_identical_results(tmp_path, monkeypatch
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(run_mod, "descend_batch", dies_second)
+    monkeypatch.setattr(fly_mod, "descend_batch", dies_second)
     with pytest.raises(KeyboardInterrupt):
         run_dispersion(str(ref_path), tmp_path / "cut")
-    monkeypatch.setattr(run_mod, "descend_batch", real)
-    assert sorted(p.name for p in (tmp_path / "cut" / "chunks").iterdir()) == ["chunk-000000.nc"]
+    monkeypatch.setattr(fly_mod, "descend_batch", real)
+    store = zarr.open_group(str(tmp_path / "cut" / "members.zarr"), mode="r")
+    assert list(store["chunk_done"][:]) == [1, 0, 0]
+    assert not (tmp_path / "cut" / "members.zarr.lock").exists()
     again = run_dispersion(str(ref_path), tmp_path / "cut")
     assert (again.chunks_run, again.chunks_skipped) == (2, 1)
     ref = run_dispersion(str(ref_path), tmp_path / "ref", outputs=False)

@@ -15,14 +15,17 @@ import dataclasses
 import math
 from collections.abc import Mapping
 
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
+from jaxtyping import Array
 from numpy.typing import ArrayLike
 
 from .._atmosphere import R_AIR
 from .._wind.models import TableWind
 from .geo import earth_axes
 
-__all__ = ["WindProfile", "LIMITS", "check_column"]
+__all__ = ["WindProfile", "LIMITS", "check_column", "ProfileDensity", "profile_density"]
 
 #: (lo, hi, unit) allowed for each quantity of a profile
 LIMITS: dict[str, tuple[float, float, str]] = {
@@ -238,3 +241,39 @@ class WindProfile:
             v = getattr(self, key)
             out[key] = None if v is None else v.tolist()
         return out
+
+
+class ProfileDensity(eqx.Module):
+    """The air density of a profile as `descend`'s `atmosphere`: a traceable
+    function of altitude (m above MSL) -> kg/m^3.
+
+    log(density) is linear in altitude between levels (as
+    `WindProfile.density`); outside the levels the 1976 standard atmosphere's
+    shape continues from the end level, scaled to meet it there.
+    """
+
+    altitude: Array
+    log_density: Array
+
+    def __call__(self, h):
+        from .._atmosphere import density_jnp
+
+        h = jnp.asarray(h, dtype=float)
+        alt, lr = self.altitude, self.log_density
+        inside = jnp.exp(jnp.interp(h, alt, lr))
+        end = jnp.where(h < alt[0], alt[0], alt[-1])
+        end_log = jnp.where(h < alt[0], lr[0], lr[-1])
+        outside = density_jnp(h) * jnp.exp(end_log) / density_jnp(end)
+        return jnp.where((h >= alt[0]) & (h <= alt[-1]), inside, outside)
+
+
+def profile_density(profile: WindProfile) -> ProfileDensity:
+    """The `ProfileDensity` of a profile; a one-line ValueError where it has
+    neither an air density nor temperature and pressure."""
+    rho = profile.level_density()
+    if rho is None:
+        raise ValueError(
+            f"{profile._pre()}the profile has no air density: it needs an air_density "
+            "column, or temperature and pressure"
+        )
+    return ProfileDensity(jnp.asarray(profile.altitude, float), jnp.asarray(np.log(rho), float))

@@ -1,89 +1,30 @@
-"""The dispersion run: a spec's members flown by `descend_batch`, chunk by
-chunk into a directory, and their landings reduced to ellipses, GIS files,
-a figure and a summary (docs/dispersion.md, "The run").
+"""The dispersion run: a spec's members flown chunk by chunk into a Zarr
+store, and their landings reduced to ellipses, GIS files, a figure and a
+summary (docs/dispersion.md, "The run").
 
-The directory holds ``spec.json`` (the canonical spec), one netCDF file per
-finished chunk under ``chunks/`` (each written whole, then renamed), and the
-outputs. A rerun on the same directory skips the chunks already there, after
-checking that the spec is the same.
+The directory holds ``spec.json`` (the canonical spec), the store
+``members.zarr`` (`store.Members`: each chunk written whole with its
+digest, then flagged done), and the outputs. A rerun on the same directory
+flies only the chunks not done (or found damaged), after checking that the
+spec is the same. Chunks run in this process, or on a Dask cluster
+(``scheduler``), whose workers return rows and never write the store.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
 
 import numpy as np
 
-from .._wind.descent_batch import UNITS as MEMBER_UNITS
-from .._wind.descent_batch import descend_batch
-from .spec import MEMBER_KEYS, DispersionSpec, load_dispersion
+from .fly import UNITS, fly_chunk, fly_indexed, plan
+from .spec import DispersionSpec, load_dispersion
+from .store import STORE_NAME, Members, create, member_variables
 
-__all__ = ["Dispersion", "run_dispersion", "member_winds", "rotate"]
-
-#: the per-member variables of the dataset and their units
-UNITS = {
-    **MEMBER_UNITS,
-    "east": "m",
-    "north": "m",
-    "latitude": "deg",
-    "longitude": "deg",
-    "x1": "m",
-    "y1": "m",
-    "heading_deg": "deg",
-    "release_east": "m",
-    "release_north": "m",
-}
-
-
-def rotate(x1, y1, heading_deg):
-    """(east, north) of a displacement (x1, y1) along earth axes whose x1
-    points at the azimuth `heading_deg` (clockwise from north) and y1 90 deg
-    clockwise of it; heading 0 is `geo.east_north`."""
-    psi = np.radians(heading_deg)
-    s, c = np.sin(psi), np.cos(psi)
-    return x1 * s + y1 * c, x1 * c - y1 * s
-
-
-def _profile_levels(spec: DispersionSpec):
-    """(altitudes, east, north) of the spec's wind at its levels (m, m/s), or
-    None for still air; a uniform wind is two levels spanning the descent."""
-    w = spec.data["wind"]
-    h0 = spec.data["release"]["altitude"]
-    h1 = spec.data["release"]["ground_altitude"]
-    prof = spec.profile
-    if prof is not None:
-        return prof.altitude, prof.east * w["speed_scale"], prof.north * w["speed_scale"]
-    if "speed" in w:
-        d = math.radians(w["direction_deg"])
-        s = w["speed"] * w["speed_scale"]
-        e, n = -s * math.sin(d), -s * math.cos(d)
-        return np.array([h1, h0]), np.array([e, e]), np.array([n, n])
-    return None
-
-
-def member_winds(levels, draws, heading_deg, altitude0, n):
-    """The `TableWind` (SI) of each of n members, batched: the spec's wind
-    scaled, turned and shifted by the member's draws, in its earth axes
-    (x1 at its heading)."""
-    from .._wind.models import TableWind
-
-    alt, e, n_ = levels
-    one = np.ones(n)
-    scale = draws.get("wind_scale", one)[:, None]
-    turn = np.radians(draws.get("wind_direction_deg", 0.0 * one))[:, None]
-    e, n_ = e[None, :] * scale, n_[None, :] * scale
-    # turning the vector clockwise by `turn` turns its from-direction so too
-    e, n_ = e * np.cos(turn) + n_ * np.sin(turn), -e * np.sin(turn) + n_ * np.cos(turn)
-    e = e + draws.get("wind_east", 0.0 * one)[:, None]
-    n_ = n_ + draws.get("wind_north", 0.0 * one)[:, None]
-    psi = np.radians(heading_deg)[:, None]
-    x1 = e * np.sin(psi) + n_ * np.cos(psi)
-    y1 = e * np.cos(psi) - n_ * np.sin(psi)
-    heights = np.broadcast_to(alt, x1.shape)
-    return TableWind(heights, x1, y1, np.full(n, float(altitude0)))
+__all__ = ["Dispersion", "run_dispersion", "UNITS"]
 
 
 def _fastest_save_every(system, t_scale, max_time) -> float:
@@ -109,23 +50,21 @@ def _fastest_save_every(system, t_scale, max_time) -> float:
     return float(np.min(np.minimum(1.0, np.maximum(dt, max_time / MAX_SAVES))))
 
 
-def _run_options(spec, physical, members, draws_all):
-    """(max_time, save_every) for every member of the spec at once, as
+def run_options(p) -> tuple[float, float]:
+    """(max_time, save_every) for every member of a `Plan` at once, as
     `descend_batch` would choose them for the whole batch: given per chunk,
     they make a member's descent independent of the members it runs with."""
     from .._atmosphere import density_jnp
-    from .._wind.descent import (
-        default_max_time,
-        physical_of,
-        release_air,
-    )
+    from .._wind.descent import default_max_time, physical_of, release_air
     from .._wind.descent_batch import member_params
 
+    spec = p.spec
     h0 = spec.data["release"]["altitude"]
     h1 = spec.data["release"]["ground_altitude"]
-    params, _ = member_params(physical, members, spec.samples)
+    params, _ = member_params(p.physical, p.members, spec.samples)
     phys, C_T0 = physical_of(params)
-    rho_ref, rho_end = release_air(density_jnp, h0, h1)
+    atmosphere = density_jnp if p.atmosphere is None else p.atmosphere
+    rho_ref, rho_end = release_air(atmosphere, h0, h1)
     system0 = phys.system(rho_ref, C_T0)
     V0 = np.broadcast_to(np.asarray(phys.glide_speed(rho_ref, C_T0)), (spec.samples,))
     L = np.broadcast_to(np.asarray(phys.line_length), (spec.samples,))
@@ -134,18 +73,6 @@ def _run_options(spec, physical, members, draws_all):
         max_time = default_max_time(V0, system0.alpha0, rho_ref, rho_end, h0, h1)
     save_every = _fastest_save_every(system0, L / V0, max_time)
     return float(max_time), float(save_every)
-
-
-def _first(batch, n):
-    """The first n members of a `DescentBatch`."""
-    return dataclasses.replace(
-        batch,
-        **{
-            f.name: getattr(batch, f.name)[:n]
-            for f in dataclasses.fields(batch)
-            if isinstance(getattr(batch, f.name), np.ndarray)
-        },
-    )
 
 
 def _check_store(out: str, spec_json: str) -> None:
@@ -163,32 +90,10 @@ def _check_store(out: str, spec_json: str) -> None:
         return
     if os.path.isdir(out) and os.listdir(out):
         raise ValueError(f"{out}: exists and is not a dispersion run; give another --out")
-    os.makedirs(os.path.join(out, "chunks"), exist_ok=True)
+    os.makedirs(out, exist_ok=True)
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as f:
         f.write(spec_json)
-    os.replace(tmp, path)
-
-
-def _chunk_path(out, c):
-    return os.path.join(out, "chunks", f"chunk-{c:06d}.nc")
-
-
-def _write_chunk(path, data: dict, start: int) -> None:
-    import xarray as xr
-
-    n = len(data["east"])
-    ds = xr.Dataset(
-        {
-            k: xr.Variable(("member",), np.asarray(v), attrs={"units": UNITS.get(k, "1")})
-            for k, v in data.items()
-        },
-        coords={"member": np.arange(start, start + n)},
-    )
-    if "landed" in ds:
-        ds["landed"] = ds["landed"].astype(np.int8)
-    tmp = path + ".tmp"
-    ds.to_netcdf(tmp, engine="h5netcdf")
     os.replace(tmp, path)
 
 
@@ -205,6 +110,8 @@ class Dispersion:
         files: what was written, name -> path.
         chunks_run, chunks_skipped: chunks flown now and found done.
         max_time, save_every: the options every member was flown with, s.
+        chunks_damaged: chunks flagged done whose rows did not match their
+            digest, flown again.
     """
 
     spec: DispersionSpec
@@ -216,6 +123,7 @@ class Dispersion:
     chunks_skipped: int
     max_time: float
     save_every: float
+    chunks_damaged: list = dataclasses.field(default_factory=list)
 
     def summary(self) -> dict:
         """Plain JSON values: counts, landing statistics, swing and speeds."""
@@ -231,6 +139,7 @@ class Dispersion:
             "max_time_s": self.max_time,
             "chunks_run": self.chunks_run,
             "chunks_skipped": self.chunks_skipped,
+            "chunks_damaged": list(self.chunks_damaged),
         }
         for k in ("time_to_ground", "impact_speed", "max_swing_deg", "rms_swing_deg"):
             v = np.asarray(ds[k])[landed]
@@ -297,110 +206,69 @@ class Dispersion:
 
 
 def run_dispersion(
-    spec, out: str | os.PathLike, *, progress: bool | None = None, outputs: bool = True
+    spec,
+    out: str | os.PathLike,
+    *,
+    progress: bool | None = None,
+    outputs: bool = True,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ) -> Dispersion:
     """Fly a dispersion spec's members and write the run to the directory `out`.
 
     Arguments:
         spec: a dispersion spec (a TOML path, a dict or a `DispersionSpec`).
-        out: the run's directory; a rerun on it skips the chunks done (the
-            spec must be the same).
+        out: the run's directory; a rerun on it flies only the chunks not
+            done (the spec must be the same).
         progress: a bar over the chunks (default: on a terminal).
         outputs: write the dataset, GIS files, figure and summary.
+        scheduler: None to fly the chunks in this process; "local" for a
+            Dask LocalCluster of `workers` processes; or a Dask scheduler's
+            address (``tcp://HOST:PORT``). Workers fly chunks and return
+            their rows; only this process writes the store.
+        workers: the LocalCluster's processes (default 2).
 
     Returns:
         a `Dispersion`.
     """
-    import xarray as xr
-
-    from .geo import from_latlon, to_latlon
+    from .geo import from_latlon
 
     spec = load_dispersion(spec)
     out = os.fspath(out)
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler):
+        raise ValueError(f'scheduler: None, "local" or tcp://HOST:PORT, got {scheduler!r}')
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
+                                or workers < 1):  # fmt: skip
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     # everything that can be refused is checked before the directory is made
-    physical = spec.physical()
-    levels = _profile_levels(spec)
-    N = spec.samples
-    draws = spec.draw()
-    members = {k: draws[k] for k in MEMBER_KEYS if k in draws}
+    p = plan(spec)
     try:
-        max_time, save_every = _run_options(spec, physical, members, draws)
+        max_time, save_every = run_options(p)
     except ValueError as exc:
-        keys = ", ".join(f"random.{k}" for k in members) or "system"
+        keys = ", ".join(f"random.{k}" for k in p.members) or "system"
         raise ValueError(f"{keys}: the drawn members are refused: {exc}") from None
+    spec_json = spec.to_json()
+    _check_store(out, spec_json)
+    variables = member_variables(UNITS, p.draws)
+    N, size = spec.samples, spec.chunk_size
+    path = os.path.join(out, STORE_NAME)
+    from .._sweep._lock import StoreLock
+
+    with StoreLock(path):
+        if not os.path.isdir(path):
+            create(path, variables, N, size, {"spec": spec_json})
+        store = Members(path, spec_json, variables, N, size)
+        done, damaged = store.done()
+        todo = [c for c in range(store.n_chunks) if c not in set(done)]
+        _fly(store, p, todo, max_time, save_every, progress, scheduler, workers)
+        ds = store.dataset()
     rel = spec.data["release"]
-    h0, h1 = rel["altitude"], rel["ground_altitude"]
-    heading = rel["heading_deg"] + draws.get("heading_deg", np.zeros(N))
-    pitch = np.radians(draws.get("pitch_deg", np.zeros(N)))
-    lateral = np.radians(draws.get("lateral_deg", np.zeros(N)))
-    r_east = draws.get("release_east", np.zeros(N))
-    r_north = draws.get("release_north", np.zeros(N))
-    _check_store(out, spec.to_json())
-
-    size = spec.chunk_size
-    n_chunks = -(-N // size)
-    todo = [c for c in range(n_chunks) if not os.path.isfile(_chunk_path(out, c))]
-    bar = None
-    on = __import__("sys").stderr.isatty() if progress is None else bool(progress)
-    if on and todo:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(todo), desc="dispersion", unit="chunk")
-    for c in todo:
-        sl = slice(c * size, min(N, (c + 1) * size))
-        n = sl.stop - sl.start
-        # every chunk full (the last padded with its last member), so that
-        # one compiled solve serves them all
-        idx = np.minimum(np.arange(sl.start, sl.start + size), N - 1)
-        wind = None
-        if levels is not None:
-            wind = member_winds(
-                levels, {k: v[idx] for k, v in draws.items()}, heading[idx], h0, size
-            )
-        full = descend_batch(
-            physical,
-            h0,
-            to_altitude=h1,
-            members={k: v[idx] for k, v in members.items()},
-            n=size,
-            pitch=pitch[idx],
-            lateral=lateral[idx],
-            wind=wind,
-            max_time=max_time,
-            save_every=save_every,
-            chunk_size=size,
-            progress=False,
-        )
-        b = _first(full, n)
-        e, nn = rotate(b.x, b.y, heading[sl])
-        east, north = e + r_east[sl], nn + r_north[sl]
-        lat, lon = to_latlon(rel["latitude"], rel["longitude"], east, north)
-        data = {"east": east, "north": north, "latitude": lat, "longitude": lon}
-        for k in ("time_to_ground", "impact_speed", "descent_speed", "max_swing_deg",
-                  "rms_swing_deg", "final_swing_deg", "landed", "result", "num_steps",
-                  "V0", "L", "pitch", "lateral"):  # fmt: skip
-            data[k] = getattr(b, k)
-        data.update(x1=b.x, y1=b.y, heading_deg=heading[sl])
-        data.update(release_east=r_east[sl], release_north=r_north[sl])
-        for k, v in draws.items():
-            data[f"draw_{k}"] = v[sl]
-        _write_chunk(_chunk_path(out, c), data, sl.start)
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-
-    parts = []
-    for c in range(n_chunks):
-        with xr.open_dataset(_chunk_path(out, c), engine="h5netcdf") as ds:
-            parts.append(ds.load())
-    ds = xr.concat(parts, dim="member")
     ds.attrs.update(
-        spec=spec.to_json(),
+        spec=spec_json,
         release_latitude=rel["latitude"],
         release_longitude=rel["longitude"],
-        release_altitude_m=h0,
-        ground_altitude_m=h1,
+        release_altitude_m=rel["altitude"],
+        ground_altitude_m=rel["ground_altitude"],
         max_time_s=max_time,
         save_every_s=save_every,
     )
@@ -415,11 +283,52 @@ def run_dispersion(
         from .ellipses import landing_stats
 
         stats = landing_stats(np.asarray(ds["east"])[landed], np.asarray(ds["north"])[landed])
-    result = Dispersion(spec, ds, stats, target, {}, len(todo), n_chunks - len(todo),
-                        max_time, save_every)  # fmt: skip
+    result = Dispersion(spec, ds, stats, target, {}, len(todo), store.n_chunks - len(todo),
+                        max_time, save_every, damaged)  # fmt: skip
     if outputs:
         result.files.update(_write_outputs(result, out))
     return result
+
+
+def _fly(store, p, todo, max_time, save_every, progress, scheduler, workers) -> None:
+    """Fly the chunks `todo` into the store, here or on Dask, with a bar."""
+    import sys
+
+    bar = None
+    on = sys.stderr.isatty() if progress is None else bool(progress)
+    if on and todo:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc="dispersion", unit="chunk")
+    try:
+        if scheduler is None:
+            for c in todo:
+                store.write(c, fly_chunk(p, c, max_time, save_every))
+                if bar is not None:
+                    bar.update(1)
+            return
+        from .._sweep._exec import SweepError, dask_close, dask_connect, dask_results
+
+        fn = functools.partial(fly_indexed, max_time=max_time, save_every=save_every)
+        try:
+            client, cluster = dask_connect(
+                None if scheduler == "local" else scheduler, workers or 2
+            )
+        except SweepError as exc:
+            raise ValueError(str(exc).replace("--scheduler", "scheduler")) from None
+        try:
+            for res in dask_results(store.spec_json, todo, client, fn=fn):
+                store.write(int(res.pop("chunk_index")), res)
+                if bar is not None:
+                    bar.update(1)
+        except SweepError as exc:
+            msg = str(exc).replace("--resume continues", "a rerun on the same directory goes on")
+            raise RuntimeError(msg) from None
+        finally:
+            dask_close(client, cluster)
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _write_outputs(r: Dispersion, out: str) -> dict:

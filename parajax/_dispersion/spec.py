@@ -99,7 +99,7 @@ MEMBER_KEYS = (
 )
 
 _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_time",
-        "release", "target", "wind", "random")  # fmt: skip
+        "release", "target", "wind", "atmosphere", "random")  # fmt: skip
 _RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg")
 _TARGET = ("latitude", "longitude")
 _WIND = ("file", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time")
@@ -245,6 +245,7 @@ class DispersionSpec:
             }
         out["wind"] = self._wind(_table("wind", data.get("wind", {})), base_dir)
         self.profile = self._profile(out["wind"], release)
+        out["atmosphere"] = self._atmosphere(_table("atmosphere", data.get("atmosphere", {})))
         # what the files held: a resumed run refuses a config or profile changed since
         out["digests"] = {"system": _digest(out["system"])}
         if "file" in out["wind"]:
@@ -272,6 +273,36 @@ class DispersionSpec:
         except ValueError as exc:
             raise _err("wind.file", str(exc).splitlines()[0]) from None
         return prof
+
+    def _atmosphere(self, atm) -> dict:
+        """The canonical [atmosphere] table: where the density comes from."""
+        _check_keys("atmosphere", atm, ("density",))
+        density = atm.get("density", "standard")
+        if density not in ("standard", "profile"):
+            raise _err(
+                "atmosphere.density", f'must be "standard" or "profile", got {show_value(density)}'
+            )
+        if density == "profile":
+            from .profiles import profile_density
+
+            if self.profile is None:
+                raise _err(
+                    "atmosphere.density", '"profile" needs a wind.file with the air\'s density'
+                )
+            try:
+                profile_density(self.profile)
+            except ValueError as exc:
+                raise _err("atmosphere.density", str(exc)) from None
+        return {"density": density}
+
+    def atmosphere(self):
+        """`descend`'s `atmosphere`: the profile's density (`ProfileDensity`)
+        where ``atmosphere.density = "profile"``, else None (the 1976 standard)."""
+        if self.data["atmosphere"]["density"] != "profile":
+            return None
+        from .profiles import profile_density
+
+        return profile_density(self.profile)
 
     @staticmethod
     def _wind(w, base_dir) -> dict:
@@ -319,6 +350,18 @@ class DispersionSpec:
             raise _err("wind.outside", f'must be "raise" or "hold", got {show_value(outside)}')
         out["outside"] = outside
         return out
+
+    @classmethod
+    def from_json(cls, text: str) -> DispersionSpec:
+        """The spec of `to_json`'s text (a worker's copy of a run's spec);
+        a ValueError where the config or wind file changed since."""
+        data = json.loads(text)
+        digests = data.pop("digests", {})
+        spec = cls(data)
+        if spec.data["digests"] != digests:
+            changed = ", ".join(k for k in digests if spec.data["digests"].get(k) != digests[k])
+            raise ValueError(f"the run's {changed} file changed since the run began")
+        return spec
 
     # -- what the run needs ------------------------------------------------
     def to_json(self) -> str:

@@ -344,14 +344,19 @@ def _live_workers(client) -> int:
         return 0
 
 
-def dask_results(spec_json, todo, client, worker_timeout=DEFAULT_WORKER_TIMEOUT):
+def dask_results(spec_json, todo, client, worker_timeout=DEFAULT_WORKER_TIMEOUT, fn=None):
     """Results of the chunks `todo` on a Dask cluster, in a sliding window
     of 2 x workers + 1 futures. Raises `SweepError` once the cluster has had
     no live worker for `worker_timeout` s (a scheduler waits for workers
-    forever; the user would see nothing happen)."""
+    forever; the user would see nothing happen).
+
+    `fn(spec_json, chunk_index)` computes a chunk (default: a sweep's
+    `run_chunk`); it must be importable on the workers."""
     from distributed import as_completed
 
     from ._chunk import run_chunk
+
+    fn = run_chunk if fn is None else fn
 
     nworkers = max(len(client.scheduler_info().get("workers", {})), 1)
     tag = str(abs(hash(spec_json)) % 10**12)
@@ -363,7 +368,7 @@ def dask_results(spec_json, todo, client, worker_timeout=DEFAULT_WORKER_TIMEOUT)
         # worker lost mid-chunk makes the scheduler rerun that chunk
         # elsewhere; `retries` also covers exceptions raised in a worker.
         return client.submit(
-            run_chunk, spec_json, ci, key=f"parajax-chunk-{tag}-{ci}", retries=3, pure=False
+            fn, spec_json, ci, key=f"parajax-chunk-{tag}-{ci}", retries=3, pure=False
         )
 
     # islice takes exactly the window from the iterator: zip(it, range(n))

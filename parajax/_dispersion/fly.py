@@ -1,0 +1,208 @@
+"""One chunk of a dispersion run: the members' draws, winds and release
+disturbances, flown by `descend_batch` and turned into landing points
+(docs/dispersion.md, "The method").
+
+`fly_chunk` is a plain function of the spec's JSON, so that a Dask worker
+can fly a chunk: only the client writes the store.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+
+from .._wind.descent_batch import UNITS as MEMBER_UNITS
+from .._wind.descent_batch import descend_batch
+from .spec import MEMBER_KEYS, DispersionSpec, load_dispersion
+
+__all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "member_winds", "rotate"]
+
+#: the per-member variables of the dataset and their units
+UNITS = {
+    **MEMBER_UNITS,
+    "east": "m",
+    "north": "m",
+    "latitude": "deg",
+    "longitude": "deg",
+    "x1": "m",
+    "y1": "m",
+    "heading_deg": "deg",
+    "release_east": "m",
+    "release_north": "m",
+}
+# the flown displacement is x1, y1 in the dataset
+for _k in ("x", "y"):
+    UNITS.pop(_k)
+
+
+def rotate(x1, y1, heading_deg):
+    """(east, north) of a displacement (x1, y1) along earth axes whose x1
+    points at the azimuth `heading_deg` (clockwise from north) and y1 90 deg
+    clockwise of it; heading 0 is `geo.east_north`."""
+    psi = np.radians(heading_deg)
+    s, c = np.sin(psi), np.cos(psi)
+    return x1 * s + y1 * c, x1 * c - y1 * s
+
+
+def _profile_levels(spec: DispersionSpec):
+    """(altitudes, east, north) of the spec's wind at its levels (m, m/s), or
+    None for still air; a uniform wind is two levels spanning the descent."""
+    w = spec.data["wind"]
+    h0 = spec.data["release"]["altitude"]
+    h1 = spec.data["release"]["ground_altitude"]
+    prof = spec.profile
+    if prof is not None:
+        return prof.altitude, prof.east * w["speed_scale"], prof.north * w["speed_scale"]
+    if "speed" in w:
+        d = math.radians(w["direction_deg"])
+        s = w["speed"] * w["speed_scale"]
+        e, n = -s * math.sin(d), -s * math.cos(d)
+        return np.array([h1, h0]), np.array([e, e]), np.array([n, n])
+    return None
+
+
+def member_winds(levels, draws, heading_deg, altitude0, n):
+    """The `TableWind` (SI) of each of n members, batched: the spec's wind
+    scaled, turned and shifted by the member's draws, in its earth axes
+    (x1 at its heading)."""
+    from .._wind.models import TableWind
+
+    alt, e, n_ = levels
+    one = np.ones(n)
+    scale = draws.get("wind_scale", one)[:, None]
+    turn = np.radians(draws.get("wind_direction_deg", 0.0 * one))[:, None]
+    e, n_ = e[None, :] * scale, n_[None, :] * scale
+    # turning the vector clockwise by `turn` turns its from-direction so too
+    e, n_ = e * np.cos(turn) + n_ * np.sin(turn), -e * np.sin(turn) + n_ * np.cos(turn)
+    e = e + draws.get("wind_east", 0.0 * one)[:, None]
+    n_ = n_ + draws.get("wind_north", 0.0 * one)[:, None]
+    psi = np.radians(heading_deg)[:, None]
+    x1 = e * np.sin(psi) + n_ * np.cos(psi)
+    y1 = e * np.cos(psi) - n_ * np.sin(psi)
+    heights = np.broadcast_to(alt, x1.shape)
+    return TableWind(heights, x1, y1, np.full(n, float(altitude0)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Everything a chunk needs, drawn once for the whole run.
+
+    Attributes:
+        spec: the `DispersionSpec`.
+        physical: the config's `System.from_physical` arguments.
+        levels: the wind's (altitudes, east, north), or None in still air.
+        atmosphere: `descend`'s atmosphere (None: the 1976 standard).
+        draws: name -> the values of every member.
+        members: the draws that are members' physical parameters.
+        heading, pitch, lateral, release_east, release_north: per member
+            (deg, rad, rad, m, m).
+    """
+
+    spec: DispersionSpec
+    physical: dict
+    levels: tuple | None
+    atmosphere: object
+    draws: dict
+    members: dict
+    heading: np.ndarray
+    pitch: np.ndarray
+    lateral: np.ndarray
+    release_east: np.ndarray
+    release_north: np.ndarray
+
+
+def plan(spec) -> Plan:
+    """The `Plan` of a spec (a path, a dict or a `DispersionSpec`)."""
+    spec = load_dispersion(spec)
+    N = spec.samples
+    draws = spec.draw()
+    zero = np.zeros(N)
+    rel = spec.data["release"]
+    return Plan(
+        spec=spec,
+        physical=spec.physical(),
+        levels=_profile_levels(spec),
+        atmosphere=spec.atmosphere(),
+        draws=draws,
+        members={k: draws[k] for k in MEMBER_KEYS if k in draws},
+        heading=rel["heading_deg"] + draws.get("heading_deg", zero),
+        pitch=np.radians(draws.get("pitch_deg", zero)),
+        lateral=np.radians(draws.get("lateral_deg", zero)),
+        release_east=draws.get("release_east", zero),
+        release_north=draws.get("release_north", zero),
+    )
+
+
+@functools.lru_cache(maxsize=4)
+def _plan_of_json(spec_json: str) -> Plan:
+    return plan(DispersionSpec.from_json(spec_json))
+
+
+def fly_chunk(p, c: int, max_time: float, save_every: float) -> dict:
+    """The members of chunk c, flown: name -> array (the variables of `UNITS`
+    and ``draw_NAME``), landing points in m east and north of the release.
+
+    Arguments:
+        p: a `Plan`, or the spec's JSON (`DispersionSpec.to_json`).
+        c: the chunk's index.
+        max_time, save_every: the run's options, s (the same for all chunks,
+            so a member's descent does not depend on its chunk).
+    """
+    from .geo import to_latlon
+
+    if isinstance(p, str):
+        p = _plan_of_json(p)
+    spec = p.spec
+    N, size = spec.samples, spec.chunk_size
+    rel = spec.data["release"]
+    h0, h1 = rel["altitude"], rel["ground_altitude"]
+    sl = slice(c * size, min(N, (c + 1) * size))
+    n = sl.stop - sl.start
+    # every chunk full (the last padded with its last member), so that one
+    # compiled solve serves them all
+    idx = np.minimum(np.arange(sl.start, sl.start + size), N - 1)
+    wind = None
+    if p.levels is not None:
+        wind = member_winds(
+            p.levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size
+        )
+    b = descend_batch(
+        p.physical,
+        h0,
+        to_altitude=h1,
+        members={k: v[idx] for k, v in p.members.items()},
+        n=size,
+        pitch=p.pitch[idx],
+        lateral=p.lateral[idx],
+        wind=wind,
+        max_time=max_time,
+        save_every=save_every,
+        atmosphere=p.atmosphere,
+        chunk_size=size,
+        progress=False,
+    )
+    x1, y1 = b.x[:n], b.y[:n]
+    e, nn = rotate(x1, y1, p.heading[sl])
+    east, north = e + p.release_east[sl], nn + p.release_north[sl]
+    lat, lon = to_latlon(rel["latitude"], rel["longitude"], east, north)
+    data = {"east": east, "north": north, "latitude": lat, "longitude": lon}
+    for k in UNITS:
+        if k not in data and k not in ("x1", "y1", "heading_deg", "release_east",
+                                       "release_north"):  # fmt: skip
+            data[k] = np.asarray(getattr(b, k))[:n]
+    data.update(x1=x1, y1=y1, heading_deg=p.heading[sl])
+    data.update(release_east=p.release_east[sl], release_north=p.release_north[sl])
+    for k, v in p.draws.items():
+        data[f"draw_{k}"] = v[sl]
+    return data
+
+
+def fly_indexed(spec_json: str, c: int, *, max_time: float, save_every: float) -> dict:
+    """`fly_chunk` of the spec's JSON with the chunk's index beside its rows
+    (``chunk_index``): what a Dask worker returns."""
+    out = fly_chunk(spec_json, c, max_time, save_every)
+    out["chunk_index"] = c
+    return out

@@ -1,0 +1,134 @@
+"""The dispersion run's store and air (parajax/_dispersion/store.py, fly.py,
+profiles.ProfileDensity): a damaged chunk is found by its digest and flown
+again, a Dask cluster's chunks are this process's bit for bit, and the
+descent can fly through the sounding's own air density."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import zarr
+
+import parajax as pj
+from parajax._dispersion import read_profile
+from parajax._dispersion.profiles import profile_density
+from parajax._dispersion.run import run_dispersion
+from parajax._dispersion.spec import DispersionSpecError, load_dispersion
+
+EXAMPLES = Path(pj.__file__).resolve().parent / "examples"
+CONFIG = str(EXAMPLES / "personnel.toml")
+SOUNDING = str(EXAMPLES / "winds" / "sounding_wyoming.txt")
+H0, H1 = 1500.0, 500.0
+
+
+def _spec(wind, samples=16, **extra):
+    spec = {
+        "system": CONFIG,
+        "samples": samples,
+        "seed": 3,
+        "chunk_size": 8,
+        "max_time": 900.0,
+        "release": {"latitude": 46.95, "longitude": 7.45, "altitude": H0, "ground_altitude": H1},
+        "wind": wind,
+        "random": {"pitch_deg": {"dist": "uniform", "low": -10.0, "high": 10.0}},
+    }
+    spec.update(extra)
+    return spec
+
+
+def _same(a, b):
+    for k in a.data_vars:
+        np.testing.assert_array_equal(np.asarray(a[k]), np.asarray(b[k]), err_msg=k)
+
+
+def test_a_damaged_chunk_is_flown_again(tmp_path):
+    spec = _spec({"speed": 4.0, "direction_deg": 90.0})
+    ref = run_dispersion(spec, tmp_path / "r", outputs=False)
+    assert (ref.chunks_run, ref.chunks_damaged) == (2, [])
+    g = zarr.open_group(str(tmp_path / "r" / "members.zarr"), mode="r+")
+    east = g["east"][:]
+    g["east"][9] = east[9] + 1.0  # a row changed behind the digest's back
+    again = run_dispersion(spec, tmp_path / "r", outputs=False)
+    assert (again.chunks_run, again.chunks_skipped, again.chunks_damaged) == (1, 1, [1])
+    _same(again.dataset, ref.dataset)
+    # a flag set without its rows (a chunk file deleted): its rows read as
+    # the fill value and fail the digest
+    (tmp_path / "r" / "members.zarr" / "east" / "c" / "0").unlink()
+    third = run_dispersion(spec, tmp_path / "r", outputs=False)
+    assert third.chunks_damaged == [0]
+    _same(third.dataset, ref.dataset)
+
+
+def test_dask_chunks_are_this_process_s(tmp_path):
+    spec = _spec({"speed": 4.0, "direction_deg": 90.0})
+    here = run_dispersion(spec, tmp_path / "here", outputs=False)
+    there = run_dispersion(spec, tmp_path / "dask", outputs=False, scheduler="local", workers=1)
+    assert there.chunks_run == 2
+    _same(there.dataset, here.dataset)
+
+
+def test_run_arguments_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="workers must be a positive integer"):
+        run_dispersion(_spec({}), tmp_path / "x", scheduler="local", workers=0)
+    with pytest.raises(ValueError, match="tcp://HOST:PORT"):
+        run_dispersion(_spec({}), tmp_path / "x", scheduler="nowhere")
+
+
+def test_the_descent_can_fly_through_the_sounding_s_own_density(tmp_path):
+    """atmosphere.density = "profile": the still-air time to ground is the
+    integral of dh / w(h) with w from the sounding's density (0.5 %), and
+    the sounding's air (about 7 K warmer than the standard at these levels)
+    brings the canopy down about 1 % faster than the standard atmosphere's."""
+    prof = read_profile(SOUNDING)
+    rho_p = profile_density(prof)
+    # at the levels: p / (R T)
+    np.testing.assert_allclose(np.asarray(rho_p(prof.altitude)), prof.level_density(), rtol=1e-12)
+    base = _spec({"file": SOUNDING, "speed_scale": 0.0}, samples=1, random={})
+    std = run_dispersion(base, tmp_path / "std", outputs=False)
+    own = run_dispersion(dict(base, atmosphere={"density": "profile"}), tmp_path / "own",
+                         outputs=False)  # fmt: skip
+    system = pj.load_config(CONFIG)
+    h = np.linspace(H1, H0, 4001)
+    rho = prof.density(h)
+    V0 = float(own.dataset["V0"][0])
+    w = V0 * np.sqrt(rho[-1] / rho) * math.cos(float(system.alpha0))
+    T = float(np.trapezoid(1.0 / w, h))
+    t_own = float(own.dataset["time_to_ground"][0])
+    t_std = float(std.dataset["time_to_ground"][0])
+    assert t_own == pytest.approx(T, rel=5e-3)
+    # the same integral through the standard atmosphere: the ratio of the
+    # two flights is the ratio of the two integrals (about 1 % here)
+    from parajax._atmosphere import density
+
+    rho_s = np.array([density(x) for x in h])
+    w_s = float(std.dataset["V0"][0]) * np.sqrt(rho_s[-1] / rho_s) * math.cos(float(system.alpha0))
+    T_s = float(np.trapezoid(1.0 / w_s, h))
+    assert T / T_s < 0.995
+    assert t_own / t_std == pytest.approx(T / T_s, rel=1e-3)
+
+    assert V0 / float(std.dataset["V0"][0]) == pytest.approx(
+        math.sqrt(density(H0) / float(rho[-1])), rel=1e-9
+    )
+
+
+@pytest.mark.parametrize(
+    ("atmosphere", "wind", "message"),
+    [
+        ({"density": "sounding"}, {"file": SOUNDING}, 'must be "standard" or "profile"'),
+        ({"density": "profile"}, {"speed": 3.0, "direction_deg": 0.0}, "needs a wind.file"),
+        ({"rho": 1.0}, {}, "key 'atmosphere.rho': unknown key"),
+    ],
+)
+def test_atmosphere_errors(atmosphere, wind, message):
+    with pytest.raises(DispersionSpecError, match=message):
+        load_dispersion(_spec(wind, atmosphere=atmosphere))
+
+
+def test_a_profile_without_thermodynamics_cannot_give_the_density(tmp_path):
+    f = tmp_path / "w.csv"
+    f.write_text("altitude_m,speed_ms,direction_deg\n0,3,90\n3000,8,120\n", encoding="utf-8")
+    with pytest.raises(DispersionSpecError, match="atmosphere.density.*has no air density"):
+        load_dispersion(_spec({"file": str(f)}, atmosphere={"density": "profile"}))
