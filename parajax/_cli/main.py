@@ -34,6 +34,7 @@ COMMANDS = {
     "gust": "parajax._cli.gust",
     "descend": "parajax._cli.descend",
     "dispersion": "parajax._cli.dispersion",
+    "carp": "parajax._cli.carp",
 }
 
 

@@ -31,6 +31,8 @@ EXAMPLES = {
     "descend": "parajax examples cargo\nparajax descend cargo.toml --from 2000 --json",
     "dispersion": "parajax examples personnel_dispersion\n"
     "parajax dispersion personnel_dispersion.toml --out drop",
+    "carp": "parajax examples personnel_dispersion\n"
+    "parajax carp personnel_dispersion.toml --out release",
 }
 
 HEADER = """\

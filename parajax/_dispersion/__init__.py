@@ -3,6 +3,7 @@ in (`profiles`, `readers`), landing statistics (`ellipses`), geodesy (`geo`)
 and GIS files out (`export`), the spec of a Monte Carlo run (`spec`) and
 the run itself (`run`, `plot`); docs/dispersion.md."""
 
+from .carp import Carp, find_release, release_for
 from .ellipses import Ellipse, LandingStats, Ring, fit_ring, landing_stats
 from .export import Landings, landing_features, write_geojson, write_kml
 from .geo import earth_axes, east_north, from_latlon, to_latlon
@@ -35,4 +36,7 @@ __all__ = [
     "load_dispersion",
     "Dispersion",
     "run_dispersion",
+    "Carp",
+    "find_release",
+    "release_for",
 ]
