@@ -31,6 +31,13 @@ def test_example_spec_loads(path):
         doc = tomllib.load(f)
     problem, objective, options = d.load_spec(path)
     assert isinstance(problem, d.Problem) and isinstance(objective, d.Weighted)
+    if "system" in doc:  # the parachute is a config: its variables by config key
+        names = {d.VARIABLES[n].key: n for n in problem.variables}
+        assert set(names) == set(doc["design"])
+        for key, n in names.items():
+            assert problem.bounds(n) == tuple(doc["design"][key])
+        assert problem.chain == "physical"
+        return
     # the numbers of the file reach the problem
     assert float(problem.payload_mass) == doc["payload"]["mass"]
     assert float(problem.canopy_mass) == doc["canopy"]["mass"]
@@ -219,3 +226,277 @@ def test_unreadable_spec_raises_the_library_error(tmp_path, capsys):
     assert str(info.value) == (
         f"{syntax}:3: key 'canopy.diameter': TOML syntax error: invalid value (column 12)"
     )
+
+
+# ---------------------------------------------------------------------------
+# Any two physical config keys as the design's variables
+# ---------------------------------------------------------------------------
+
+CARGO = os.path.join(EXAMPLES, "cargo.toml")
+
+
+def _leaves_equal(a, b) -> bool:
+    """Every leaf of two Systems equal, bit for bit (and the same structure)."""
+    import jax
+
+    la, ta = jax.tree.flatten(a)
+    lb, tb = jax.tree.flatten(b)
+    return ta == tb and all(
+        np.asarray(x).dtype == np.asarray(y).dtype
+        and np.array_equal(np.atleast_1d(x).view(np.uint8), np.atleast_1d(y).view(np.uint8))
+        for x, y in zip(la, lb)
+    )
+
+
+def _config_spec(tmp_path, design: str, extra: str = "", name="v.toml"):
+    path = tmp_path / name
+    path.write_text(f'name = "v"\nsystem = "{CARGO}"\n{extra}[design]\n{design}')
+    return str(path)
+
+
+def _edited_cargo(tmp_path, **changes) -> str:
+    """cargo.toml with `changes` ({"payload.mass": 1200.0}) written in."""
+    with open(CARGO, "rb") as f:
+        data = tomllib.load(f)
+    for key, value in changes.items():
+        table, k = key.split(".")
+        data[table][k] = value
+        if key == "atmosphere.density":
+            data[table].pop("altitude", None)
+    lines = [f'name = "{data["name"]}"']
+    for table, values in data.items():
+        if isinstance(values, dict):
+            lines.append(f"[{table}]")
+            lines += [f"{k} = {v!r}" for k, v in values.items()]
+    path = tmp_path / "edited.toml"
+    path.write_text("\n".join(lines).replace("'", '"') + "\n")
+    return str(path)
+
+
+def test_spec_varying_payload_mass_and_altitude_gives_load_configs_system(tmp_path):
+    import parajax as pj
+
+    base = pj.load_config(CARGO)
+    spec = _config_spec(
+        tmp_path, '"payload.mass" = [800.0, 1500.0]\n"atmosphere.altitude" = [0.0, 5000.0]\n'
+    )
+    problem, _, _ = d.load_spec(spec)
+    assert problem.variables == ("payload_mass", "altitude")
+    assert problem.x_bounds == (800.0, 1500.0) and problem.y_bounds == (0.0, 5000.0)
+    # the keys not varied stay at the config's: L, porosity, canopy, C_T0
+    assert problem.L_bounds == (10.0, 10.0) and problem.porosity_bounds == (0.1, 0.1)
+    # at the config's own values: load_config's System, bit for bit
+    assert _leaves_equal(problem.system(1000.0, 1000.0), base)
+    # elsewhere: the config with those values, to rounding (the density is the
+    # standard atmosphere's, traced)
+    other = pj.load_config(_edited_cargo(tmp_path, **{"payload.mass": 1200.0}))
+    ev = problem.evaluate(1200.0, 3000.0)
+    from parajax._config import standard_atmosphere_density
+
+    assert float(ev.density) == pytest.approx(standard_atmosphere_density(3000.0), rel=1e-14)
+    at_alt = pj.load_config(
+        _edited_cargo(
+            tmp_path,
+            **{"payload.mass": 1200.0, "atmosphere.density": standard_atmosphere_density(3000.0)},
+        )
+    )
+    for f in ("k", "i", "r_c", "r_ch", "C_T0"):
+        assert float(getattr(ev.system, f)) == pytest.approx(float(getattr(at_alt, f)), rel=1e-13)
+    assert float(problem.system(1200.0, 1000.0).k) == float(other.k)
+    # payload mass and lines.length: the config's System at its own values
+    spec = _config_spec(tmp_path, 'lines.length = [5.0, 40.0]\n"payload.mass" = [800.0, 1500.0]\n')
+    problem, _, _ = d.load_spec(spec)
+    assert problem.variables == ("line_length", "payload_mass")
+    assert _leaves_equal(problem.system(10.0, 1000.0), base)
+
+
+def _fd_check(problem, objective, points, rel=1e-5):
+    import jax
+
+    f = jax.jit(lambda x, y: objective.score(problem.evaluate(x, y)))
+    grad = jax.jit(jax.grad(f, argnums=(0, 1)))
+    for x, y in points:
+        g = np.array(grad(x, y))
+        hx = rel * max(abs(x), 1.0)
+        hy = rel * max(abs(y), 1.0)
+        fd = np.array(
+            [
+                (f(x + hx, y) - f(x - hx, y)) / (2 * hx),
+                (f(x, y + hy) - f(x, y - hy)) / (2 * hy),
+            ]
+        )
+        assert np.all(np.isfinite(g)) and np.all(g != 0.0)
+        np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+def test_payload_mass_and_line_length_optimise_with_exact_gradients(tmp_path, capsys):
+    spec = _config_spec(
+        tmp_path,
+        '"payload.mass" = [800.0, 1500.0]\nlines.length = [5.0, 40.0]\n',
+        extra="[lines]\nmass_per_length = 2.0\n",
+    )
+    with open(spec, "a") as f:
+        f.write("[constraints]\nV0_max = 9.0\n[optimizer]\nstarts = 4\n")
+    problem, objective, options = d.load_spec(spec)
+    # payload mass changes V0, the mass ratio and the Froude number
+    a, b = problem.evaluate(10.0, 900.0), problem.evaluate(10.0, 1400.0)
+    assert float(b.V0) > float(a.V0) and float(b.mass_ratio) < float(a.mass_ratio)
+    assert float(b.froude) > float(a.froude)
+    _fd_check(problem, objective, [(8.0, 900.0), (20.0, 1200.0), (35.0, 1400.0)])
+    res = d.optimize(problem, objective, **options)
+    grid = d.grid_search(problem, objective, 41)
+    assert res.feasible and grid.feasible
+    assert res.V0 <= 9.0 + 1e-6
+    assert res.objective >= grid.best_objective - 1e-9
+    m_p = res.variables["payload_mass"]
+    assert m_p["unit"] == "kg" and m_p["key"] == "payload.mass"
+    assert 800.0 <= m_p["value"] <= 1500.0
+    assert res.variables["line_length"]["value"] == res.L
+    assert res.constraints["payload_mass"]["text"] == "800 <= payload_mass <= 1500 kg"
+    # the CLI: units in the JSON, the --grid output and the text
+    assert cli_main(["design", spec, "--json", "--grid", "5"]) == 0
+    import json
+
+    out = json.loads(capsys.readouterr().out)
+    assert out["units"] == {"line_length": "m", "payload_mass": "kg"}
+    assert out["variables"]["payload_mass"]["unit"] == "kg"
+    assert out["grid"]["variables"]["payload_mass"]["unit"] == "kg"
+    assert out["grid"]["variables"]["line_length"]["spacing"] == pytest.approx(35.0 / 4)
+    assert cli_main(["design", spec, "--grid", "5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(ln.strip().startswith("payload_mass (kg)") for ln in lines)
+    row = next(ln for ln in lines if ln.strip().startswith("porosity (fraction)"))
+    assert row.rstrip().endswith("fixed")
+
+
+def test_altitude_varies_the_density_of_the_standard_atmosphere(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from parajax._config import standard_atmosphere_density
+
+    spec = _config_spec(
+        tmp_path, 'lines.length = [5.0, 40.0]\n"atmosphere.altitude" = [-500.0, 8000.0]\n'
+    )
+    with open(spec, "a") as f:
+        f.write("[optimizer]\nsteps = 300\nstarts = 3\n")
+    problem, objective, options = d.load_spec(spec)
+    assert problem.variables == ("line_length", "altitude")
+    for z in (-500.0, 1000.0, 4321.0, 8000.0):
+        rho = float(problem.evaluate(10.0, z).density)
+        assert rho == pytest.approx(standard_atmosphere_density(z), rel=1e-14)
+    assert float(problem.evaluate(10.0, 1000.0).density) == standard_atmosphere_density(1000.0)
+    # thinner air: a faster descent
+    assert float(problem.evaluate(10.0, 8000.0).V0) > float(problem.evaluate(10.0, 0.0).V0)
+    _fd_check(problem, objective, [(8.0, 500.0), (20.0, 3000.0), (30.0, 7000.0)])
+    res = d.optimize(problem, objective, **options)
+    assert res.feasible and res.variables["altitude"]["unit"] == "m"
+    assert res.warnings and all(" m " in w or " m:" in w for w in res.warnings)
+    # the figure's axes name the variables with their units
+    ax = d.plot_contour(problem, objective, res, n=11)
+    assert ax.get_xlabel() == "line length $L$ (m)" and ax.get_ylabel() == "altitude $z$ (m)"
+    plt.close(ax.figure)
+    spec = _config_spec(
+        tmp_path, '"payload.mass" = [800.0, 1500.0]\n"atmosphere.density" = [0.6, 1.3]\n', name="r"
+    )
+    problem, objective, _ = d.load_spec(spec)
+    ax = d.plot_contour(problem, objective, n=5)
+    assert ax.get_xlabel() == "payload mass $m_p$ (kg)" and "(kg/m$^3$)" in ax.get_ylabel()
+    plt.close(ax.figure)
+
+
+# (the [design] lines, the line the error names (0-based within [design]),
+# the message after "key ")
+BAD_VARIABLES = [
+    (
+        '"payload.mass" = [-5.0, 1500.0]\nlines.length = [5.0, 40.0]\n',
+        0,
+        "'design.payload.mass': lower bound must be > 0 kg, got -5",
+    ),
+    (
+        "lines.length = [5.0, 40.0]\npayload.mass = [1500.0, 800.0]\n",
+        1,
+        "'design.payload.mass': lower bound 1500 kg exceeds upper bound 800 kg",
+    ),
+    (
+        'lines.length = [5.0, 40.0]\n"atmosphere.altitude" = [0.0, 30000.0]\n',
+        1,
+        "'design.atmosphere.altitude': upper bound must be in [-1000, 20000] m, got 30000",
+    ),
+    (
+        '"canopy.mass" = [-1.0, 30.0]\n"canopy.porosity" = [0.0, 0.2]\n',
+        0,
+        "'design.canopy.mass': lower bound must be >= 0 kg, got -1",
+    ),
+    (
+        '"payload.mass" = [800.0, 1500.0]\n"canopy.porosity" = [0.0, 1.0]\n',
+        1,
+        "'design.canopy.porosity': upper bound must be in [0, 1), got 1",
+    ),
+    (
+        '"payload.mass" = [800.0, "heavy"]\nlines.length = [5.0, 40.0]\n',
+        0,
+        "'design.payload.mass': expected a number, got 'heavy'",
+    ),
+    (
+        'lines.length = [5.0, 40.0]\n"payload.mass" = [800.0, 1500.0]\n'
+        '"canopy.diameter" = [15.0, 25.0]\n',
+        2,
+        "'design.canopy.diameter': a design varies two variables; [design] gives "
+        "line_length and payload_mass already",
+    ),
+    (
+        'lines.length = [5.0, 40.0]\n"payload.mas" = [800.0, 1500.0]\n',
+        1,
+        "'design.payload.mas': unknown key; did you mean 'payload.mass'?",
+    ),
+    (
+        "lines.length = [5.0, 40.0]\natmosphere.g = [9.0, 10.0]\n",
+        1,
+        "'design.atmosphere.g': a design varies lines.length, payload.mass, canopy.mass, "
+        "canopy.diameter, atmosphere.altitude, atmosphere.density, canopy.porosity (and D0/L "
+        "as slenderness); the config's other keys are fixed (a sweep varies any of them: "
+        "docs/sweeps.md)",
+    ),
+    (
+        '"atmosphere.altitude" = [0.0, 1000.0]\n"atmosphere.density" = [1.0, 1.2]\n',
+        None,
+        "None: Problem: vary altitude or density, not both (the altitude sets the density)",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "design, line, message", BAD_VARIABLES, ids=[m[:40] for *_, m in BAD_VARIABLES]
+)
+def test_bad_variable_bounds_are_one_line_errors_at_the_key(
+    tmp_path, capsys, design, line, message
+):
+    spec = _config_spec(tmp_path, design)
+    head = open(spec).read().splitlines().index("[design]") + 1  # 0-based line of [design]
+    with pytest.raises(DesignSpecError) as info:
+        d.load_spec(spec)
+    text = str(info.value)
+    if line is None:  # an error of the whole box: the line of [design]
+        assert text == f"{spec}:{head}: {message.removeprefix('None: ')}"
+    else:
+        assert text == f"{spec}:{head + 1 + line}: key {message}"
+    assert "\n" not in text
+    assert cli_main(["design", spec]) == 2
+    assert capsys.readouterr().err.strip() == f"parajax design: error: {text}"
+
+
+def test_problem_vary_checks_its_variables():
+    fixed = dict(payload_mass=50.0, canopy_mass=2.5, diameter=5.0, porosity=0.1)
+    p = d.Problem(**fixed, vary={"payload_mass": (40.0, 80.0), "line_length": (2.0, 25.0)})
+    assert p.variables == ("line_length", "payload_mass") and p.porosity_bounds == (0.1, 0.1)
+    # the default problem is the (line_length, porosity) box
+    q = d.Problem(payload_mass=50.0, canopy_mass=2.5, diameter=5.0, line_length=(2.0, 25.0))
+    assert q.variables == ("line_length", "porosity") and q.y_bounds == (0.0, 0.4)
+    with pytest.raises(ValueError, match="unknown variable 'payload'; did you mean 'payload_mass'"):
+        d.Problem(**fixed, vary={"payload": (1.0, 2.0), "line_length": (2.0, 25.0)})
+    with pytest.raises(ValueError, match="vary slenderness or diameter, not both"):
+        d.Problem(**fixed, vary={"slenderness": (0.2, 2.0), "diameter": (4.0, 6.0)})
+    with pytest.raises(ValueError, match="give line_length"):
+        d.Problem(**fixed, vary={"payload_mass": (40.0, 80.0), "diameter": (4.0, 6.0)})
+    with pytest.raises(ValueError, match=r"payload_mass lower bound must be in \(0, inf\] kg"):
+        d.Problem(**fixed, vary={"payload_mass": (0.0, 80.0), "line_length": (2.0, 25.0)})

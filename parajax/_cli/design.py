@@ -1,4 +1,5 @@
-"""`parajax design SPEC.toml`: optimise line length and porosity (parajax.design).
+"""`parajax design SPEC.toml`: optimise two design variables, by default line
+length and porosity (parajax.design).
 
 The spec (TOML, SI units; read by `parajax.design.load_spec`):
 
@@ -8,6 +9,10 @@ The spec (TOML, SI units; read by `parajax.design.load_spec`):
     [atmosphere]  density (kg/m^3, default 1.225), g (m/s^2, default 9.80665)
     [design]      line_length = [min, max] (m)  or  slenderness = [min, max] (D0/L)
                   porosity = [min, max] (fraction, default [0, 0.4])
+                  with system = "CONFIG.toml": any two of the config keys
+                  "lines.length", "canopy.porosity", "payload.mass",
+                  "canopy.mass", "canopy.diameter", "atmosphere.altitude",
+                  "atmosphere.density" = [min, max] (the config's units)
     [constraints] V0_min, V0_max (m/s, optional)
     [aero]        C_T0, alpha0_deg, C_Na, C_Ta           (fixed coefficients)
        or  [aero.porosity_table] porosity, C_T0, alpha0_deg, C_Na, C_Ta (lists)
@@ -34,8 +39,10 @@ from .common import CLIError, emit_json
 def register(sub) -> None:
     p = sub.add_parser(
         "design",
-        help="optimise line length and porosity for glide stability (parajax.design)",
-        description="Gradient-based design of line length L and porosity; see docs/design.md.",
+        help="optimise line length and porosity (or two other config keys) for glide "
+        "stability (parajax.design)",
+        description="Gradient-based design of line length L and porosity, or of any two "
+        "physical config keys; see docs/design.md.",
     )
     p.add_argument("spec", help="design spec (TOML); see `parajax examples design_margin`")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -88,6 +95,7 @@ def run(args) -> int:
             "L_bounds": list(problem.L_bounds),
             "porosity_bounds": list(problem.porosity_bounds),
             "porosity_unit": "fraction (geometric porosity: open area / canopy area)",
+            "units": {n: v["unit"] for n, v in res.variables.items()},
             "time_unit_s": res.L / res.V0 if res.V0 > 0 else None,
         }
         if args.grid:
@@ -101,6 +109,10 @@ def run(args) -> int:
                 "objective": gr.best_objective,
                 "spacing": list(gr.spacing),
                 "V0": _grid_V0(gr),
+                "variables": {
+                    name: {"value": best, "unit": res.variables[name]["unit"], "spacing": step}
+                    for name, best, step in zip(gr.variables, (gr.best_x, gr.best_y), gr.spacing)
+                },
             }
             bar.update(1)
         if args.plot:
@@ -123,7 +135,7 @@ def _grid_V0(gr):
     if not gr.feasible:
         return None
     i = int(np.argmin(np.abs(gr.x - gr.best_x)))
-    j = int(np.argmin(np.abs(gr.porosity - gr.best_porosity)))
+    j = int(np.argmin(np.abs(gr.y - gr.best_y)))
     return float(gr.V0[i, j])
 
 
@@ -144,7 +156,8 @@ def _plot(d, problem, objective, res, args) -> str:
 
 def _print_text(out, problem) -> None:
     """The optimum beside the starting design (and the grid's best point),
-    the V0 constraints, and a warning for each variable at a bound."""
+    each quantity with its unit, the V0 constraints, and a warning for each
+    variable at a bound."""
 
     def cell(v, fmt=".5g"):
         if v is None or (isinstance(v, float) and v != v):
@@ -157,12 +170,24 @@ def _print_text(out, problem) -> None:
     L_lo, L_hi = out["L_bounds"]
     p_lo, p_hi = out["porosity_bounds"]
     x_lo, x_hi = problem.x_bounds
+    varied = set(problem.variables)
+    L_varied = bool(varied & {"line_length", "slenderness"})
     rows = [
-        ("L (m)", start["L"], out["L"], grid and grid["L"], f"[{L_lo:.4g}, {L_hi:.4g}]"),
+        ("L (m)", start["L"], out["L"], grid and grid["L"],
+         f"[{L_lo:.4g}, {L_hi:.4g}]" if L_varied else "fixed"),
         ("D0/L", start["slenderness"], out["slenderness"], None,
          f"[{x_lo:.4g}, {x_hi:.4g}]" if problem.variable == "slenderness" else ""),
         ("porosity (fraction)", start["porosity"], out["porosity"], grid and grid["porosity"],
-         f"[{p_lo:g}, {p_hi:g}]"),
+         f"[{p_lo:g}, {p_hi:g}]" if "porosity" in varied else "fixed"),
+    ]  # fmt: skip
+    for name, var in out["variables"].items():
+        if name in ("line_length", "slenderness", "porosity"):
+            continue
+        lo, hi = var["bounds"]
+        g = grid and grid["variables"][name]["value"]
+        rows.append((f"{name} ({var['unit']})", start[name], var["value"], g,
+                     f"[{lo:.4g}, {hi:.4g}]"))  # fmt: skip
+    rows += [
         ("V0 (m/s)", start["V0"], out["V0"], grid and grid["V0"], _v0_bounds(problem)),
         ("objective", start["objective"], out["objective"], grid and grid["objective"], ""),
         ("meets V0 bounds", start["feasible"], out["feasible"], grid and grid["feasible"], ""),

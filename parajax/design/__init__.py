@@ -1,14 +1,16 @@
-"""Gradient-based design of line length and canopy porosity.
+"""Gradient-based design of line length and canopy porosity, or of any two
+of `VARIABLES` (payload mass, canopy mass, diameter, altitude, air density).
 
-A `Problem` turns each design point (L or D0/L, porosity) into a `System`
-(Eq. 27); objectives score it, `optimize` finds the best point inside the box
+A `Problem` turns each design point (by default L or D0/L, and porosity)
+into a `System` (Eq. 27); objectives score it, `optimize` finds the best point inside the box
 and the descent-speed bounds, `grid_search` and `pareto_front` explore the
 box, `plot_contour` draws it, and `load_spec` reads a spec file of
 `parajax design`. The guide, with the model assumptions, is docs/design.md.
 
 One file per question:
     _porosity.py    aerodynamic coefficients against porosity
-    _problem.py     the problem and the chain (L, lambda) -> System
+    _variables.py   the quantities a problem may vary: config keys, units, ranges
+    _problem.py     the problem and the chain (x, y) -> System
     _objectives.py  the objectives, their weighted sums, spec -> objective
     _solve.py       the jitted optimiser (projected steps, augmented Lagrangian)
     _host.py        the host-level optimiser for the pitch-threshold objective
@@ -52,6 +54,8 @@ from ._problem import Evaluation as Evaluation
 from ._problem import Problem as Problem
 from ._spec import DesignSpecError as DesignSpecError
 from ._spec import load_spec as load_spec
+from ._variables import VARIABLES as VARIABLES
+from ._variables import Variable as Variable
 
 __all__ = [
     "AbstractPorosityModel",
@@ -79,4 +83,6 @@ __all__ = [
     "plot_contour",
     "load_spec",
     "DesignSpecError",
+    "VARIABLES",
+    "Variable",
 ]

@@ -36,15 +36,19 @@ class GridResult:
     """Objective and constraints on a dense grid over the box.
 
     Attributes:
-        x, porosity: 1-D grid axes (x is L in m or D0/L, per `variable`).
-        L: line length along the x axis, m.
-        objective: score, shape (len(x), len(porosity)); NaN where undefined.
+        variables: the problem's two variables (x, y); variable: the first.
+        x, y: 1-D grid axes of the two variables, in their units (by default
+            x is L in m or D0/L, y the porosity).
+        L: line length along the x axis, m (the fixed L where it is not varied).
+        porosity: porosity along the y axis (the fixed one where it is not varied).
+        objective: score, shape (len(x), len(y)); NaN where undefined.
         V0: descent speed on the grid, m/s.
-        constraints: normalised g_j on the grid, shape (n_con, nx, nlam).
+        constraints: normalised g_j on the grid, shape (n_con, nx, ny).
         feasible_mask: all g_j <= 0 and objective finite.
         feasible: whether any grid point is feasible; violated: names if not.
-        best_x, best_L, best_porosity, best_objective: best feasible grid point.
-        spacing: grid spacing (dx, dporosity).
+        best_x, best_y, best_L, best_porosity, best_objective: best feasible
+            grid point.
+        spacing: grid spacing (dx, dy).
     """
 
     variable: str
@@ -63,6 +67,9 @@ class GridResult:
     best_porosity: float
     best_objective: float
     spacing: tuple[float, float]
+    variables: tuple[str, str]
+    y: np.ndarray
+    best_y: float
 
 
 _GRID_CHUNK = 8192
@@ -95,7 +102,7 @@ def grid_search(
     Arguments:
         problem: the `Problem`.
         objective: as for `optimize`.
-        n: points per axis (int, or (n_x, n_porosity)); >= 2 each.
+        n: points per axis (int, or (n_x, n_y)); >= 2 each.
         progress: show a tqdm bar (on stderr) over the chunks of points.
 
     Returns:
@@ -105,7 +112,7 @@ def grid_search(
     nx, nl = (n, n) if isinstance(n, int | np.integer) else (int(n[0]), int(n[1]))
     check_grid_size(nx, nl)
     xs = np.linspace(*problem.x_bounds, nx)
-    ls = np.linspace(*problem.porosity_bounds, nl)
+    ls = np.linspace(*problem.y_bounds, nl)
     X, LAM = np.meshgrid(xs, ls, indexing="ij")
     # fixed-size chunks: one compilation for every grid size, bounded memory
     flat_x, flat_l = X.ravel(), LAM.ravel()
@@ -152,9 +159,11 @@ def grid_search(
     L = np.asarray(problem.line_length(xs))
     return GridResult(
         variable=problem.variable,
+        variables=problem.variables,
         x=xs,
+        y=ls,
         L=L,
-        porosity=ls,
+        porosity=np.asarray(problem.porosity_of(ls)),
         objective=score,
         V0=V0,
         constraints=g,
@@ -164,7 +173,8 @@ def grid_search(
         violated=violated,
         best_x=bx,
         best_L=float(problem.line_length(bx)) if math.isfinite(bx) else float("nan"),
-        best_porosity=bl,
+        best_porosity=float(problem.porosity_of(bl)) if math.isfinite(bl) else float("nan"),
+        best_y=bl,
         best_objective=bo,
         spacing=(float(xs[1] - xs[0]), float(ls[1] - ls[0])),
     )
@@ -243,7 +253,7 @@ def pareto_front(
         raise ValueError(f"pareto_front needs exactly two objectives, got {len(objectives)}")
     if scales is None:
         xs = np.linspace(*problem.x_bounds, 41)
-        ls = np.linspace(*problem.porosity_bounds, 41)
+        ls = np.linspace(*problem.y_bounds, 41)
         X, LAM = np.meshgrid(xs, ls, indexing="ij")
         vals = np.asarray(
             _term_grid(problem, objectives, jnp.asarray(X.ravel()), jnp.asarray(LAM.ravel()))

@@ -21,6 +21,7 @@ from ._limits import check_optimizer_size
 from ._objectives import as_weighted, has_threshold, objective_from_spec
 from ._problem import Evaluation, Problem
 from ._solve import default_optimizer, solve_batch, unit_starts
+from ._variables import VARIABLES
 
 
 class InfeasibleDesignError(ValueError):
@@ -36,19 +37,26 @@ class DesignResult:
         violated: names of the violated constraints ("V0_max", ...) when not.
         message: one line saying what happened.
         L, porosity, slenderness, V0: the optimum (best feasible start).
+        variables: the problem's two variables at the optimum, by name:
+            {name: {"value", "unit", "key", "bounds"}} ("key": the config key
+            it varies, None for D0/L; "unit": "m", "kg", ..., "fraction" for
+            the porosity, "1" for D0/L).
         objective: its objective value (the maximised score).
         values: per-objective-term values at the optimum {name: value}.
         constraints: {name: {"value", "bound", "satisfied", "text"}}.
         converged: projected-gradient and constraint tolerances met.
-        history: {"L", "porosity", "objective", "violation"} along the best
-            start's path (step 0 = the start).
-        starts: per-start arrays {"L0", "porosity0", "L", "porosity",
-            "objective", "violation", "converged", "feasible"}.
+        history: {"L", "porosity", "x", "y", "objective", "violation"} along
+            the best start's path (step 0 = the start; x, y: the two variables).
+        starts: per-start arrays {"L0", "porosity0", "x0", "y0", "L",
+            "porosity", "x", "y", "objective", "violation", "converged",
+            "feasible"}, and the paths "path_L", "path_porosity", "path_x",
+            "path_y".
         best: index of the chosen start; steps: optimiser steps per start.
         evaluation: the `Evaluation` at the optimum.
         start: the starting design of the chosen start {"L", "porosity",
-            "slenderness", "V0", "objective", "feasible"} (objective: its
-            score there; feasible: whether it meets the V0 bounds).
+            "slenderness", "V0", "objective", "feasible"}, and the value of
+            each other variable by name (objective: its score there;
+            feasible: whether it meets the V0 bounds).
         warnings: one line per decision variable of the optimum that sits
             at a bound of the box (`bound_warnings`).
     """
@@ -72,6 +80,7 @@ class DesignResult:
     evaluation: Evaluation = dataclasses.field(repr=False)
     start: dict[str, float] = dataclasses.field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    variables: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no history arrays)."""
@@ -82,6 +91,7 @@ class DesignResult:
             "L": self.L,
             "porosity": self.porosity,
             "slenderness": self.slenderness,
+            "variables": self.variables,
             "objective": self.objective,
             "values": self.values,
             "V0": self.V0,
@@ -112,7 +122,8 @@ def optimize(
     on_infeasible: str = "raise",
     progress: bool = True,
 ) -> DesignResult:
-    """Maximise an objective over (L or D0/L, porosity) within the constraints.
+    """Maximise an objective over the problem's two variables (by default
+    L or D0/L, and porosity) within the constraints.
 
     Arguments:
         problem: the `Problem`.
@@ -122,7 +133,7 @@ def optimize(
             combined score is always maximised.
         starts: number of starting points (a Latin-hypercube sample of the
             box drawn from `seed`; 1 = the box centre), or an (n, 2) array of
-            (x, porosity) points. All starts run in one vmapped call; the best
+            (x, y) points of the two variables. All starts run in one vmapped call; the best
             feasible end point is returned. Default 8 (4 with a
             `PitchThreshold` term).
         steps: optimiser steps per start. Default 1000 (30 with a
@@ -214,16 +225,22 @@ def optimize(
     px, plam = (np.asarray(a) for a in problem.from_unit(jnp.asarray(path)))
     starts_info = {
         "L0": np.asarray(problem.line_length(x0)),
-        "porosity0": lam0,
+        "porosity0": np.asarray(problem.porosity_of(lam0)),
+        "x0": x0,
+        "y0": lam0,
         "L": L_all,
-        "porosity": lam_all,
+        "porosity": np.asarray(problem.porosity_of(lam_all)),
+        "x": x_all,
+        "y": lam_all,
         "objective": score,
         "violation": viol,
         "projected_gradient": pgn,
         "converged": conv,
         "feasible": feas,
         "path_L": np.asarray(problem.line_length(px)),
-        "path_porosity": plam,
+        "path_porosity": np.asarray(problem.porosity_of(plam)),
+        "path_x": px,
+        "path_y": plam,
     }
     names = problem.constraint_names
     if feas.any():
@@ -239,19 +256,23 @@ def optimize(
     xs, lams = problem.from_unit(jnp.asarray(path[best]))
     history = {
         "L": np.asarray(problem.line_length(xs)),
-        "porosity": np.asarray(lams),
+        "porosity": np.asarray(problem.porosity_of(lams)),
+        "x": np.asarray(xs),
+        "y": np.asarray(lams),
         "objective": scores[best],
         "violation": viols[best],
     }
-    constraints = _constraint_report(problem, ev, ctol)
+    best_xy = _values(problem, ev, (x_all[best], lam_all[best]))
+    constraints = _constraint_report(problem, ev, best_xy, ctol)
     values = _term_values(objective, ev, {k: float(v[best]) for k, v in known.items()})
     if violated:
         parts = [_violation_text(problem, n, ev) for n in violated]
         message = (
-            "infeasible: no (L, porosity) in the box meets "
+            f"infeasible: no ({', '.join(_SHORT.get(n, n) for n in problem.variables)}) "
+            "in the box meets "
             + "; ".join(parts)
-            + f" (closest point found: L = {float(ev.L):.4g} m, porosity = "
-            f"{float(ev.porosity):.4g}, V0 = {float(ev.V0):.4g} m/s)"
+            + f" (closest point found: {_point_text(problem, ev, best_xy)}, "
+            f"V0 = {float(ev.V0):.4g} m/s)"
         )
         if host:
             message += (
@@ -277,9 +298,21 @@ def optimize(
         "objective": float(scores[best][0]),
         "feasible": bool(viols[best][0] <= ctol),
     }
+    for name, v in zip(problem.variables, (x0[best], lam0[best])):
+        if name not in ("line_length", "slenderness", "porosity"):
+            start[name] = float(v)
     return DesignResult(
         start=start,
-        warnings=bound_warnings(problem, _xval(problem, ev), float(ev.porosity)),
+        warnings=bound_warnings(problem, *best_xy),
+        variables={
+            name: {
+                "value": v,
+                "unit": VARIABLES[name].unit_text,
+                "key": VARIABLES[name].key,
+                "bounds": list(problem.bounds(name)),
+            }
+            for name, v in zip(problem.variables, best_xy)
+        },
         feasible=not violated,
         violated=violated,
         message=message,
@@ -300,7 +333,7 @@ def optimize(
     )
 
 
-def bound_warnings(problem, x: float, porosity: float, *, rtol: float = 1e-6) -> tuple[str, ...]:
+def bound_warnings(problem, x: float, y: float, *, rtol: float = 1e-6) -> tuple[str, ...]:
     """A line for each decision variable at a bound of the box (within rtol
     of its span): the optimum there is the box's, not the objective's. With
     `FixedCoefficients` the porosity changes only the apparent mass (B_m,
@@ -308,11 +341,10 @@ def bound_warnings(problem, x: float, porosity: float, *, rtol: float = 1e-6) ->
     from ._porosity import FixedCoefficients
 
     out = []
-    unit = " m" if problem.variable == "line_length" else ""
-    for name, val, (lo, hi), u in (
-        (problem.variable, x, problem.x_bounds, unit),
-        ("porosity", porosity, problem.porosity_bounds, ""),
-    ):
+    for name, val in zip(problem.variables, (x, y)):
+        lo, hi = problem.bounds(name)
+        u = VARIABLES[name].unit
+        u = f" {u}" if u else ""
         tol = rtol * max(hi - lo, 1e-300)
         side = "lower" if abs(val - lo) <= tol else "upper" if abs(val - hi) <= tol else None
         if side is None or hi == lo:
@@ -339,13 +371,35 @@ def bound_warnings(problem, x: float, porosity: float, *, rtol: float = 1e-6) ->
     return tuple(out)
 
 
+#: the short names of the variables in messages (D0/L: the point's L)
+_SHORT = {"line_length": "L", "slenderness": "L"}
+
+
+def _values(problem, ev, xy) -> tuple[float, float]:
+    """The two variables at the evaluated point `ev` of decision values `xy`
+    (L, D0/L and porosity as the evaluation has them)."""
+    from_ev = {"line_length": ev.L, "slenderness": ev.slenderness, "porosity": ev.porosity}
+    return tuple(float(from_ev.get(n, v)) for n, v in zip(problem.variables, xy))
+
+
+def _point_text(problem, ev, xy) -> str:
+    """The design point in words: "L = 12.5 m, porosity = 0.1"."""
+    parts = []
+    for name, v in zip(problem.variables, xy):
+        if name == "slenderness":
+            name, v = "line_length", float(ev.L)
+        unit = VARIABLES[name].unit
+        parts.append(f"{_SHORT.get(name, name)} = {v:.4g}" + (f" {unit}" if unit else ""))
+    return ", ".join(parts)
+
+
 def _violation_text(problem, name, ev):
     if name == "objective_defined":
         return "the objective's own validity (it is undefined, e.g. no coning solution)"
     return f"{problem.constraint_text(name)} (constraint {name!r})"
 
 
-def _constraint_report(problem, ev, ctol):
+def _constraint_report(problem, ev, xy, ctol):
     out: dict[str, dict[str, Any]] = {}
     g = np.asarray(problem.constraints(ev))
     V0 = float(ev.V0)
@@ -357,21 +411,17 @@ def _constraint_report(problem, ev, ctol):
             "satisfied": bool(gv <= ctol),
             "text": problem.constraint_text(name),
         }
-    for name, val, (lo, hi) in (
-        (problem.variable, _xval(problem, ev), problem.x_bounds),
-        ("porosity", float(ev.porosity), problem.porosity_bounds),
-    ):
+    for name, val in zip(problem.variables, xy):
+        lo, hi = problem.bounds(name)
+        unit = VARIABLES[name].unit
         out[name] = {
             "value": val,
             "bound": [lo, hi],
+            "unit": VARIABLES[name].unit_text,
             "satisfied": bool(lo - 1e-12 <= val <= hi + 1e-12),
-            "text": f"{lo:g} <= {name} <= {hi:g}",
+            "text": f"{lo:g} <= {name} <= {hi:g}" + (f" {unit}" if unit else ""),
         }
     return out
-
-
-def _xval(problem, ev):
-    return float(ev.L) if problem.variable == "line_length" else float(ev.slenderness)
 
 
 def _term_values(objective, ev, known=None) -> dict[str, float]:

@@ -1,4 +1,5 @@
-"""`plot_contour`: the objective over (L, porosity) with constraints and optimiser paths.
+"""`plot_contour`: the objective over the two design variables (by default L
+and porosity) with constraints and optimiser paths.
 
 See docs/design.md, "Worked example" for the figure.
 """
@@ -14,6 +15,7 @@ from ._explore import GridResult, grid_search
 from ._objectives import Weighted, objective_from_spec
 from ._optimize import DesignResult
 from ._problem import Problem
+from ._variables import VARIABLES
 
 
 def plot_contour(
@@ -28,7 +30,9 @@ def plot_contour(
     all_paths: bool = True,
     title: str | None = None,
 ):
-    """Contour plot of the objective over (L, porosity).
+    """Contour plot of the objective over the problem's two variables (by
+    default L and porosity; D0/L is drawn as L), each axis labelled with its
+    unit.
 
     Shows filled contours of the score, the infeasible region hatched, each
     V0 constraint boundary as a labelled line, the optimiser paths of every
@@ -63,8 +67,13 @@ def plot_contour(
     own = ax is None
     if own:
         _, ax = plt.subplots(figsize=(6.4, 4.6))
-    xs = grid.L
-    X, LAM = np.meshgrid(xs, grid.porosity, indexing="ij")
+    # D0/L is drawn as L, as the line length itself
+    on_L = problem.variable in ("line_length", "slenderness")
+    xk = "L" if on_L else "x"
+    x_name, y_name = problem.variables
+    xs = grid.L if on_L else grid.x
+    ys = grid.y
+    X, LAM = np.meshgrid(xs, ys, indexing="ij")
     Z = np.ma.masked_invalid(grid.objective)
     cs = ax.contourf(X, LAM, Z, levels=levels, cmap="viridis")
     ax.figure.colorbar(cs, ax=ax, label=_objective_label(objective))
@@ -84,21 +93,21 @@ def plot_contour(
     if result is not None:
         h = result.history
         if all_paths:
-            for k in range(result.starts["path_L"].shape[0]):
+            for k in range(result.starts["path_" + xk].shape[0]):
                 if k != result.best:
                     ax.plot(
-                        result.starts["path_L"][k],
-                        result.starts["path_porosity"][k],
+                        result.starts["path_" + xk][k],
+                        result.starts["path_y"][k],
                         color="white",
                         lw=0.7,
                         alpha=0.6,
                     )
-        ax.plot(h["L"], h["porosity"], color="white", lw=2.0, label="optimiser path")
-        ax.plot(h["L"][0], h["porosity"][0], "o", color="white", ms=6, **_MARK)
+        ax.plot(h[xk], h["y"], color="white", lw=2.0, label="optimiser path")
+        ax.plot(h[xk][0], h["y"][0], "o", color="white", ms=6, **_MARK)
         if all_paths:
             ax.plot(
-                result.starts["L0"],
-                result.starts["porosity0"],
+                result.starts[xk + "0"],
+                result.starts["y0"],
                 "o",
                 color="white",
                 mec="0.2",
@@ -107,12 +116,14 @@ def plot_contour(
                 label="starts",
                 **_MARK,
             )
-        ends = np.column_stack([result.starts["L"], result.starts["porosity"]])
+        ends = np.column_stack([result.starts[xk], result.starts["y"]])
+        opt_x = result.L if on_L else result.variables[x_name]["value"]
+        opt_y = result.variables[y_name]["value"]
         # end points under the optimum's star would be a legend key with
         # nothing to point at: they are counted in the optimum's entry instead
-        span = np.array([np.ptp(xs), np.ptp(grid.porosity)])
+        span = np.array([np.ptp(xs), np.ptp(ys)])
         at_opt = (
-            np.all(np.abs(ends - [result.L, result.porosity]) <= 0.01 * span, axis=1)
+            np.all(np.abs(ends - [opt_x, opt_y]) <= 0.01 * span, axis=1)
             if result.feasible
             else np.zeros(len(ends), bool)
         )
@@ -132,8 +143,8 @@ def plot_contour(
             n_at = int(at_opt.sum())
             ends_here = f"; {n_at} of {len(ends)} starts end here" if all_paths and n_at else ""
             ax.plot(
-                result.L,
-                result.porosity,
+                opt_x,
+                opt_y,
                 "*",
                 color="gold",
                 mec="k",
@@ -143,8 +154,8 @@ def plot_contour(
             )
     if grid.feasible:
         ax.plot(
-            grid.best_L,
-            grid.best_porosity,
+            grid.best_L if on_L else grid.best_x,
+            grid.best_y,
             "x",
             color="red",
             ms=10,
@@ -153,10 +164,10 @@ def plot_contour(
             **_MARK,
         )
     ax.grid(False)
-    ax.set_xlabel(LABELS["L"])
-    ax.set_ylabel(LABELS["porosity"])
+    ax.set_xlabel(LABELS["L"] if on_L else VARIABLES[x_name].label)
+    ax.set_ylabel(LABELS["porosity"] if y_name == "porosity" else VARIABLES[y_name].label)
     ax.set_xlim(xs.min(), xs.max())
-    ax.set_ylim(grid.porosity.min(), grid.porosity.max())
+    ax.set_ylim(ys.min(), ys.max())
     lines = [_problem_text(problem), "objective: " + _objective_label(objective)]
     if not grid.feasible_mask.all():
         lines.append("hatched: infeasible; red lines: constraint boundaries")
@@ -172,16 +183,22 @@ def plot_contour(
     return ax
 
 
+#: the variables in words, for the title (D0/L is the line length's design)
+_WORDS = {"slenderness": "line length", "line_length": "line length"}
+
 #: markers drawn whole over the axes edge, above the paths
 _MARK = {"clip_on": False, "zorder": 4}
 
 
 def _problem_text(problem: Problem) -> str:
-    """The design in words: payload, canopy and the descent-speed bounds."""
-    text = (
-        f"Line length and porosity of a {float(problem.payload_mass):g} kg payload "
-        f"under a {float(problem.diameter):g} m canopy"
+    """The design in words: the variables, payload, canopy and the descent-speed bounds."""
+    words = [_WORDS.get(n, n.replace("_", " ")) for n in problem.variables]
+    varied = set(problem.variables)
+    payload = (
+        "a payload" if "payload_mass" in varied else f"a {float(problem.payload_mass):g} kg payload"
     )
+    canopy = "a canopy" if "diameter" in varied else f"a {float(problem.diameter):g} m canopy"
+    text = f"{words[0].capitalize()} and {words[1]} of {payload} under {canopy}"
     bounds = [problem.constraint_text(n) for n in problem.constraint_names]
     return text + (", " + ", ".join(bounds) if bounds else "")
 

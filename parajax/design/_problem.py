@@ -8,24 +8,28 @@ derived quantity. See docs/design.md, "From (L, λ) to a System".
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from .._atmosphere import density_jnp
 from .._system import System, apparent_mass
 from .._validate import check_range
 from ._common import as_float
 from ._porosity import AbstractPorosityModel, FixedCoefficients
+from ._variables import VARIABLES, check_bounds, ordered
 
 
 class Evaluation(eqx.Module):
-    """Everything derived from one design point (L, lambda).
+    """Everything derived from one design point.
 
     Fields: L (m), porosity, slenderness D0/L, froude V0^2/(g L), V0 (m/s),
     C_T0, canopy_mass m_c (kg, lines included), mass_ratio m_c/m_p,
-    B_m, B_i, system (`System`, Eq. 27).
+    B_m, B_i, system (`System`, Eq. 27), payload_mass m_p (kg), diameter
+    D0 (m), density rho (kg/m^3).
     """
 
     L: Array
@@ -39,10 +43,14 @@ class Evaluation(eqx.Module):
     B_m: Array
     B_i: Array
     system: System
+    payload_mass: Array
+    diameter: Array
+    density: Array
 
 
 class Problem(eqx.Module):
-    """A parachute design problem in line length and porosity.
+    """A parachute design problem in two variables: line length and porosity,
+    or any two of `VARIABLES`.
 
     Arguments (keyword only; SI units):
         payload_mass: m_p, kg (> 0).
@@ -50,9 +58,11 @@ class Problem(eqx.Module):
         diameter: nominal canopy diameter D0, m (> 0); reference area pi D0^2/4.
         line_length: bounds (L_min, L_max) on the line length L, m
             (0 < L_min <= L_max). Give exactly one of line_length / slenderness.
+            With `vary`: the fixed L (a number) where L is not varied.
         slenderness: bounds on D0/L instead; the optimiser then works in D0/L.
         porosity: bounds (lambda_min, lambda_max), fractions in [0, 1).
             Default (0, 0.4), the span of the paper's apparent-mass data.
+            With `vary`: the fixed porosity (a number) where it is not varied.
         V0_min, V0_max: descent-speed bounds, m/s (None: unbounded).
         aero: `FixedCoefficients` (default) or `PorosityTable`.
         density: air density rho, kg/m^3 (default 1.225).
@@ -63,8 +73,21 @@ class Problem(eqx.Module):
             through the practical groups and `System.from_practical` (Eq. 27);
             "physical" through `System.from_physical` (Eq. 6), the call of
             `load_config`, so that a problem read from a design spec that names
-            a config gives, at the config's own L and porosity, the System of
+            a config gives, at the config's own values, the System of
             `load_config` bit for bit. The two agree to rounding.
+        vary: the two variables and their (min, max) bounds, e.g.
+            ``{"payload_mass": (800, 1500), "line_length": (5, 40)}``: any
+            two of `VARIABLES` (line_length or slenderness, payload_mass,
+            canopy_mass, diameter, altitude, density, porosity; not D0/L with
+            the diameter, nor the altitude with the density). The other
+            quantities keep the values given by their keywords; the keywords
+            of the varied ones may be left out (they are not used). Default:
+            the box of `line_length` (or `slenderness`) and `porosity`.
+        altitude: with "altitude" in `vary`, the altitude (m) at which the
+            density is exactly `density`; elsewhere the density is `density`
+            times the 1976 standard atmosphere's ratio rho(z) / rho(altitude)
+            (traceable: `parajax._atmosphere.density_jnp`). Default: the
+            standard atmosphere's density itself.
 
     L is the distance between the canopy and payload centroids, as in Eq. 6.
     """
@@ -75,8 +98,14 @@ class Problem(eqx.Module):
     density: Array
     g: Array
     line_mass_per_length: Array
+    #: L (m) and porosity where they are not varied (NaN where they are)
+    fixed_line_length: Array
+    fixed_porosity: Array
+    #: where the density is `density` when the altitude is varied (m)
+    base_altitude: Array
     aero: AbstractPorosityModel
     variable: str = eqx.field(static=True)
+    variables: tuple[str, str] = eqx.field(static=True)
     # Bounds are array leaves (not static), so problems that differ only in
     # their numbers share one compilation; which V0 bounds are active is static.
     box: Float[Array, "2 2"]
@@ -87,53 +116,84 @@ class Problem(eqx.Module):
     def __init__(
         self,
         *,
-        payload_mass: ArrayLike,
-        canopy_mass: ArrayLike,
-        diameter: ArrayLike,
-        line_length: Sequence[float] | None = None,
+        payload_mass: ArrayLike | None = None,
+        canopy_mass: ArrayLike | None = None,
+        diameter: ArrayLike | None = None,
+        line_length: Sequence[float] | float | None = None,
         slenderness: Sequence[float] | None = None,
-        porosity: Sequence[float] = (0.0, 0.4),
+        porosity: Sequence[float] | float | None = None,
         V0_min: float | None = None,
         V0_max: float | None = None,
         aero: AbstractPorosityModel | None = None,
-        density: ArrayLike = 1.225,
+        density: ArrayLike | None = None,
         g: ArrayLike = 9.80665,
         line_mass_per_length: ArrayLike = 0.0,
         chain: str = "practical",
+        vary: Mapping[str, Sequence[float]] | None = None,
+        altitude: float | None = None,
     ):
         if chain not in _CHAINS:
             raise ValueError(f"Problem: chain must be one of {', '.join(_CHAINS)}, got {chain!r}")
         self.chain = chain
-        check_range("payload_mass", payload_mass, 0.0, math.inf, lo_open=True, unit=" kg")
-        check_range("canopy_mass", canopy_mass, 0.0, math.inf, unit=" kg")
-        check_range("diameter", diameter, 0.0, math.inf, lo_open=True, unit=" m")
-        check_range("density", density, 0.0, math.inf, lo_open=True, unit=" kg/m^3")
+        if vary is None:
+            vary = _legacy_box(line_length, slenderness, porosity)
+            line_length = porosity = None
+        names = _check_vary(vary)
+        self.variables = names
+        self.variable = names[0]
+        bounds = [check_bounds(n, vary[n]) for n in names]
+        self.box = jnp.array(bounds, dtype=float)
+        values = {
+            "payload_mass": payload_mass,
+            "canopy_mass": canopy_mass,
+            "diameter": diameter,
+            "line_length": line_length,
+            "porosity": porosity,
+        }
+        if "slenderness" in names or "line_length" in names:
+            if line_length is not None:
+                values["line_length"] = None  # not used: L is varied
+        elif slenderness is not None:
+            raise ValueError("Problem: slenderness is a variable: give it in vary, or line_length")
+        fixed = {}
+        for name, v in values.items():
+            if name in names or (name == "line_length" and "slenderness" in names):
+                fixed[name] = math.nan
+                continue
+            if v is None:
+                raise ValueError(f"Problem: give {name} (a number), or vary it")
+            iv = VARIABLES[name].interval
+            if np.ndim(v) != 0:
+                raise ValueError(f"Problem: {name} must be a number here, got {v!r}")
+            check_range(name, v, iv.lo, iv.hi, lo_open=iv.lo_open, hi_open=iv.hi_open, unit=iv.unit)
+            fixed[name] = v
+        if "altitude" in names:
+            if (altitude is None) != (density is None):
+                raise ValueError(
+                    "Problem: with the altitude varied, density is the density at `altitude`: "
+                    "give both or neither"
+                )
+            if altitude is None:
+                altitude = 0.0
+                density = float(density_jnp(0.0))
+            check_bounds("altitude", (altitude, altitude))
+        elif altitude is not None:
+            raise ValueError("Problem: altitude is used where it is varied; give density")
+        if density is None:
+            density = math.nan if "density" in names else 1.225
+        if "density" not in names:
+            check_range("density", density, 0.0, math.inf, lo_open=True, unit=" kg/m^3")
         check_range("g", g, 0.0, math.inf, lo_open=True, unit=" m/s^2")
         check_range("line_mass_per_length", line_mass_per_length, 0.0, math.inf, unit=" kg/m")
-        self.payload_mass = as_float(payload_mass)
-        self.canopy_mass = as_float(canopy_mass)
-        self.diameter = as_float(diameter)
+        self.payload_mass = as_float(fixed["payload_mass"])
+        self.canopy_mass = as_float(fixed["canopy_mass"])
+        self.diameter = as_float(fixed["diameter"])
+        self.fixed_line_length = as_float(fixed["line_length"])
+        self.fixed_porosity = as_float(fixed["porosity"])
+        self.base_altitude = as_float(math.nan if altitude is None else altitude)
         self.density = as_float(density)
         self.g = as_float(g)
         self.line_mass_per_length = as_float(line_mass_per_length)
-        if (line_length is None) == (slenderness is None):
-            raise ValueError(
-                "Problem: give exactly one of line_length=(L_min, L_max) in m or "
-                "slenderness=(min, max) for D0/L"
-            )
-        variable = "line_length" if line_length is not None else "slenderness"
-        unit = " m" if variable == "line_length" else ""
-        self.variable = variable
-        xb = _bounds(
-            variable,
-            line_length if line_length is not None else slenderness,
-            0.0,
-            math.inf,
-            lo_open=True,
-            unit=unit,
-        )
-        pb = _bounds("porosity", porosity, 0.0, 1.0, hi_open=True)
-        self.box = jnp.array([xb, pb], dtype=float)
         vlo = 0.0 if V0_min is None else float(V0_min)
         vhi = math.inf if V0_max is None else float(V0_max)
         if V0_min is not None:
@@ -159,13 +219,25 @@ class Problem(eqx.Module):
     # -- variables --------------------------------------------------------
     @property
     def x_bounds(self) -> tuple[float, float]:
-        """Bounds on the first variable (L in m, or D0/L)."""
+        """Bounds on the first variable (L in m, or D0/L, by default)."""
         return (float(self.box[0, 0]), float(self.box[0, 1]))
 
     @property
-    def porosity_bounds(self) -> tuple[float, float]:
-        """Bounds on the porosity lambda (fractions)."""
+    def y_bounds(self) -> tuple[float, float]:
+        """Bounds on the second variable (the porosity, by default)."""
         return (float(self.box[1, 0]), float(self.box[1, 1]))
+
+    def bounds(self, name: str) -> tuple[float, float]:
+        """Bounds on the variable `name` (one of `variables`)."""
+        return self.x_bounds if name == self.variables[0] else self.y_bounds
+
+    @property
+    def porosity_bounds(self) -> tuple[float, float]:
+        """Bounds on the porosity lambda (fractions); (p, p) where it is fixed at p."""
+        if self.variables[1] == "porosity":
+            return self.y_bounds
+        p = float(self.fixed_porosity)
+        return (p, p)
 
     @property
     def V0_bounds(self) -> tuple[float, float]:
@@ -174,60 +246,92 @@ class Problem(eqx.Module):
 
     @property
     def L_bounds(self) -> tuple[float, float]:
-        """Bounds on the line length L in m (derived when working in D0/L)."""
+        """Bounds on the line length L in m (derived when working in D0/L;
+        (L, L) where it is fixed at L)."""
         if self.variable == "line_length":
             return self.x_bounds
-        D0 = float(self.diameter)
-        return (D0 / self.x_bounds[1], D0 / self.x_bounds[0])
+        if self.variable == "slenderness":
+            D0 = float(self.diameter)
+            return (D0 / self.x_bounds[1], D0 / self.x_bounds[0])
+        L = float(self.fixed_line_length)
+        return (L, L)
 
     def line_length(self, x: ArrayLike) -> Array:
-        """L in m from the first decision variable (L itself, or D0/L)."""
+        """L in m from the first decision variable (L itself, or D0/L; the
+        fixed L where the line length is not varied)."""
         x = as_float(x)
-        return x if self.variable == "line_length" else self.diameter / x
+        if self.variable == "line_length":
+            return x
+        if self.variable == "slenderness":
+            return self.diameter / x
+        return jnp.broadcast_to(self.fixed_line_length, x.shape)
 
-    def to_unit(self, x: ArrayLike, porosity: ArrayLike) -> Array:
-        """Map (x, lambda) to unit coordinates u in [0, 1]^2 (last axis)."""
+    def porosity_of(self, y: ArrayLike) -> Array:
+        """The porosity from the second decision variable (the fixed
+        porosity where it is not varied)."""
+        y = as_float(y)
+        if self.variables[1] == "porosity":
+            return y
+        return jnp.broadcast_to(self.fixed_porosity, y.shape)
+
+    def to_unit(self, x: ArrayLike, y: ArrayLike) -> Array:
+        """Map (x, y) to unit coordinates u in [0, 1]^2 (last axis)."""
         lo, span = self.box[:, 0], self.box[:, 1] - self.box[:, 0]
-        xy = jnp.stack(jnp.broadcast_arrays(as_float(x), as_float(porosity)), axis=-1)
+        xy = jnp.stack(jnp.broadcast_arrays(as_float(x), as_float(y)), axis=-1)
         return jnp.where(span > 0, (xy - lo) / jnp.where(span > 0, span, 1.0), 0.0)
 
     def from_unit(self, u: Array) -> tuple[Array, Array]:
-        """(x, lambda) from unit coordinates u (last axis 2)."""
+        """(x, y) from unit coordinates u (last axis 2)."""
         lo, span = self.box[:, 0], self.box[:, 1] - self.box[:, 0]
         xy = lo + u * span
         return xy[..., 0], xy[..., 1]
 
     # -- the physics chain ---------------------------------------------------
-    def evaluate(self, x: ArrayLike, porosity: ArrayLike) -> Evaluation:
-        """The chain (L, lambda) -> V0, Froude, D0/L, B_m, B_i -> System (Eq. 27;
+    def _point(self, x, y):
+        """(L, lambda, m_p, m_c without lines, D0, rho) at the design point (x, y)."""
+        m_p, m_c, D0, rho = self.payload_mass, self.canopy_mass, self.diameter, self.density
+        x = as_float(x)
+        for name, v in zip(self.variables, (x, as_float(y))):
+            if name == "payload_mass":
+                m_p = v
+            elif name == "canopy_mass":
+                m_c = v
+            elif name == "diameter":
+                D0 = v
+            elif name == "density":
+                rho = v
+            elif name == "altitude":
+                # the standard atmosphere's ratio: `density` at base_altitude exactly
+                rho = self.density * (density_jnp(v) / density_jnp(self.base_altitude))
+        return self.line_length(x), self.porosity_of(y), m_p, m_c, D0, rho
+
+    def evaluate(self, x: ArrayLike, y: ArrayLike) -> Evaluation:
+        """The chain (x, y) -> V0, Froude, D0/L, B_m, B_i -> System (Eq. 27;
         Eq. 6 with ``chain="physical"``).
 
         Arguments:
-            x: the first decision variable: L in m, or D0/L if the problem
-                was set up with `slenderness` bounds.
-            porosity: geometric porosity lambda (fraction).
+            x: the first decision variable: by default L in m, or D0/L if
+                the problem was set up with `slenderness` bounds.
+            y: the second: by default the geometric porosity lambda (fraction).
 
         Scalar inputs; use `jax.vmap` for batches. Differentiable in both.
         """
-        L = self.line_length(x)
-        lam = as_float(porosity)
-        D0 = self.diameter
+        L, lam, m_p, m_c0, D0, rho = self._point(x, y)
         C_T0, aero = self.aero.coefficients(lam)
-        m_c = self.canopy_mass + self.line_mass_per_length * L
-        m_p = self.payload_mass
+        m_c = m_c0 + self.line_mass_per_length * L
         area = jnp.pi * D0**2 / 4.0
         B_m, B_i = apparent_mass(lam)
         s = D0 / L
         if self.chain == "physical":
             # V0 as `System.from_physical` computes it from C_T0 (Eq. 6)
-            V0 = jnp.sqrt((m_c + m_p) * self.g / (0.5 * self.density * C_T0 * area))
+            V0 = jnp.sqrt((m_c + m_p) * self.g / (0.5 * rho * C_T0 * area))
             froude = V0**2 / (self.g * L)
             system = System.from_physical(
                 canopy_mass=m_c,
                 payload_mass=m_p,
                 diameter=D0,
                 line_length=L,
-                density=self.density,
+                density=rho,
                 g=self.g,
                 C_T0=C_T0,
                 B_m=B_m,
@@ -236,14 +340,16 @@ class Problem(eqx.Module):
             )
         else:
             # The glide speed is defined by C_T(alpha0) = C_T0 (Eq. 6 definition).
-            V0 = jnp.sqrt(2.0 * (m_c + m_p) * self.g / (self.density * area * C_T0))
+            V0 = jnp.sqrt(2.0 * (m_c + m_p) * self.g / (rho * area * C_T0))
             froude = V0**2 / (self.g * L)
             system = System.from_practical(froude, s, m_c / m_p, C_T0, B_m, B_i, aero)
-        return Evaluation(L, lam, s, froude, V0, C_T0, m_c, m_c / m_p, B_m, B_i, system)
+        return Evaluation(
+            L, lam, s, froude, V0, C_T0, m_c, m_c / m_p, B_m, B_i, system, m_p, D0, rho
+        )
 
-    def system(self, x: ArrayLike, porosity: ArrayLike) -> System:
-        """The `System` of design point (x, porosity); see `evaluate`."""
-        return self.evaluate(x, porosity).system
+    def system(self, x: ArrayLike, y: ArrayLike) -> System:
+        """The `System` of design point (x, y); see `evaluate`."""
+        return self.evaluate(x, y).system
 
     # -- constraints ---------------------------------------------------------
     def constraint_text(self, name: str) -> str:
@@ -271,13 +377,43 @@ class Problem(eqx.Module):
 _CHAINS = ("practical", "physical")
 
 
-def _bounds(name, b, lo, hi, *, lo_open=False, hi_open=False, unit=""):
-    try:
-        b0, b1 = (float(v) for v in b)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} bounds must be a pair (min, max) of numbers, got {b!r}") from None
-    check_range(f"{name} lower bound", b0, lo, hi, lo_open=lo_open, hi_open=hi_open, unit=unit)
-    check_range(f"{name} upper bound", b1, lo, hi, lo_open=lo_open, hi_open=hi_open, unit=unit)
-    if b0 > b1:
-        raise ValueError(f"{name} bounds: lower bound {b0:g} exceeds upper bound {b1:g}")
-    return (b0, b1)
+def _legacy_box(line_length, slenderness, porosity) -> dict:
+    """The box of a problem given without `vary`: L (or D0/L) and porosity."""
+    if (line_length is None) == (slenderness is None):
+        raise ValueError(
+            "Problem: give exactly one of line_length=(L_min, L_max) in m or "
+            "slenderness=(min, max) for D0/L"
+        )
+    if line_length is not None:
+        first = {"line_length": line_length}
+    else:
+        first = {"slenderness": slenderness}
+    return {**first, "porosity": (0.0, 0.4) if porosity is None else porosity}
+
+
+def _check_vary(vary) -> tuple[str, str]:
+    """The names of `vary` in the box's order, checked: two known, compatible variables."""
+    from .._toml import suggest
+
+    if not isinstance(vary, Mapping) or len(vary) != 2:
+        raise ValueError(
+            f"Problem: vary must map exactly two variables to (min, max) bounds, got {vary!r}"
+        )
+    for name in vary:
+        if name not in VARIABLES:
+            raise ValueError(
+                f"Problem: unknown variable {name!r}" + suggest(str(name), list(VARIABLES))
+            )
+    names = ordered(vary)
+    for a, b, why in _EXCLUSIVE:
+        if {a, b} == set(names):
+            raise ValueError(f"Problem: vary {a} or {b}, not both ({why})")
+    return names
+
+
+#: pairs of variables a problem does not vary together
+_EXCLUSIVE = (
+    ("line_length", "slenderness", "both set L"),
+    ("slenderness", "diameter", "D0/L would then move with the diameter: vary line_length"),
+    ("altitude", "density", "the altitude sets the density"),
+)

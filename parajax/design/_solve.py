@@ -109,7 +109,8 @@ def _solve_one(problem, objective, u0, optimizer, steps, outer, rho, scales):
 
 def unit_starts(problem: Problem, starts, seed: int) -> jnp.ndarray:
     """Start points in unit coordinates, (n, 2): a Latin hypercube of `starts`
-    points drawn from `seed` (1 = the box centre), or the given (n, 2) points."""
+    points drawn from `seed` (1 = the box centre), or the given (n, 2) points
+    (x, y) of the problem's two variables."""
     if isinstance(starts, int | np.integer):
         if starts < 1:
             raise ValueError(f"starts must be >= 1, got {starts}")
@@ -127,15 +128,16 @@ def unit_starts(problem: Problem, starts, seed: int) -> jnp.ndarray:
     arr = np.asarray(starts, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(
-            "starts must be an int or an array of shape (n, 2) of (x, porosity) points, got "
+            "starts must be an int or an array of shape (n, 2) of (x, y) points, got "
             f"shape {arr.shape}"
         )
-    lo = np.array([problem.x_bounds[0], problem.porosity_bounds[0]])
-    hi = np.array([problem.x_bounds[1], problem.porosity_bounds[1]])
+    lo = np.array([problem.x_bounds[0], problem.y_bounds[0]])
+    hi = np.array([problem.x_bounds[1], problem.y_bounds[1]])
     if ((arr < lo - 1e-12) | (arr > hi + 1e-12)).any():
+        x_name, y_name = problem.variables
         raise ValueError(
-            f"starts must lie in the box {problem.variable} in [{lo[0]:g}, {hi[0]:g}], "
-            f"porosity in [{lo[1]:g}, {hi[1]:g}]"
+            f"starts must lie in the box {x_name} in [{lo[0]:g}, {hi[0]:g}], "
+            f"{y_name} in [{lo[1]:g}, {hi[1]:g}]"
         )
     return problem.to_unit(arr[:, 0], arr[:, 1])
 

@@ -17,6 +17,7 @@ from .._aero import PolynomialAero
 from .._config import SCHEMA as CONFIG_SCHEMA
 from .._config import standard_atmosphere_density
 from .._config_data import ConfigData, read_system
+from .._hardware import canopy_type
 from .._toml import (
     Interval,
     NotANumber,
@@ -31,6 +32,7 @@ from ._limits import MAX_SEED, MAX_STARTS, MAX_STEPS, check_optimizer_size
 from ._objectives import OBJECTIVES, Weighted, has_threshold, objective_from_spec
 from ._porosity import FixedCoefficients, PorosityTable
 from ._problem import Problem
+from ._variables import BY_KEY, VARIABLES
 
 _TABLES = {
     "canopy": {"mass", "diameter"},
@@ -61,12 +63,6 @@ def _num(key, v, *, lo=None, lo_open=False):
         rel = ">" if lo_open else ">="
         raise spec_error(key, f"must be {rel} {lo:g}, got {x:g}")
     return x
-
-
-def _pair(key, v):
-    if not isinstance(v, list) or len(v) != 2:
-        raise spec_error(key, f"expected [min, max], got {show_value(v)}")
-    return tuple(_num(key, x) for x in v)
 
 
 def _numlist(key, v):
@@ -193,41 +189,60 @@ def _altitude_density(value) -> float:
     return standard_atmosphere_density(alt)
 
 
-#: the design variables by the config keys they vary
-_CONFIG_VARIABLES = {"lines.length": "line_length", "canopy.porosity": "porosity"}
+#: the [design] keys that name a variable by its own name
+_DESIGN_NAMES = ("line_length", "slenderness", "porosity")
 
 
-def _config_variables(design) -> dict:
-    """The [design] table of a spec with a config, its bounds also accepted by
-    the config keys they vary (``lines.length = [5, 40]``, ``"canopy.porosity"``)."""
+def _config_keys() -> set[str]:
+    """The numeric ``table.key`` names of a physical config."""
+    return {
+        f"{t}.{k}"
+        for t, keys in CONFIG_SCHEMA.items()
+        if t not in ("", "system")
+        for k, spec in keys.items()
+        if isinstance(spec, Interval)
+    }
+
+
+def _config_variables(design) -> dict[str, tuple[Any, str, tuple[str, ...]]]:
+    """The variables of the [design] table of a spec with a config: by their
+    own names (``line_length``, ``slenderness``, ``porosity``) or by the
+    config keys they vary (``lines.length = [5, 40]``, ``"payload.mass" =
+    [800, 1500]``), as {variable: (bounds, spec key, line path)}."""
     if not isinstance(design, dict):
-        return design
-    out = {}
+        raise spec_error("design", f"expected a table [design], got {show_value(design)}")
+    out: dict[str, tuple[Any, str, tuple[str, ...]]] = {}
     for name, value in design.items():
-        nested = name in CONFIG_SCHEMA and name and isinstance(value, dict)
-        for key, v in (
-            {f"{name}.{k}": v for k, v in value.items()} if nested else {name: value}
-        ).items():
-            if "." in key and key not in _CONFIG_VARIABLES:
-                raise spec_error(
-                    f"design.{key}",
-                    "the design varies lines.length (design.line_length, or design.slenderness) "
-                    "and canopy.porosity (design.porosity); the config's other keys are fixed "
-                    "(a sweep varies any of them: docs/sweeps.md)",
-                )
-            var = _CONFIG_VARIABLES.get(key, key)
+        if isinstance(value, dict):  # a dotted key: payload.mass = [...]
+            items = [(f"{name}.{k}", v, ("design", name, k)) for k, v in value.items()]
+        else:
+            items = [(name, value, ("design", name))]
+        for key, v, where in items:
+            var = key if key in _DESIGN_NAMES else BY_KEY.get(key)
+            if var is None:
+                if key in _config_keys():
+                    message = (
+                        f"a design varies {', '.join(BY_KEY)} (and D0/L as slenderness); "
+                        "the config's other keys are fixed (a sweep varies any of them: "
+                        "docs/sweeps.md)"
+                    )
+                else:
+                    message = "unknown key" + suggest(str(key), [*_DESIGN_NAMES, *BY_KEY])
+                raise spec_error(f"design.{key}", message, line_path=where)
             if var in out:
-                raise spec_error(f"design.{key}", f"given twice (as {var} and as a config key)")
-            out[var] = v
+                first = out[var][1].removeprefix("design.")
+                raise spec_error(
+                    f"design.{key}", f"given twice (as {first} and as {key})", line_path=where
+                )
+            out[var] = (v, f"design.{key}", where)
     return out
 
 
 def _with_config(doc: dict, base_dir: str) -> tuple[Problem, Weighted, dict[str, Any]]:
     """A spec whose parachute is a config (``system = "FILE"`` or ``[system.canopy]``, ...)."""
-    if "design" in doc:
-        doc = {**doc, "design": _config_variables(doc["design"])}
+    variables = _config_variables(doc["design"]) if "design" in doc else {}
     for key, val in doc.items():
-        if key in _TOP or key == "system":
+        if key in _TOP or key in ("system", "design"):
             continue
         if key in _TABLES and key not in _WITH_CONFIG:
             raise spec_error(
@@ -260,43 +275,78 @@ def _with_config(doc: dict, base_dir: str) -> tuple[Problem, Weighted, dict[str,
                 f"the design derives B_m and B_i from the porosity (apparent_mass), but the "
                 f"config gives canopy.{key} ({config.where('canopy.' + key)}); remove it",
             )
-    return _finish(doc, _config_problem(config))
+    return _finish(doc, _config_problem(config, variables), variables=variables)
 
 
-def _config_problem(config: ConfigData) -> dict[str, Any]:
-    """The `Problem` arguments that a config gives: its masses, diameter, air and
-    aero, with C_T0 held at the config's (given, or derived from its V0)."""
+def _config_problem(config: ConfigData, variables) -> dict[str, Any]:
+    """The `Problem` arguments that a config gives: its masses, diameter, line
+    length, porosity, air and aero, with C_T0 held at the config's (given, or
+    derived from its V0)."""
     phys = config.physical()
     C_T0 = phys["C_T0"] if phys["C_T0"] is not None else float(config.base.C_T0)
+    data = {t: v for t, v in config.data.items() if isinstance(v, dict)}
+    canopy, atm = data.get("canopy", {}), data.get("atmosphere", {})
+    porosity = canopy.get("porosity")
+    if porosity is None:
+        ctype = canopy.get("type")
+        porosity = canopy_type(ctype).typical_porosity if ctype is not None else 0.0
     kw = {
         "canopy_mass": phys["canopy_mass"],
         "payload_mass": phys["payload_mass"],
         "diameter": phys["diameter"],
+        "line_length": phys["line_length"],
+        "porosity": float(porosity),
         "density": phys["density"],
         "aero": FixedCoefficients(C_T0, phys["aero"]),
         "chain": "physical",
     }
     if "g" in phys:
         kw["g"] = phys["g"]
+    if "altitude" in variables:
+        if "density" in atm:
+            # the config's density is replaced: the standard atmosphere's own
+            kw["density"] = None
+        else:
+            # the config's density at its altitude (sea level by default) exactly
+            kw["altitude"] = float(atm.get("altitude", 0.0))
+    if "diameter" in variables:
+        derived = [
+            (key, why)
+            for key, why, given in (
+                ("lines.length", "its hardware", "length" in data.get("lines", {})),
+                ("canopy.mass", "canopy.type", "mass" in canopy),
+            )
+            if not given and _VARIES[key] not in variables
+        ]
+        if derived:
+            key, why = derived[0]
+            _, spec_key, where = variables["diameter"]
+            raise spec_error(
+                spec_key,
+                f"the config derives {key} from the diameter ({why}): give {key} in the "
+                "config, or vary it too, to vary canopy.diameter",
+                line_path=where,
+            )
     return kw
 
 
-def _finish(doc: dict, kw: dict, aero=None) -> tuple[Problem, Weighted, dict[str, Any]]:
+#: the variable that replaces a config's derived value
+_VARIES = {"lines.length": "line_length", "canopy.mass": "canopy_mass"}
+
+
+def _finish(
+    doc: dict, kw: dict, aero=None, variables=None
+) -> tuple[Problem, Weighted, dict[str, Any]]:
     """The design box, the line mass, the constraints, the objective and the
     optimiser options: the same for both kinds of spec (`aero`: reads the
-    porosity model, where the spec gives it)."""
-    design = doc["design"]
+    porosity model, where the spec gives it; `variables`: the [design]
+    variables of `_config_variables`, else the [design] table's own keys)."""
+    if variables is None:
+        variables = {k: (v, f"design.{k}", ("design", k)) for k, v in doc["design"].items()}
     lines = doc.get("lines", {})
     if "mass_per_length" in lines:
         kw["line_mass_per_length"] = _num("lines.mass_per_length", lines["mass_per_length"], lo=0.0)
-    if ("line_length" in design) == ("slenderness" in design):
-        raise spec_error(
-            "design.slenderness" if "slenderness" in design else "design.line_length",
-            "give exactly one of line_length = [min, max] (m) or slenderness = [min, max] (D0/L)",
-        )
-    for key in ("line_length", "slenderness", "porosity"):
-        if key in design:
-            kw[key] = _pair(f"design.{key}", design[key])
+    kw["vary"] = _box(variables, config="chain" in kw)
     cons = doc.get("constraints", {})
     for key in ("V0_min", "V0_max"):
         if key in cons:
@@ -320,6 +370,66 @@ def _finish(doc: dict, kw: dict, aero=None) -> tuple[Problem, Weighted, dict[str
             )
     objective = objective_from_spec(obj_spec)
     return problem, objective, _options(doc.get("optimizer", {}), objective)
+
+
+def _box(variables: dict, *, config: bool) -> dict[str, tuple[float, float]]:
+    """The two variables of the design and their bounds, checked (porosity
+    [0, 0.4] by default, beside one other variable)."""
+    names = list(variables)
+    if "line_length" in variables and "slenderness" in variables:
+        _, key, where = variables["slenderness"]
+        raise spec_error(
+            key,
+            "give exactly one of line_length = [min, max] (m) or slenderness = [min, max] (D0/L)",
+            line_path=where,
+        )
+    if not set(names) - {"porosity"}:
+        message = (
+            "give exactly one of line_length = [min, max] (m) or slenderness = [min, max] (D0/L)"
+        )
+        if config:
+            message += f", or two variables by their config keys ({', '.join(BY_KEY)})"
+        raise spec_error("design.line_length", message)
+    if len(names) > 2:
+        _, key, where = variables[names[2]]
+        raise spec_error(
+            key,
+            f"a design varies two variables; [design] gives {names[0]} and {names[1]} already",
+            line_path=where,
+        )
+    box = {n: _bounds(n, *variables[n]) for n in names}
+    if len(box) == 1:
+        box["porosity"] = (0.0, 0.4)
+    return box
+
+
+def _bounds(name: str, value, key: str, where) -> tuple[float, float]:
+    """The [min, max] bounds of variable `name`, each in the variable's range."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise spec_error(key, f"expected [min, max], got {show_value(value)}", line_path=where)
+    pair = []
+    for v in value:
+        try:
+            pair.append(finite_number(v))
+        except NotANumber as exc:
+            what = "expected a number" if exc.reason == "type" else "must be finite"
+            raise spec_error(key, f"{what}, got {show_value(v)}", line_path=where) from None
+    iv, unit = VARIABLES[name].interval, VARIABLES[name].unit
+    if iv.hi == math.inf:
+        allowed = (">= " if not iv.lo_open else "> ") + f"{iv.lo:g}" + iv.unit
+    else:
+        allowed = f"in {iv.interval()}{iv.unit}"
+    for which, b in zip(("lower", "upper"), pair):
+        if not iv.ok(b):
+            raise spec_error(key, f"{which} bound must be {allowed}, got {b:g}", line_path=where)
+    if pair[0] > pair[1]:
+        u = f" {unit}" if unit else ""
+        raise spec_error(
+            key,
+            f"lower bound {pair[0]:g}{u} exceeds upper bound {pair[1]:g}{u}",
+            line_path=where,
+        )
+    return (pair[0], pair[1])
 
 
 def _aero(aero: dict):
