@@ -376,10 +376,11 @@ def test_design_bounds_by_their_config_keys(tmp_path):
     body += '"canopy.porosity" = [0.0, 0.2]\n'
     problem, _, _ = design.load_spec(write(tmp_path, "d.toml", body))
     assert problem.x_bounds == (5.0, 30.0) and problem.porosity_bounds == (0.0, 0.2)
-    body = f'system = "{CARGO}"\n[design]\nline_length = [5.0, 30.0]\npayload.mass = [1.0, 2.0]\n'
+    # a config key the design cannot vary is refused, with the list of those it can
+    body = f'system = "{CARGO}"\n[design]\nline_length = [5.0, 30.0]\natmosphere.g = [9.0, 10.0]\n'
     with pytest.raises(
         DesignSpecError,
-        match=r"d2.toml:4: key 'design.payload.mass': the design varies lines.length",
+        match=r"d2.toml:4: key 'design.atmosphere.g': a design varies lines.length",
     ):
         design.load_spec(write(tmp_path, "d2.toml", body))
     body = f'system = "{CARGO}"\n[design]\nline_length = [5.0, 30.0]\nlines.length = [5.0, 9.0]\n'

@@ -81,3 +81,50 @@ def test_dataset_has_units(batch):
 def test_bad_input_is_named(kw, match):
     with pytest.raises(ValueError, match=match):
         pj.descend_batch(CFG, 1000.0, **kw)
+
+
+def _fast_basic_system():
+    """The basic system of Eq. 31 (k = i = 1, r_c = r_ch = 0.1, C_T0 = 0.7)
+    in physical units at sea level, with D0 = L = 0.3 m: V0 = 2.8 m/s, so a
+    300 m drop lasts about 1000 t*, long enough for its motion to settle."""
+    import math
+
+    from parajax.presets import white_wolf
+
+    rho, D, L = 1.225, 0.3, 0.3
+    A = math.pi * D**2 / 4
+    m = rho * A * L  # k = 1
+    mp = m / 1.1  # r_c = r_ch = 0.1 with no canopy mass: m_ch = 0.1 m_p
+    I_ch = rho * A * L**3 * (1.0 - 0.1 / 1.21)  # i = 1
+    return dict(
+        canopy_mass=0.0, payload_mass=mp, diameter=D, line_length=L, C_T0=0.7,
+        B_m=6 * 0.1 * mp / (math.pi * rho * D**3), B_i=60 * I_ch / (math.pi * rho * D**5),
+        aero=white_wolf().aero, density=rho,
+    )  # fmt: skip
+
+
+def test_the_class_at_landing_is_descend_s():
+    """A glide, a cone and an unsettled member: the batch's class at landing,
+    cone angle and rate are those of `descend`'s `Swing`."""
+    from parajax import Motion
+
+    cfg = _fast_basic_system()
+    s = pj.System.from_physical(**cfg)
+    assert (float(s.k), float(s.i)) == pytest.approx((1.0, 1.0))
+    lateral = np.radians([10.0, 40.0, 70.0])
+    b = pj.descend_batch(cfg, 300.0, lateral=lateral)
+    assert [Motion(int(c)).name for c in b.landing_class] == ["glide", "coning", "unsettled"]
+    np.testing.assert_array_equal(b.coning, [False, True, False])
+    for j, lat in enumerate(lateral):
+        sw = pj.descend(cfg, 300.0, lateral=float(lat)).swing
+        assert sw.landing_class == Motion(int(b.landing_class[j])).name
+        if sw.coning:
+            assert float(b.coning_angle_deg[j]) == pytest.approx(sw.coning_angle_deg, rel=1e-9)
+            assert float(b.coning_rate_rev_s[j]) == pytest.approx(sw.coning_rate_rev_s, rel=1e-9)
+        else:
+            assert np.isnan(b.coning_angle_deg[j]) and np.isnan(b.coning_rate_rev_s[j])
+    # a drop too short for the slowest periods is not classified (-1)
+    short = pj.descend_batch("parajax/examples/personnel.toml", 600.0, to_altitude=500.0, n=1)
+    assert int(short.landing_class[0]) == -1
+    sw = pj.descend("parajax/examples/personnel.toml", 600.0, to_altitude=500.0).swing
+    assert not sw.classified

@@ -23,7 +23,13 @@ __all__ = ["STORE_NAME", "member_variables", "chunk_digest", "create", "Members"
 STORE_NAME = "members.zarr"
 
 #: the integer variables and their dtypes; every other variable is float64
-_INTEGER = {"landed": "int8", "result": "int32", "num_steps": "int64"}
+_INTEGER = {
+    "landed": "int8",
+    "result": "int32",
+    "num_steps": "int64",
+    "landing_class": "int8",
+    "coning": "int8",
+}
 #: the fill value of a float variable never written (a chunk not yet flown)
 _FILL = {"float64": np.nan, "int8": -1, "int32": -1, "int64": -1}
 

@@ -53,6 +53,10 @@ UNITS = {
     "L": "m",
     "pitch": "rad",
     "lateral": "rad",
+    "landing_class": "1",
+    "coning": "1",
+    "coning_angle_deg": "deg",
+    "coning_rate_rev_s": "rev/s",
 }
 
 #: members per compiled solve
@@ -82,6 +86,13 @@ class DescentBatch:
         V0: its glide speed at the release altitude, m/s.
         L: its line length, m.
         pitch, lateral: its release disturbance, rad.
+        landing_class: the `Motion` code of the last quarter of its descent
+            (`Swing.landing_class`), -1 where that quarter cannot be
+            classified (`Swing.reason`: too short for its slowest periods,
+            or too coarsely saved).
+        coning: whether the motion at landing is steady coning.
+        coning_angle_deg, coning_rate_rev_s: the cone's half-angle and its
+            rate about the vertical when coning, else NaN.
         altitude0, to_altitude: release and target altitudes, m.
     """
 
@@ -100,6 +111,10 @@ class DescentBatch:
     L: np.ndarray
     pitch: np.ndarray
     lateral: np.ndarray
+    landing_class: np.ndarray
+    coning: np.ndarray
+    coning_angle_deg: np.ndarray
+    coning_rate_rev_s: np.ndarray
     altitude0: float
     to_altitude: float
 
@@ -237,7 +252,30 @@ def _member(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, ato
 
     dy = descent_field(t_end, y_end, (phys, C_T0, h0, rho_ref, wind_d, atmosphere))
     v_ground = dy[POS] * V0
+    # the class at landing: `classify` on the last quarter of the descent,
+    # in the air of the last entry, as `descent_swing` takes it
+    from .._classify import classify
+    from .._simulate import Trajectory
+    from .swing import LATE_FRACTION
+
+    order = jnp.argsort(~reached, stable=True)  # reached entries first, in time
+    rho_last = out["density"][-1]
+    traj = Trajectory(
+        ts=out["t_star"][order],
+        state=out["state"][order],
+        result=code,
+        t_end=t_end,
+        num_steps=nsteps,
+        system=phys.system(rho_last, C_T0),
+    )
+    motion = classify(traj, late_fraction=LATE_FRACTION)
     return dict(
+        motion=motion.motion,
+        coning_angle=motion.coning_angle,
+        coning_rate=motion.coning_rate,
+        rho_last=rho_last,
+        n_reached=jnp.sum(reached),
+        duration=t_end * L / V0,
         x=out["x"][-1],
         y=out["y"][-1],
         time_to_ground=jnp.where(landed, t_end * t_scale, jnp.nan),
@@ -262,6 +300,44 @@ def _chunk(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, atol
         )
 
     return jax.vmap(one)(phys, C_T0, y0, ts, t1, wind)
+
+
+def _landing(r: dict, phys, C_T0, spacing: float) -> dict:
+    """A chunk's results with the class at landing in place of `classify`'s
+    raw fields: the checks of `descent_swing` (enough saved points, a last
+    quarter of two slowest periods, a save interval of an eighth of the
+    fastest), on each member's System at its last entry's density."""
+    from .._classify import Motion
+    from .._linear import lateral_period, quartic_roots
+    from .swing import LATE_FRACTION, MIN_PERIODS, MIN_SAMPLES_PER_PERIOD
+
+    r = dict(r)
+    rho = jnp.asarray(r.pop("rho_last"))
+    sys_end = jax.vmap(lambda p, c, d: p.system(d, c))(phys, C_T0, rho)
+    V_end = np.asarray(jax.vmap(lambda p, c, d: p.glide_speed(d, c))(phys, C_T0, rho))
+    to_s = np.asarray(r["L"]) / V_end
+    roots = np.asarray(quartic_roots(sys_end)).reshape(len(to_s), 4)
+    im = np.abs(roots.imag)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        osc = np.where(im > 1e-12, 2.0 * math.pi / np.where(im > 1e-12, im, 1.0), np.nan)
+    lat = np.asarray(lateral_period(sys_end), dtype=float).reshape(-1)
+    lat = np.where(np.isfinite(lat), lat, np.nan)
+    with np.errstate(invalid="ignore"):
+        slowest = np.fmax(np.fmax.reduce(osc, axis=1), lat) * to_s
+        fastest = np.fmin(np.fmin.reduce(osc, axis=1), lat) * to_s
+    span = LATE_FRACTION * np.asarray(r.pop("duration"))
+    ok = np.asarray(r.pop("n_reached")) >= 16
+    ok &= ~(np.isfinite(slowest) & (span < MIN_PERIODS * slowest))
+    ok &= ~(np.isfinite(fastest) & (spacing > fastest / MIN_SAMPLES_PER_PERIOD))
+    motion = np.asarray(r.pop("motion"))
+    angle, rate = np.asarray(r.pop("coning_angle")), np.asarray(r.pop("coning_rate"))
+    coning = ok & (motion == int(Motion.coning))
+    r["landing_class"] = np.where(ok, motion, -1).astype(np.int8)
+    r["coning"] = coning
+    r["coning_angle_deg"] = np.where(coning, np.degrees(angle), np.nan)
+    per_s = np.asarray(r["V0"]) / np.asarray(r["L"])
+    r["coning_rate_rev_s"] = np.where(coning, np.abs(rate) * per_s / (2.0 * math.pi), np.nan)
+    return r
 
 
 def descend_batch(
@@ -398,6 +474,7 @@ def descend_batch(
             None if wind_b is None else take(wind_b),
             f(h0), f(h1), rho_ref, atmosphere, f(rtol), f(atol), int(max_steps),
         )  # fmt: skip
+        r = _landing(r, take(phys_b), C_T0_b[idx], float(np.max(np.diff(times))))
         keep = min(size_c, N - s)
         results.append({k: np.asarray(v)[:keep] for k, v in r.items()})
         if bar is not None:
