@@ -148,6 +148,21 @@ class Dispersion:
                 if v.size
                 else None
             )
+        if "landing_class" in ds:
+            from .._classify import Motion
+
+            codes = np.asarray(ds["landing_class"])[landed]
+            out["landing_classes"] = {
+                ("not classified" if c < 0 else Motion(int(c)).name): int((codes == c).sum())
+                for c in np.unique(codes)
+            }
+            cone = np.asarray(ds["coning"])[landed].astype(bool)
+            angle = np.asarray(ds["coning_angle_deg"])[landed][cone]
+            out["coning"] = {
+                "members": int(cone.sum()),
+                "angle_deg": None if not cone.any() else
+                {"mean": float(angle.mean()), "min": float(angle.min()), "max": float(angle.max())},
+            }  # fmt: skip
         out["stats"] = None if self.stats is None else self.stats.to_dict()
         if self.target is not None and self.stats is not None:
             c = np.asarray(self.stats.mean) - np.asarray(self.target)
@@ -174,6 +189,17 @@ class Dispersion:
                 lines.append(
                     f"  {label:>15}: mean {v['mean']:.4g}, range {v['min']:.4g} to "
                     f"{v['max']:.4g} {unit}"
+                )
+        if "landing_classes" in s:
+            classes = ", ".join(f"{n} {k}" for k, n in sorted(s["landing_classes"].items(),
+                                                              key=lambda kv: -kv[1]))  # fmt: skip
+            lines.append(f"  at landing: {classes}")
+            c = s["coning"]
+            if c["members"]:
+                a = c["angle_deg"]
+                lines.append(
+                    f"  coning at landing: {c['members']} members, half-angle {a['min']:.3g} "
+                    f"to {a['max']:.3g} deg"
                 )
         st = self.stats
         if st is None:
