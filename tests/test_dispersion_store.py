@@ -132,3 +132,25 @@ def test_a_profile_without_thermodynamics_cannot_give_the_density(tmp_path):
     f.write_text("altitude_m,speed_ms,direction_deg\n0,3,90\n3000,8,120\n", encoding="utf-8")
     with pytest.raises(DispersionSpecError, match="atmosphere.density.*has no air density"):
         load_dispersion(_spec({"file": str(f)}, atmosphere={"density": "profile"}))
+
+
+def test_the_forward_throw_is_airspeed_and_wind_times_the_travel_time(tmp_path):
+    """The carrier's airspeed U along the heading plus the wind at release,
+    for the forward travel time t: every landing moves by (U u + W) t."""
+    W, direction, U, t, psi = 5.0, 200.0, 60.0, 3.5, 40.0
+    wind = {"speed": W, "direction_deg": direction}
+    rel = {"latitude": 46.95, "longitude": 7.45, "altitude": H0, "ground_altitude": H1,
+           "heading_deg": psi}  # fmt: skip
+    base = run_dispersion(_spec(wind, samples=8, release=rel), tmp_path / "a", outputs=False)
+    thrown = dict(rel, airspeed=U, forward_travel_time=t)
+    r = run_dispersion(_spec(wind, samples=8, release=thrown), tmp_path / "b", outputs=False)
+    d = math.radians(direction)
+    expect_e = (U * math.sin(math.radians(psi)) - W * math.sin(d)) * t
+    expect_n = (U * math.cos(math.radians(psi)) - W * math.cos(d)) * t
+    de = np.asarray(r.dataset["east"]) - np.asarray(base.dataset["east"])
+    dn = np.asarray(r.dataset["north"]) - np.asarray(base.dataset["north"])
+    np.testing.assert_allclose(de, expect_e, rtol=1e-9)
+    np.testing.assert_allclose(dn, expect_n, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(r.dataset["throw_east"]), expect_e, rtol=1e-12)
+    with pytest.raises(DispersionSpecError, match=r"release.airspeed': must be in \[0, 300\]"):
+        load_dispersion(_spec(wind, release=dict(rel, airspeed=-1.0)))

@@ -18,7 +18,8 @@ from .._wind.descent_batch import UNITS as MEMBER_UNITS
 from .._wind.descent_batch import descend_batch
 from .spec import MEMBER_KEYS, DispersionSpec, load_dispersion
 
-__all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "member_winds", "rotate"]
+__all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "forward_throw", "member_levels",
+           "member_winds", "rotate"]  # fmt: skip
 
 #: the per-member variables of the dataset and their units
 UNITS = {
@@ -32,6 +33,8 @@ UNITS = {
     "heading_deg": "deg",
     "release_east": "m",
     "release_north": "m",
+    "throw_east": "m",
+    "throw_north": "m",
 }
 # the flown displacement is x1, y1 in the dataset
 for _k in ("x", "y"):
@@ -64,12 +67,9 @@ def _profile_levels(spec: DispersionSpec):
     return None
 
 
-def member_winds(levels, draws, heading_deg, altitude0, n):
-    """The `TableWind` (SI) of each of n members, batched: the spec's wind
-    scaled, turned and shifted by the member's draws, in its earth axes
-    (x1 at its heading)."""
-    from .._wind.models import TableWind
-
+def member_levels(levels, draws, n):
+    """(east, north) of each of n members' wind at the spec's levels, (n,
+    levels) m/s: the spec's wind scaled, turned and shifted by its draws."""
     alt, e, n_ = levels
     one = np.ones(n)
     scale = draws.get("wind_scale", one)[:, None]
@@ -79,11 +79,44 @@ def member_winds(levels, draws, heading_deg, altitude0, n):
     e, n_ = e * np.cos(turn) + n_ * np.sin(turn), -e * np.sin(turn) + n_ * np.cos(turn)
     e = e + draws.get("wind_east", 0.0 * one)[:, None]
     n_ = n_ + draws.get("wind_north", 0.0 * one)[:, None]
+    return e, n_
+
+
+def member_winds(levels, draws, heading_deg, altitude0, n):
+    """The `TableWind` (SI) of each of n members, batched: `member_levels`
+    in its earth axes (x1 at its heading)."""
+    from .._wind.models import TableWind
+
+    alt = levels[0]
+    e, n_ = member_levels(levels, draws, n)
     psi = np.radians(heading_deg)[:, None]
     x1 = e * np.sin(psi) + n_ * np.cos(psi)
     y1 = e * np.cos(psi) - n_ * np.sin(psi)
     heights = np.broadcast_to(alt, x1.shape)
     return TableWind(heights, x1, y1, np.full(n, float(altitude0)))
+
+
+#: the dataset's variables that are not `DescentBatch` fields
+_NOT_FLOWN = ("x1", "y1", "heading_deg", "release_east", "release_north", "throw_east",
+              "throw_north")  # fmt: skip
+
+
+def forward_throw(p, sl) -> tuple[np.ndarray, np.ndarray]:
+    """(east, north) of the forward throw of members `sl`, m: the carrier's
+    airspeed along each member's heading plus the member's wind at the
+    release altitude, for the forward travel time (0 without one)."""
+    rel = p.spec.data["release"]
+    t, U = rel["forward_travel_time"], rel["airspeed"]
+    psi = np.radians(p.heading[sl])
+    e, n = U * np.sin(psi), U * np.cos(psi)
+    if p.levels is not None:
+        we, wn = member_levels(p.levels, {k: v[sl] for k, v in p.draws.items()}, len(psi))
+        # the weights of linear interpolation at the release altitude, one per level
+        alt = p.levels[0]
+        eye = np.eye(len(alt))
+        w = np.array([np.interp(rel["altitude"], alt, eye[i]) for i in range(len(alt))])
+        e, n = e + we @ w, n + wn @ w
+    return e * t, n * t
 
 
 @dataclasses.dataclass(frozen=True)
@@ -186,15 +219,17 @@ def fly_chunk(p, c: int, max_time: float, save_every: float) -> dict:
     )
     x1, y1 = b.x[:n], b.y[:n]
     e, nn = rotate(x1, y1, p.heading[sl])
-    east, north = e + p.release_east[sl], nn + p.release_north[sl]
+    throw_e, throw_n = forward_throw(p, sl)
+    east = e + p.release_east[sl] + throw_e
+    north = nn + p.release_north[sl] + throw_n
     lat, lon = to_latlon(rel["latitude"], rel["longitude"], east, north)
     data = {"east": east, "north": north, "latitude": lat, "longitude": lon}
     for k in UNITS:
-        if k not in data and k not in ("x1", "y1", "heading_deg", "release_east",
-                                       "release_north"):  # fmt: skip
+        if k not in data and k not in _NOT_FLOWN:
             data[k] = np.asarray(getattr(b, k))[:n]
     data.update(x1=x1, y1=y1, heading_deg=p.heading[sl])
     data.update(release_east=p.release_east[sl], release_north=p.release_north[sl])
+    data.update(throw_east=throw_e, throw_north=throw_n)
     for k, v in p.draws.items():
         data[f"draw_{k}"] = v[sl]
     return data

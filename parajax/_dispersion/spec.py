@@ -100,7 +100,8 @@ MEMBER_KEYS = (
 
 _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_time",
         "release", "target", "wind", "atmosphere", "random")  # fmt: skip
-_RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg")
+_RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg", "airspeed",
+            "forward_travel_time")  # fmt: skip
 _TARGET = ("latitude", "longitude")
 _WIND = ("file", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time")
 
@@ -229,6 +230,12 @@ class DispersionSpec:
                 "release.heading_deg", rel.get("heading_deg", 0.0), -360, 360, unit="deg"
             ),
         }
+        release["airspeed"] = _number(
+            "release.airspeed", rel.get("airspeed", 0.0), 0, 300, unit="m/s"
+        )
+        release["forward_travel_time"] = _number(
+            "release.forward_travel_time", rel.get("forward_travel_time", 0.0), 0, 60, unit="s"
+        )
         if release["ground_altitude"] >= release["altitude"]:
             raise _err(
                 "release.ground_altitude",
