@@ -7,13 +7,15 @@ from .carp import Carp, find_release, release_for
 from .ellipses import Ellipse, LandingStats, Ring, fit_ring, landing_stats
 from .export import Landings, landing_features, write_geojson, write_kml
 from .geo import earth_axes, east_north, from_latlon, to_latlon
-from .profiles import WindProfile
+from .profiles import ProfileDensity, WindProfile, profile_density
 from .readers import read_csv, read_netcdf, read_profile, read_wyoming
 from .run import Dispersion, run_dispersion
 from .spec import DispersionSpec, DispersionSpecError, load_dispersion
 
 __all__ = [
     "WindProfile",
+    "ProfileDensity",
+    "profile_density",
     "read_wyoming",
     "read_csv",
     "read_netcdf",
