@@ -154,3 +154,26 @@ def test_the_forward_throw_is_airspeed_and_wind_times_the_travel_time(tmp_path):
     np.testing.assert_allclose(np.asarray(r.dataset["throw_east"]), expect_e, rtol=1e-12)
     with pytest.raises(DispersionSpecError, match=r"release.airspeed': must be in \[0, 300\]"):
         load_dispersion(_spec(wind, release=dict(rel, airspeed=-1.0)))
+
+
+def test_the_kml_holds_every_kth_landing_past_its_cap(tmp_path, monkeypatch):
+    """GeoJSON keeps every landing; KML (a globe viewer's load) every k-th
+    past `KML_POINTS`, and says so in its name."""
+    import json
+    import xml.etree.ElementTree as ET
+
+    from parajax._dispersion import run as run_mod
+
+    monkeypatch.setattr(run_mod, "KML_POINTS", 5)
+    r = run_dispersion(_spec({"speed": 4.0, "direction_deg": 90.0}), tmp_path / "k")
+    assert r.kml_points == 4 and r.summary()["kml_points"] == 4
+    with open(r.files["geojson"], encoding="utf-8") as f:
+        feats = json.load(f)["features"]
+    assert sum(f["properties"]["feature"] == "landing" for f in feats) == 16
+    # each landing carries its class at landing (None: not classified)
+    assert all("class" in f["properties"] for f in feats if f["properties"]["feature"] == "landing")
+    kml = ET.parse(r.files["kml"]).getroot()
+    ns = "{http://www.opengis.net/kml/2.2}"
+    names = [e.text for e in kml.iter(f"{ns}name")]
+    assert any("every 4th of 16 landings" in (n or "") for n in names)
+    assert len(kml.findall(f".//{ns}Placemark")) == 1 + 4 + 3

@@ -24,7 +24,10 @@ from .fly import UNITS, fly_chunk, fly_indexed, plan
 from .spec import DispersionSpec, load_dispersion
 from .store import STORE_NAME, Members, create, member_variables
 
-__all__ = ["Dispersion", "run_dispersion", "UNITS"]
+__all__ = ["Dispersion", "run_dispersion", "UNITS", "KML_POINTS"]
+
+#: the most landings the KML file holds (the GeoJSON holds them all)
+KML_POINTS = 20_000
 
 
 def _fastest_save_every(system, t_scale, max_time) -> float:
@@ -112,6 +115,8 @@ class Dispersion:
         max_time, save_every: the options every member was flown with, s.
         chunks_damaged: chunks flagged done whose rows did not match their
             digest, flown again.
+        kml_points: the landings in the KML file (every k-th landing where
+            there are more than `KML_POINTS`), or None before it is written.
     """
 
     spec: DispersionSpec
@@ -124,6 +129,7 @@ class Dispersion:
     max_time: float
     save_every: float
     chunks_damaged: list = dataclasses.field(default_factory=list)
+    kml_points: int | None = None
 
     def summary(self) -> dict:
         """Plain JSON values: counts, landing statistics, swing and speeds."""
@@ -167,6 +173,7 @@ class Dispersion:
         if self.target is not None and self.stats is not None:
             c = np.asarray(self.stats.mean) - np.asarray(self.target)
             out["mean_from_target_m"] = [float(c[0]), float(c[1])]
+        out["kml_points"] = self.kml_points
         out["files"] = dict(self.files)
         return out
 
@@ -369,19 +376,37 @@ def _write_outputs(r: Dispersion, out: str) -> dict:
     landed = np.asarray(ds["landed"]).astype(bool)
     if landed.any():
         rel = r.spec.data["release"]
-        sel = lambda k: np.asarray(ds[k])[landed]  # noqa: E731
-        lands = Landings(
-            origin=(rel["latitude"], rel["longitude"]),
-            east=sel("east"),
-            north=sel("north"),
-            member=np.asarray(ds["member"])[landed],
-            time_to_ground=sel("time_to_ground"),
-            impact_speed=sel("impact_speed"),
-            max_swing=sel("max_swing_deg"),
+        from .._classify import Motion
+
+        def lands(keep):
+            sel = lambda k: np.asarray(ds[k])[keep]  # noqa: E731
+            return Landings(
+                origin=(rel["latitude"], rel["longitude"]),
+                east=sel("east"),
+                north=sel("north"),
+                member=sel("member"),
+                time_to_ground=sel("time_to_ground"),
+                impact_speed=sel("impact_speed"),
+                max_swing=sel("max_swing_deg"),
+                landing_class=[
+                    None if c < 0 else Motion(int(c)).name for c in sel("landing_class")
+                ],  # fmt: skip
+            )
+
+        every = np.flatnonzero(landed)
+        files["geojson"] = write_geojson(
+            os.path.join(out, "landings.geojson"), lands(every), r.stats
         )
-        files["geojson"] = write_geojson(os.path.join(out, "landings.geojson"), lands, r.stats)
+        # a globe viewer, and simplekml's object tree (about 26 kB a
+        # placemark), hold at most KML_POINTS of them: every k-th landing
+        step = -(-every.size // KML_POINTS)
         name = r.spec.data.get("name") or "parajax dispersion"
-        files["kml"] = write_kml(os.path.join(out, "landings.kml"), lands, r.stats, name=name)
+        if step > 1:
+            name += f" (every {step}th of {every.size} landings)"
+        files["kml"] = write_kml(
+            os.path.join(out, "landings.kml"), lands(every[::step]), r.stats, name=name
+        )
+        r.kml_points = int(every[::step].size)
     files["figure"] = plot_dispersion(r, os.path.join(out, "dispersion.png"))
     files["summary"] = os.path.join(out, "summary.json")
     r.files.update(files)
