@@ -177,3 +177,42 @@ def test_the_kml_holds_every_kth_landing_past_its_cap(tmp_path, monkeypatch):
     names = [e.text for e in kml.iter(f"{ns}name")]
     assert any("every 4th of 16 landings" in (n or "") for n in names)
     assert len(kml.findall(f".//{ns}Placemark")) == 1 + 4 + 3
+
+
+def test_wind_errors_per_layer_are_correlated_in_altitude(tmp_path):
+    """wind.layer_std / layer_correlation: each member's wind error at the
+    levels is Gaussian with that deviation and correlated as exp(-dh/l), and
+    a member flies the wind it drew (member 0 against `descend` in the same
+    table)."""
+    from parajax._dispersion.fly import member_winds, plan
+
+    wind = {"speed": 4.0, "direction_deg": 90.0, "layer_std": 2.0, "layer_correlation": 400.0}
+    p = plan(_spec(wind, samples=4000, random={}))
+    alt = p.levels[0]
+    assert alt[0] == H1 and alt[-1] == H0 and np.max(np.diff(alt)) <= 100.0 + 1e-9
+    le, ln = p.layers
+    assert le.shape == (4000, alt.size)
+    np.testing.assert_allclose(le.std(axis=0), 2.0, rtol=0.06)
+    np.testing.assert_allclose(ln.std(axis=0), 2.0, rtol=0.06)
+    for j in (1, 4, 8):
+        r = np.corrcoef(le[:, 0], le[:, j])[0, 1]
+        assert r == pytest.approx(math.exp(-(alt[j] - alt[0]) / 400.0), abs=0.05)
+    assert abs(np.corrcoef(le[:, 3], ln[:, 3])[0, 1]) < 0.05  # the components are independent
+
+    small = _spec(wind, samples=8, random={})
+    run = run_dispersion(small, tmp_path / "l", outputs=False)
+    q = plan(small)
+    w = member_winds(q.levels, {}, q.heading, H0, 8, q.layers)
+    one = pj.TableWind(w.height[0], w.wind_x[0], w.wind_y[0], H0)
+    d = pj.descend(CONFIG, H0, to_altitude=H1, wind=one, max_time=run.max_time,
+                   save_every=run.save_every)  # fmt: skip
+    # the table's kinks at its 11 levels make the adaptive steps sensitive to
+    # rounding, which the batched and the single solve do differently (1463
+    # and 1430 steps here): the landings agree to the solver's accuracy
+    assert float(run.dataset["north"][0]) == pytest.approx(float(d.x[-1]), rel=2e-6)
+    assert float(run.dataset["east"][0]) == pytest.approx(float(d.y[-1]), rel=2e-6)
+    assert float(run.dataset["time_to_ground"][0]) == pytest.approx(d.time_to_ground, rel=1e-7)
+    # the drift differs from member to member by the layers' errors alone
+    assert np.std(np.asarray(run.dataset["east"])) > 20.0
+    with pytest.raises(DispersionSpecError, match=r"wind.layer_correlation': must be in \(0"):
+        load_dispersion(_spec(dict(wind, layer_correlation=0.0)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import zlib
 
 import numpy as np
 
@@ -18,7 +19,8 @@ from .._wind.descent_batch import UNITS as MEMBER_UNITS
 from .._wind.descent_batch import descend_batch
 from .spec import MEMBER_KEYS, DispersionSpec, load_dispersion
 
-__all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "forward_throw", "member_levels",
+__all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "forward_throw", "layer_draws",
+           "member_levels",
            "member_winds", "rotate"]  # fmt: skip
 
 #: the per-member variables of the dataset and their units
@@ -52,24 +54,56 @@ def rotate(x1, y1, heading_deg):
 
 def _profile_levels(spec: DispersionSpec):
     """(altitudes, east, north) of the spec's wind at its levels (m, m/s), or
-    None for still air; a uniform wind is two levels spanning the descent."""
+    None for still air; a uniform wind is two levels spanning the descent.
+    With a layer uncertainty the wind is resampled on a grid of at most a
+    quarter of its correlation length (and 100 m) over the descent, the
+    profile's own levels kept."""
     w = spec.data["wind"]
     h0 = spec.data["release"]["altitude"]
     h1 = spec.data["release"]["ground_altitude"]
     prof = spec.profile
+    layered = w.get("layer_std", 0.0) > 0
     if prof is not None:
-        return prof.altitude, prof.east * w["speed_scale"], prof.north * w["speed_scale"]
-    if "speed" in w:
+        alt, e, n = prof.altitude, prof.east, prof.north
+    elif "speed" in w:
         d = math.radians(w["direction_deg"])
-        s = w["speed"] * w["speed_scale"]
-        e, n = -s * math.sin(d), -s * math.cos(d)
-        return np.array([h1, h0]), np.array([e, e]), np.array([n, n])
-    return None
+        alt = np.array([h1, h0])
+        e, n = np.full(2, -w["speed"] * math.sin(d)), np.full(2, -w["speed"] * math.cos(d))
+    elif layered:
+        alt, e, n = np.array([h1, h0]), np.zeros(2), np.zeros(2)
+    else:
+        return None
+    if layered:
+        dh = min(w["layer_correlation"] / 4.0, 100.0)
+        grid = np.linspace(h1, h0, max(2, math.ceil((h0 - h1) / dh) + 1))
+        new = np.union1d(alt[(alt > h1) & (alt < h0)], grid)
+        e, n, alt = np.interp(new, alt, e), np.interp(new, alt, n), new
+    return alt, e * w["speed_scale"], n * w["speed_scale"]
 
 
-def member_levels(levels, draws, n):
+def layer_draws(spec: DispersionSpec, altitudes) -> tuple[np.ndarray, np.ndarray] | None:
+    """(east, north) of every member's wind error at the levels, (samples,
+    levels) m/s, or None without ``wind.layer_std``: Gaussian, of standard
+    deviation layer_std in each component, correlated in altitude as
+    exp(-|h - h'| / layer_correlation), reproducible from the seed."""
+    w = spec.data["wind"]
+    sd = w.get("layer_std", 0.0)
+    if not sd > 0:
+        return None
+    h = np.asarray(altitudes, dtype=float)
+    C = np.exp(-np.abs(h[:, None] - h[None, :]) / w["layer_correlation"])
+    # the factor of C (eigen: C may be near-singular on a fine grid)
+    lam, V = np.linalg.eigh(C)
+    F = V * np.sqrt(np.clip(lam, 0.0, None))
+    rng = np.random.default_rng([spec.seed, zlib.crc32(b"wind layers")])
+    z = rng.standard_normal((2, spec.samples, h.size))
+    return sd * z[0] @ F.T, sd * z[1] @ F.T
+
+
+def member_levels(levels, draws, n, layers=None):
     """(east, north) of each of n members' wind at the spec's levels, (n,
-    levels) m/s: the spec's wind scaled, turned and shifted by its draws."""
+    levels) m/s: the spec's wind scaled, turned and shifted by its draws,
+    plus its layer errors (`layer_draws`, rows of these members) where given."""
     alt, e, n_ = levels
     one = np.ones(n)
     scale = draws.get("wind_scale", one)[:, None]
@@ -79,16 +113,18 @@ def member_levels(levels, draws, n):
     e, n_ = e * np.cos(turn) + n_ * np.sin(turn), -e * np.sin(turn) + n_ * np.cos(turn)
     e = e + draws.get("wind_east", 0.0 * one)[:, None]
     n_ = n_ + draws.get("wind_north", 0.0 * one)[:, None]
+    if layers is not None:
+        e, n_ = e + layers[0], n_ + layers[1]
     return e, n_
 
 
-def member_winds(levels, draws, heading_deg, altitude0, n):
+def member_winds(levels, draws, heading_deg, altitude0, n, layers=None):
     """The `TableWind` (SI) of each of n members, batched: `member_levels`
     in its earth axes (x1 at its heading)."""
     from .._wind.models import TableWind
 
     alt = levels[0]
-    e, n_ = member_levels(levels, draws, n)
+    e, n_ = member_levels(levels, draws, n, layers)
     psi = np.radians(heading_deg)[:, None]
     x1 = e * np.sin(psi) + n_ * np.cos(psi)
     y1 = e * np.cos(psi) - n_ * np.sin(psi)
@@ -110,7 +146,8 @@ def forward_throw(p, sl) -> tuple[np.ndarray, np.ndarray]:
     psi = np.radians(p.heading[sl])
     e, n = U * np.sin(psi), U * np.cos(psi)
     if p.levels is not None:
-        we, wn = member_levels(p.levels, {k: v[sl] for k, v in p.draws.items()}, len(psi))
+        lay = None if p.layers is None else (p.layers[0][sl], p.layers[1][sl])
+        we, wn = member_levels(p.levels, {k: v[sl] for k, v in p.draws.items()}, len(psi), lay)
         # the weights of linear interpolation at the release altitude, one per level
         alt = p.levels[0]
         eye = np.eye(len(alt))
@@ -132,6 +169,8 @@ class Plan:
         members: the draws that are members' physical parameters.
         heading, pitch, lateral, release_east, release_north: per member
             (deg, rad, rad, m, m).
+        layers: every member's wind errors at the levels (`layer_draws`),
+            or None.
     """
 
     spec: DispersionSpec
@@ -145,6 +184,7 @@ class Plan:
     lateral: np.ndarray
     release_east: np.ndarray
     release_north: np.ndarray
+    layers: tuple | None = None
 
 
 def plan(spec) -> Plan:
@@ -154,10 +194,12 @@ def plan(spec) -> Plan:
     draws = spec.draw()
     zero = np.zeros(N)
     rel = spec.data["release"]
+    levels = _profile_levels(spec)
     return Plan(
         spec=spec,
         physical=spec.physical(),
-        levels=_profile_levels(spec),
+        levels=levels,
+        layers=None if levels is None else layer_draws(spec, levels[0]),
         atmosphere=spec.atmosphere(),
         draws=draws,
         members={k: draws[k] for k in MEMBER_KEYS if k in draws},
@@ -199,8 +241,9 @@ def fly_chunk(p, c: int, max_time: float, save_every: float) -> dict:
     idx = np.minimum(np.arange(sl.start, sl.start + size), N - 1)
     wind = None
     if p.levels is not None:
+        lay = None if p.layers is None else (p.layers[0][idx], p.layers[1][idx])
         wind = member_winds(
-            p.levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size
+            p.levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size, lay
         )
     b = descend_batch(
         p.physical,

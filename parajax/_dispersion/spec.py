@@ -103,7 +103,8 @@ _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_t
 _RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg", "airspeed",
             "forward_travel_time")  # fmt: skip
 _TARGET = ("latitude", "longitude")
-_WIND = ("file", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time")
+_WIND = ("file", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time",
+         "layer_std", "layer_correlation")  # fmt: skip
 
 
 def _number(key, x, lo=-_INF, hi=_INF, *, lo_open=False, unit="", integer=False):
@@ -356,6 +357,12 @@ class DispersionSpec:
         if outside not in ("raise", "hold"):
             raise _err("wind.outside", f'must be "raise" or "hold", got {show_value(outside)}')
         out["outside"] = outside
+        if "layer_std" in w or "layer_correlation" in w:
+            out["layer_std"] = _number("wind.layer_std", w.get("layer_std", 0.0), 0, 50, unit="m/s")
+            out["layer_correlation"] = _number(
+                "wind.layer_correlation", w.get("layer_correlation", 300.0), 0, 1e5,
+                lo_open=True, unit="m",
+            )  # fmt: skip
         return out
 
     @classmethod

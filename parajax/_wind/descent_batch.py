@@ -388,7 +388,11 @@ def descend_batch(
         a `DescentBatch` (one entry per member).
 
     Each member takes the steps that `descend` takes for it with the same
-    `max_time` and `save_every` (`tests/test_descent_batch.py`).
+    `max_time` and `save_every` (`tests/test_descent_batch.py`). In a
+    `TableWind` of many levels the kinks of the table make the step
+    sequence sensitive to rounding, which the batched and the single solve
+    do differently: there the landings agree to the solver's accuracy
+    (a few 1e-7 relative) rather than bit for bit.
 
     Example:
         >>> b = parajax.descend_batch("parajax/examples/personnel.toml", 1000.0,
