@@ -128,3 +128,22 @@ def test_the_class_at_landing_is_descend_s():
     assert int(short.landing_class[0]) == -1
     sw = pj.descend("parajax/examples/personnel.toml", 600.0, to_altitude=500.0).swing
     assert not sw.classified
+
+
+def test_members_may_differ_in_their_aero_coefficients():
+    """C_Na and C_Ta per member replace those of the config's polynomial
+    aero: each member is the descent of a config with its coefficients."""
+    C_Na = np.array([0.1, 0.25, 0.4])
+    C_Ta = np.array([-0.05, -0.1, -0.3])
+    pitch = np.radians(10.0)
+    b = pj.descend_batch(CFG, 800.0, members={"C_Na": C_Na, "C_Ta": C_Ta}, pitch=pitch, **KW)
+    base = read_physical(CFG)
+    for j in range(3):
+        aero = pj.PolynomialAero(base["aero"].alpha0, C_Na[j], C_Ta[j])
+        d = pj.descend(dict(base, aero=aero), 800.0, pitch=pitch, **KW)
+        assert float(b.x[j]) == pytest.approx(float(d.x[-1]), rel=1e-9, abs=1e-9)
+        assert float(b.max_swing_deg[j]) == pytest.approx(d.swing.max_deg, rel=1e-9)
+    assert len(set(np.round(b.rms_swing_deg, 6))) == 3  # the slopes matter
+    table = "parajax/examples/cargo_table.toml"
+    with pytest.raises(ValueError, match="coefficients of the polynomial aero model"):
+        pj.descend_batch(table, 800.0, members={"C_Na": C_Na}, **KW)

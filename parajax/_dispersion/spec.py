@@ -75,6 +75,8 @@ RANDOM_KEYS: dict[str, _Range] = {
     "V0": _Range(0.0, _INF, True, "m/s", "glide speed at the release altitude"),
     "B_m": _Range(0.0, _INF, False, "", "apparent-mass coefficient"),
     "B_i": _Range(0.0, _INF, False, "", "apparent-inertia coefficient"),
+    "C_Na": _Range(-10.0, 10.0, False, "per rad", "normal-force slope at alpha0"),
+    "C_Ta": _Range(-10.0, 10.0, False, "per rad", "tangent-force slope at alpha0"),
     # the release
     "pitch_deg": _Range(-180.0, 180.0, False, "deg", "release pitch displacement"),
     "lateral_deg": _Range(-180.0, 180.0, False, "deg", "release lateral displacement"),
@@ -96,6 +98,8 @@ MEMBER_KEYS = (
     "V0",
     "B_m",
     "B_i",
+    "C_Na",
+    "C_Ta",
 )
 
 _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_time",

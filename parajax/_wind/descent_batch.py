@@ -34,7 +34,10 @@ from .models import AbstractWind
 __all__ = ["DescentBatch", "descend_batch", "MEMBER_KEYS"]
 
 #: the physical parameters that may differ from member to member
-MEMBER_KEYS = ("canopy_mass", "payload_mass", "diameter", "line_length", "C_T0", "V0", "B_m", "B_i")
+MEMBER_KEYS = ("canopy_mass", "payload_mass", "diameter", "line_length", "C_T0", "V0", "B_m", "B_i",
+               "C_Na", "C_Ta")  # fmt: skip
+#: the members' keys that are coefficients of a polynomial aero model (Eq. 32)
+AERO_KEYS = ("C_Na", "C_Ta")
 
 #: the units of `DescentBatch`'s per-member fields
 UNITS = {
@@ -161,7 +164,11 @@ def member_params(config, members: Mapping, n: int | None):
         a = np.asarray(v, dtype=float)
         if a.ndim != 1:
             raise ValueError(f"members[{k!r}] must be a 1-d array (a value per member)")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"members[{k!r}] must be finite")
         shapes[k] = a.shape[0]
+        if k in AERO_KEYS:
+            continue
         params[k] = a
         # a member's V0 and C_T0 replace each other, as in a config
         other = {"V0": "C_T0", "C_T0": "V0"}.get(k)
@@ -170,6 +177,19 @@ def member_params(config, members: Mapping, n: int | None):
     sizes = set(shapes.values()) | ({n} if n is not None else set())
     if len(sizes) > 1:
         raise ValueError(f"members: every array must have n = {n} values, got {shapes}")
+    aero_members = {k: members[k] for k in AERO_KEYS if k in members}
+    if aero_members:
+        from .._aero import PolynomialAero
+
+        aero = params.get("aero")
+        if not isinstance(aero, PolynomialAero):
+            raise ValueError(
+                f"members: {sorted(aero_members)} are coefficients of the polynomial aero "
+                f"model (Eq. 32); the config's aero is {type(aero).__name__}"
+            )
+        coef = {k: getattr(aero, k) for k in ("alpha0", "C_Na", "C_Ta")}
+        coef.update({k: np.asarray(v, dtype=float) for k, v in aero_members.items()})
+        params["aero"] = PolynomialAero(**coef, alpha_range=aero.alpha_range)
     size = sizes.pop() if sizes else None
     return params, size
 
