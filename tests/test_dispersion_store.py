@@ -216,3 +216,58 @@ def test_wind_errors_per_layer_are_correlated_in_altitude(tmp_path):
     assert np.std(np.asarray(run.dataset["east"])) > 20.0
     with pytest.raises(DispersionSpecError, match=r"wind.layer_correlation': must be in \(0"):
         load_dispersion(_spec(dict(wind, layer_correlation=0.0)))
+
+
+def test_turbulence_per_member_is_isotropic_dryden_air_in_si(tmp_path):
+    """[turbulence]: each member meets isotropic Dryden air of the given
+    intensity (m/s) from its own stream: the samples' deviation is the
+    intensity, a member's air does not depend on its chunk, and member 0
+    flies the air it drew (against `descend` in the same wind)."""
+    from parajax._dispersion.fly import plan
+    from parajax._dispersion.turbulence import member_seeds, member_turbulence
+
+    seeds = member_seeds(3, np.arange(1000))
+    assert len(set(seeds.tolist())) == 1000 and seeds.dtype == np.uint32
+    np.testing.assert_array_equal(member_seeds(3, [7]), seeds[7:8])
+    air = member_turbulence({"intensity": 1.5, "scale": 533.4, "step": 0.25}, 3,
+                            np.arange(64), np.ones(64), np.full(64, 5.0), 3000.0)  # fmt: skip
+    v = np.asarray(air.values)
+    assert v.shape[0] == 64 and v.shape[-1] == 3
+    np.testing.assert_allclose(v.std(axis=(0, 1)), 1.5, rtol=0.1)
+    assert member_turbulence({"intensity": 0.0, "scale": 1.0, "step": 0.25}, 3, [0], [1.0],
+                             [5.0], 10.0) is None  # fmt: skip
+
+    spec = _spec({"speed": 3.0, "direction_deg": 90.0}, samples=8,
+                 turbulence={"intensity": 1.0, "step": 0.25})  # fmt: skip
+    r = run_dispersion(spec, tmp_path / "t", outputs=False)
+    calm = run_dispersion(dict(spec, turbulence={"intensity": 0.0}), tmp_path / "c",
+                          outputs=False)  # fmt: skip
+    moved = np.hypot(
+        np.asarray(r.dataset["east"]) - np.asarray(calm.dataset["east"]),
+        np.asarray(r.dataset["north"]) - np.asarray(calm.dataset["north"]),
+    )
+    assert moved.min() > 1.0  # every member met its own air
+    # a member's air is its own, whatever members it is sampled with
+    tab = spec["turbulence"] | {"scale": 1750 * 0.3048}
+    some = member_turbulence(tab, 3, np.arange(8), np.ones(8), np.full(8, 5.0), 100.0)
+    five = member_turbulence(tab, 3, [5], [1.0], [5.0], 100.0)
+    np.testing.assert_array_equal(np.asarray(some.values[5]), np.asarray(five.values[0]))
+
+    from parajax._dispersion.fly import member_winds
+
+    q = plan(spec)
+    table = member_winds(q.levels, {}, q.heading[:1], H0, 1)
+    one = member_turbulence(spec["turbulence"] | {"scale": 1750 * 0.3048}, 3, [0], [1.0],
+                            q.V0[:1], r.max_time)  # fmt: skip
+    w = pj.CombinedWind(
+        pj.TableWind(table.height[0], table.wind_x[0], table.wind_y[0], H0),
+        pj.TimeSeriesWind(one.t_start[0], one.step[0], one.values[0], one.slopes[0],
+                          one.curvatures[0]),
+    )  # fmt: skip
+    pitch = float(r.dataset["pitch"][0])
+    d = pj.descend(CONFIG, H0, to_altitude=H1, wind=w, pitch=pitch, max_time=r.max_time,
+                   save_every=r.save_every)  # fmt: skip
+    assert float(r.dataset["north"][0]) == pytest.approx(float(d.x[-1]), rel=2e-6)
+    assert float(r.dataset["east"][0]) == pytest.approx(float(d.y[-1]), rel=2e-6)
+    with pytest.raises(DispersionSpecError, match=r"turbulence.intensity': must be in \[0, 20\]"):
+        load_dispersion(_spec({}, turbulence={"intensity": 30.0}))

@@ -171,6 +171,7 @@ class Plan:
             (deg, rad, rad, m, m).
         layers: every member's wind errors at the levels (`layer_draws`),
             or None.
+        V0: every member's glide speed at the release altitude, m/s.
     """
 
     spec: DispersionSpec
@@ -185,6 +186,7 @@ class Plan:
     release_east: np.ndarray
     release_north: np.ndarray
     layers: tuple | None = None
+    V0: np.ndarray | None = None
 
 
 def plan(spec) -> Plan:
@@ -195,20 +197,41 @@ def plan(spec) -> Plan:
     zero = np.zeros(N)
     rel = spec.data["release"]
     levels = _profile_levels(spec)
+    physical = spec.physical()
+    members = {k: draws[k] for k in MEMBER_KEYS if k in draws}
     return Plan(
         spec=spec,
-        physical=spec.physical(),
+        physical=physical,
         levels=levels,
         layers=None if levels is None else layer_draws(spec, levels[0]),
         atmosphere=spec.atmosphere(),
         draws=draws,
-        members={k: draws[k] for k in MEMBER_KEYS if k in draws},
+        members=members,
+        V0=_glide_speeds(spec, physical, members),
         heading=rel["heading_deg"] + draws.get("heading_deg", zero),
         pitch=np.radians(draws.get("pitch_deg", zero)),
         lateral=np.radians(draws.get("lateral_deg", zero)),
         release_east=draws.get("release_east", zero),
         release_north=draws.get("release_north", zero),
     )
+
+
+def _glide_speeds(spec, physical, members) -> np.ndarray:
+    """Every member's glide speed at the release altitude, m/s (None where
+    the members are refused: `run_options` says why)."""
+    from .._atmosphere import density_jnp
+    from .._wind.descent import physical_of
+    from .._wind.descent_batch import member_params
+
+    try:
+        params, _ = member_params(physical, members, spec.samples)
+        phys, C_T0 = physical_of(params)
+    except ValueError:
+        return None
+    atmosphere = spec.atmosphere()
+    atmosphere = density_jnp if atmosphere is None else atmosphere
+    rho = atmosphere(spec.data["release"]["altitude"])
+    return np.broadcast_to(np.asarray(phys.glide_speed(rho, C_T0)), (spec.samples,)).copy()
 
 
 @functools.lru_cache(maxsize=4)
@@ -245,6 +268,16 @@ def fly_chunk(p, c: int, max_time: float, save_every: float) -> dict:
         wind = member_winds(
             p.levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size, lay
         )
+    from .turbulence import member_turbulence
+
+    turb = member_turbulence(
+        spec.data.get("turbulence", {}), spec.seed, idx,
+        p.draws.get("turbulence_scale", np.ones(N))[idx], p.V0[idx], max_time,
+    )  # fmt: skip
+    if turb is not None:
+        from .._wind.models import CombinedWind
+
+        wind = turb if wind is None else CombinedWind(wind, turb)
     b = descend_batch(
         p.physical,
         h0,

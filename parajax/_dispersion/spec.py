@@ -88,6 +88,8 @@ RANDOM_KEYS: dict[str, _Range] = {
     "wind_direction_deg": _Range(-180.0, 180.0, False, "deg", "turn of the wind, clockwise"),
     "wind_east": _Range(-150.0, 150.0, False, "m/s", "wind added at every level, east"),
     "wind_north": _Range(-150.0, 150.0, False, "m/s", "wind added at every level, north"),
+    # the turbulence, per member
+    "turbulence_scale": _Range(0.0, 10.0, False, "", "factor on the turbulence intensity"),
 }
 MEMBER_KEYS = (
     "canopy_mass",
@@ -103,7 +105,7 @@ MEMBER_KEYS = (
 )
 
 _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_time",
-        "release", "target", "wind", "atmosphere", "random")  # fmt: skip
+        "release", "target", "wind", "atmosphere", "turbulence", "random")  # fmt: skip
 _RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg", "airspeed",
             "forward_travel_time")  # fmt: skip
 _TARGET = ("latitude", "longitude")
@@ -182,6 +184,23 @@ def _random(table) -> dict:
     return rand
 
 
+#: the scale length of isotropic turbulence above 2000 ft in MIL-F-8785C
+#: (section 3.7.2): 1750 ft
+MIL_SCALE_M = 1750 * 0.3048
+
+
+def _turbulence(t) -> dict:
+    """The canonical [turbulence] table: isotropic Dryden air per member."""
+    _check_keys("turbulence", t, ("intensity", "scale", "step"), ("intensity",))
+    return {
+        "intensity": _number("turbulence.intensity", t["intensity"], 0, 20, unit="m/s"),
+        "scale": _number(
+            "turbulence.scale", t.get("scale", MIL_SCALE_M), 0, 1e5, lo_open=True, unit="m"
+        ),
+        "step": _number("turbulence.step", t.get("step", 0.25), 0.01, 10, unit="s"),
+    }
+
+
 class DispersionSpec:
     """A checked dispersion spec (see `load_dispersion`).
 
@@ -258,6 +277,8 @@ class DispersionSpec:
         out["wind"] = self._wind(_table("wind", data.get("wind", {})), base_dir)
         self.profile = self._profile(out["wind"], release)
         out["atmosphere"] = self._atmosphere(_table("atmosphere", data.get("atmosphere", {})))
+        if "turbulence" in data:
+            out["turbulence"] = _turbulence(_table("turbulence", data["turbulence"]))
         # what the files held: a resumed run refuses a config or profile changed since
         out["digests"] = {"system": _digest(out["system"])}
         if "file" in out["wind"]:
