@@ -271,3 +271,33 @@ def test_turbulence_per_member_is_isotropic_dryden_air_in_si(tmp_path):
     assert float(r.dataset["east"][0]) == pytest.approx(float(d.y[-1]), rel=2e-6)
     with pytest.raises(DispersionSpecError, match=r"turbulence.intensity': must be in \[0, 20\]"):
         load_dispersion(_spec({}, turbulence={"intensity": 30.0}))
+
+
+def _csv(path, rows):
+    lines = ["altitude_m,speed_ms,direction_deg,temperature_K,pressure_Pa"]
+    lines += [",".join(str(x) for x in r) for r in rows]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return str(path)
+
+
+def test_an_ensemble_of_profiles_one_per_member(tmp_path):
+    """wind.files: member i flies profile i mod K, each as one file alone."""
+    a = _csv(tmp_path / "a.csv", [(0, 3, 200, 290, 101325), (1000, 6, 220, 283, 89876),
+                                  (2000, 9, 240, 276, 79495)])  # fmt: skip
+    b = _csv(tmp_path / "b.csv", [(0, 8, 10, 290, 101325), (700, 5, 30, 285, 93000),
+                                  (1600, 2, 60, 280, 83500),
+                                  (2000, 4, 80, 276, 79495)])  # fmt: skip
+    ens = run_dispersion(_spec({"files": [a, b]}, samples=4, chunk_size=4), tmp_path / "e",
+                         outputs=False)  # fmt: skip
+    np.testing.assert_array_equal(np.asarray(ens.dataset["draw_wind_profile"]), [0, 1, 0, 1])
+    for j, f in ((0, a), (1, b)):
+        one = run_dispersion(_spec({"file": f}, samples=4, chunk_size=4), tmp_path / f"o{j}",
+                             outputs=False)  # fmt: skip
+        for m in (j, j + 2):  # the same pitch draws: the same members
+            for k in ("east", "north"):
+                assert float(ens.dataset[k][m]) == pytest.approx(float(one.dataset[k][m]),
+                                                                 rel=2e-6)  # fmt: skip
+    with pytest.raises(DispersionSpecError, match="members of an ensemble share one atmosphere"):
+        load_dispersion(_spec({"files": [a, b]}, atmosphere={"density": "profile"}))
+    with pytest.raises(DispersionSpecError, match="wind.files': expected a list of 2 to 10000"):
+        load_dispersion(_spec({"files": [a]}))

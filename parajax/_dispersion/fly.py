@@ -20,8 +20,7 @@ from .._wind.descent_batch import descend_batch
 from .spec import MEMBER_KEYS, DispersionSpec, load_dispersion
 
 __all__ = ["UNITS", "Plan", "plan", "fly_chunk", "fly_indexed", "forward_throw", "layer_draws",
-           "member_levels",
-           "member_winds", "rotate"]  # fmt: skip
+           "member_levels", "members_of", "member_winds", "rotate"]  # fmt: skip
 
 #: the per-member variables of the dataset and their units
 UNITS = {
@@ -63,7 +62,12 @@ def _profile_levels(spec: DispersionSpec):
     h1 = spec.data["release"]["ground_altitude"]
     prof = spec.profile
     layered = w.get("layer_std", 0.0) > 0
-    if prof is not None:
+    if len(spec.profiles) > 1:
+        # an ensemble: every profile on the union of their levels, (K, levels)
+        alt = np.unique(np.concatenate([q.altitude for q in spec.profiles]))
+        e = np.stack([np.interp(alt, q.altitude, q.east) for q in spec.profiles])
+        n = np.stack([np.interp(alt, q.altitude, q.north) for q in spec.profiles])
+    elif prof is not None:
         alt, e, n = prof.altitude, prof.east, prof.north
     elif "speed" in w:
         d = math.radians(w["direction_deg"])
@@ -77,8 +81,19 @@ def _profile_levels(spec: DispersionSpec):
         dh = min(w["layer_correlation"] / 4.0, 100.0)
         grid = np.linspace(h1, h0, max(2, math.ceil((h0 - h1) / dh) + 1))
         new = np.union1d(alt[(alt > h1) & (alt < h0)], grid)
-        e, n, alt = np.interp(new, alt, e), np.interp(new, alt, n), new
+        at = lambda v: np.apply_along_axis(lambda r: np.interp(new, alt, r), -1, v)  # noqa: E731
+        e, n, alt = at(e), at(n), new
     return alt, e * w["speed_scale"], n * w["speed_scale"]
+
+
+def members_of(levels, profile, idx):
+    """The levels of the members `idx`: an ensemble's rows (K, levels) taken
+    by each member's profile index `profile`; a single wind as it is."""
+    alt, e, n = levels
+    if np.ndim(e) == 1:
+        return levels
+    rows = profile[idx].astype(np.int64)
+    return alt, e[rows], n[rows]
 
 
 def layer_draws(spec: DispersionSpec, altitudes) -> tuple[np.ndarray, np.ndarray] | None:
@@ -102,13 +117,16 @@ def layer_draws(spec: DispersionSpec, altitudes) -> tuple[np.ndarray, np.ndarray
 
 def member_levels(levels, draws, n, layers=None):
     """(east, north) of each of n members' wind at the spec's levels, (n,
-    levels) m/s: the spec's wind scaled, turned and shifted by its draws,
+    levels) m/s: the spec's wind (the members' own rows of an ensemble's,
+    `members_of`) scaled, turned and shifted by its draws,
     plus its layer errors (`layer_draws`, rows of these members) where given."""
     alt, e, n_ = levels
     one = np.ones(n)
     scale = draws.get("wind_scale", one)[:, None]
     turn = np.radians(draws.get("wind_direction_deg", 0.0 * one))[:, None]
-    e, n_ = e[None, :] * scale, n_[None, :] * scale
+    # the spec's levels (levels,) or each member's own profile (n, levels)
+    e = np.broadcast_to(e, (n, np.size(alt))) * scale
+    n_ = np.broadcast_to(n_, (n, np.size(alt))) * scale
     # turning the vector clockwise by `turn` turns its from-direction so too
     e, n_ = e * np.cos(turn) + n_ * np.sin(turn), -e * np.sin(turn) + n_ * np.cos(turn)
     e = e + draws.get("wind_east", 0.0 * one)[:, None]
@@ -147,7 +165,8 @@ def forward_throw(p, sl) -> tuple[np.ndarray, np.ndarray]:
     e, n = U * np.sin(psi), U * np.cos(psi)
     if p.levels is not None:
         lay = None if p.layers is None else (p.layers[0][sl], p.layers[1][sl])
-        we, wn = member_levels(p.levels, {k: v[sl] for k, v in p.draws.items()}, len(psi), lay)
+        levels = members_of(p.levels, p.draws.get("wind_profile"), sl)
+        we, wn = member_levels(levels, {k: v[sl] for k, v in p.draws.items()}, len(psi), lay)
         # the weights of linear interpolation at the release altitude, one per level
         alt = p.levels[0]
         eye = np.eye(len(alt))
@@ -194,6 +213,9 @@ def plan(spec) -> Plan:
     spec = load_dispersion(spec)
     N = spec.samples
     draws = spec.draw()
+    if len(spec.profiles) > 1:
+        # member i flies profile i of the ensemble, cycling through it
+        draws["wind_profile"] = (np.arange(N) % len(spec.profiles)).astype(float)
     zero = np.zeros(N)
     rel = spec.data["release"]
     levels = _profile_levels(spec)
@@ -265,8 +287,9 @@ def fly_chunk(p, c: int, max_time: float, save_every: float) -> dict:
     wind = None
     if p.levels is not None:
         lay = None if p.layers is None else (p.layers[0][idx], p.layers[1][idx])
+        levels = members_of(p.levels, p.draws.get("wind_profile"), idx)
         wind = member_winds(
-            p.levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size, lay
+            levels, {k: v[idx] for k, v in p.draws.items()}, p.heading[idx], h0, size, lay
         )
     from .turbulence import member_turbulence
 

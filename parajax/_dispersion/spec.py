@@ -109,7 +109,7 @@ _TOP = ("name", "description", "system", "samples", "seed", "chunk_size", "max_t
 _RELEASE = ("latitude", "longitude", "altitude", "ground_altitude", "heading_deg", "airspeed",
             "forward_travel_time")  # fmt: skip
 _TARGET = ("latitude", "longitude")
-_WIND = ("file", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time",
+_WIND = ("file", "files", "speed", "direction_deg", "speed_scale", "outside", "lat", "lon", "time",
          "layer_std", "layer_correlation")  # fmt: skip
 
 
@@ -275,7 +275,8 @@ class DispersionSpec:
                 "longitude": _number("target.longitude", tgt["longitude"], -180, 180, unit="deg"),
             }
         out["wind"] = self._wind(_table("wind", data.get("wind", {})), base_dir)
-        self.profile = self._profile(out["wind"], release)
+        self.profiles = self._profiles(out["wind"], release)
+        self.profile = self.profiles[0] if "file" in out["wind"] else None
         out["atmosphere"] = self._atmosphere(_table("atmosphere", data.get("atmosphere", {})))
         if "turbulence" in data:
             out["turbulence"] = _turbulence(_table("turbulence", data["turbulence"]))
@@ -283,6 +284,8 @@ class DispersionSpec:
         out["digests"] = {"system": _digest(out["system"])}
         if "file" in out["wind"]:
             out["digests"]["wind"] = _digest(out["wind"]["file"])
+        if "files" in out["wind"]:
+            out["digests"]["wind_files"] = [_digest(f) for f in out["wind"]["files"]]
         out["random"] = _random(data.get("random", {}))
         self.data = out
         self.samples = out["samples"]
@@ -290,22 +293,27 @@ class DispersionSpec:
         self.chunk_size = min(out["chunk_size"], self.samples)
 
     @staticmethod
-    def _profile(wind, release):
-        """The `WindProfile` of ``wind.file`` (None without one), checked to
-        cover the descent unless ``outside = "hold"``."""
-        if "file" not in wind:
-            return None
+    def _profiles(wind, release) -> list:
+        """The `WindProfile` of ``wind.file``, or of each of ``wind.files``
+        (an empty list without either), each checked to cover the descent
+        unless ``outside = "hold"``."""
         from .readers import read_profile
 
+        key = "file" if "file" in wind else "files" if "files" in wind else None
+        if key is None:
+            return []
         kw = {k: wind[k] for k in ("lat", "lon", "time") if k in wind}
-        try:
-            prof = read_profile(wind["file"], **kw)
-            prof.to_table_wind(
-                release["altitude"], release["ground_altitude"], outside=wind["outside"]
-            )
-        except ValueError as exc:
-            raise _err("wind.file", str(exc).splitlines()[0]) from None
-        return prof
+        out = []
+        for path in [wind["file"]] if key == "file" else wind["files"]:
+            try:
+                prof = read_profile(path, **kw)
+                prof.to_table_wind(
+                    release["altitude"], release["ground_altitude"], outside=wind["outside"]
+                )
+            except ValueError as exc:
+                raise _err(f"wind.{key}", str(exc).splitlines()[0]) from None
+            out.append(prof)
+        return out
 
     def _atmosphere(self, atm) -> dict:
         """The canonical [atmosphere] table: where the density comes from."""
@@ -320,7 +328,9 @@ class DispersionSpec:
 
             if self.profile is None:
                 raise _err(
-                    "atmosphere.density", '"profile" needs a wind.file with the air\'s density'
+                    "atmosphere.density",
+                    '"profile" needs one wind.file with the air\'s density (the members of an '
+                    "ensemble share one atmosphere)",
                 )
             try:
                 profile_density(self.profile)
@@ -345,6 +355,26 @@ class DispersionSpec:
                 "wind.speed", "give a profile file or a uniform speed/direction_deg, not both"
             )
         out: dict = {}
+        if "files" in w:
+            if "file" in w or "speed" in w or "direction_deg" in w:
+                raise _err("wind.files", "give an ensemble of profiles, or one file, or a speed")
+            fs = w["files"]
+            if not isinstance(fs, list) or not 2 <= len(fs) <= 10_000:
+                raise _err(
+                    "wind.files",
+                    f"expected a list of 2 to 10000 profile paths, got {show_value(fs)}",
+                )
+            paths = []
+            for f in fs:
+                if not isinstance(f, str) or not f:
+                    raise _err("wind.files", f"expected the path of a profile, got {show_value(f)}")
+                path = f if os.path.isabs(f) else os.path.join(base_dir, f)
+                if not os.path.isfile(path):
+                    raise _err(
+                        "wind.files", f"wind profile {f!r} does not exist (looked for at {path})"
+                    )
+                paths.append(os.path.abspath(path))
+            out["files"] = paths
         if "file" in w:
             f = w["file"]
             if not isinstance(f, str) or not f:
@@ -362,9 +392,15 @@ class DispersionSpec:
                         "wind.time", f"expected a date and time string, got {show_value(w['time'])}"
                     )
                 out["time"] = w["time"]
-        elif "lat" in w or "lon" in w or "time" in w:
+        elif ("lat" in w or "lon" in w or "time" in w) and "files" not in w:
             key = next(k for k in ("lat", "lon", "time") if k in w)
             raise _err(f"wind.{key}", "applies to a netCDF wind.file only")
+        if "files" in w:
+            for k in ("lat", "lon"):
+                if k in w:
+                    out[k] = _number(f"wind.{k}", w[k])
+            if "time" in w:
+                out["time"] = str(w["time"])
         if "speed" in w or "direction_deg" in w:
             for k in ("speed", "direction_deg"):
                 if k not in w:
