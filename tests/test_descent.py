@@ -1,9 +1,11 @@
 """A descent through the standard atmosphere (parajax.descend), against the
 steady-glide law, an independent SI integration and the dimensionless model."""
 
+import logging
 import math
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -36,6 +38,17 @@ def test_lands_in_a_few_thousand_steps(descent):
     assert float(descent.density0) == pytest.approx(_atmosphere.density(H0), rel=1e-12)
     assert float(descent.airspeed[0]) == pytest.approx(float(descent.V0), rel=1e-12)
     assert np.all(np.diff(np.asarray(descent.time)) > 0)
+
+
+def test_a_second_call_compiles_nothing(descent, caplog):
+    """The same descent again reuses every compiled piece: the solve, the
+    classification and the eager operations around them."""
+    with caplog.at_level(logging.WARNING), jax.log_compiles():
+        again = pj.descend(PERSONNEL, H0, pitch=PITCH)
+    compiled = [r.getMessage() for r in caplog.records if "Compiling" in r.getMessage()]
+    assert compiled == []
+    np.testing.assert_array_equal(np.asarray(again.state), np.asarray(descent.state))
+    assert float(again.time_to_ground) == float(descent.time_to_ground)
 
 
 def test_settled_descent_speed_follows_the_density(descent):

@@ -213,8 +213,27 @@ def descent_field(t, y, args):
     return vector_field(t, y, phys.system(rho, C_T0), wind, weight=rho_ref / rho)
 
 
-@eqx.filter_jit
+#: XLA options of the compiled descent on a CPU: XLA's classic loop emitters
+#: instead of its newer fusion emitters compile the solve in about half the
+#: time and run it no slower; the numbers agree to rounding (bit for bit in
+#: still air; benchmarks/README.md, "descend_first_call.py")
+CPU_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
 def solve_descent(phys, C_T0, h0, h1, rho_ref, wind, atmosphere, y0, ts, t1, rtol, atol, max_steps):
+    """The descent's solve and its SI histories, compiled (arrays traced,
+    everything else static, as `eqx.filter_jit`); on a CPU with
+    `CPU_COMPILER_OPTIONS`. Inside another trace (`descend_batch`) it is
+    part of the caller's computation, compiled with the caller's options."""
+    args = (phys, C_T0, h0, h1, rho_ref, wind, atmosphere, y0, ts, t1, rtol, atol, max_steps)
+    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(args))
+    top = not traced and jax.default_backend() == "cpu"
+    return (_solve_cpu if top else _solve_default)(
+        phys, C_T0, h0, h1, rho_ref, wind, atmosphere, y0, ts, t1, rtol, atol, max_steps
+    )
+
+
+def _solve(phys, C_T0, h0, h1, rho_ref, wind, atmosphere, y0, ts, t1, rtol, atol, max_steps):
     args = (phys, C_T0, h0, rho_ref, wind, atmosphere)
     L = phys.line_length
     # The solve contract's events (alpha range, divergence; booleans, checked
@@ -262,6 +281,10 @@ def solve_descent(phys, C_T0, h0, h1, rho_ref, wind, atmosphere, y0, ts, t1, rto
     return out, reached, t_end, code, landed, sol.stats["num_steps"]
 
 
+_solve_cpu = eqx.filter_jit(_solve, compiler_options=CPU_COMPILER_OPTIONS)
+_solve_default = eqx.filter_jit(_solve)
+
+
 def _derived(phys, C_T0, h0, rho_ref, wind, atmosphere, state, t_star):
     """The SI histories of the states `state` at times `t_star` (in V0, L)."""
     L = phys.line_length
@@ -269,10 +292,12 @@ def _derived(phys, C_T0, h0, rho_ref, wind, atmosphere, state, t_star):
     altitude = h0 - state[:, POS.start + 2] * L
     rho = atmosphere(altitude)
 
-    def rates(t, y, r):
-        return vector_field(t, y, phys.system(r, C_T0), wind, weight=rho_ref / r)
+    def climb(t, y, r):
+        # only the vertical rate, indexed inside the vmapped function so that
+        # the rest of the vector field is never traced into the batch
+        return vector_field(t, y, phys.system(r, C_T0), wind, weight=rho_ref / r)[POS.start + 2]
 
-    dy = jax.vmap(rates)(t_star, state, rho)
+    dz = jax.vmap(climb)(t_star, state, rho)
     r_c = jax.vmap(lambda r: phys.system(r, C_T0).r_c)(rho)
     _, _, _, Vc, alpha = canopy_kinematics(state, r_c)
     psi, theta, phi = quat_to_euler(state[:, QUAT])
@@ -284,7 +309,7 @@ def _derived(phys, C_T0, h0, rho_ref, wind, atmosphere, state, t_star):
         time=t_star * L / V0,
         altitude=altitude,
         airspeed=Vc * V0,
-        descent_speed=dy[:, POS.start + 2] * V0,
+        descent_speed=dz * V0,
         theta=theta * deg,
         phi=phi * deg,
         psi=psi * deg,
@@ -508,15 +533,18 @@ def descend(
         f(atol),
         int(max_steps),
     )
+    # the reached entries picked on the host (an eager gather would be
+    # compiled for every history's shape)
     keep = np.asarray(reached)
-    out = {k: v[keep] for k, v in out.items()}
+    host = {k: np.asarray(v)[keep] for k, v in out.items()}
+    out = {k: jnp.asarray(v) for k, v in host.items()}
     landed = jnp.asarray(landed)
     # the system at the last entry's density: the groups (and periods) of
     # the air the class at landing is taken in
-    rho_last = out["density"][-1]
+    rho_last = host["density"][-1]
     fields = dict(
         **out,
-        time_to_ground=jnp.where(landed, t_end * t_scale, jnp.nan),
+        time_to_ground=jnp.asarray(float(t_end) * t_scale if bool(landed) else math.nan),
         landed=landed,
         result=jnp.asarray(code),
         num_steps=jnp.asarray(nsteps),
