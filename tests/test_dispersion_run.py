@@ -116,8 +116,7 @@ def test_resume_after_interruption_gives_identical_results(tmp_path, monkeypatch
     assert main(["dispersion", str(ref_path), "--out", str(tmp_path / "ref"), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["samples"] == 20 and summary["chunks_run"] == 3
-    # each member's class at landing is counted (a 1000 m drop of this
-    # canopy is too short to classify: its slowest periods are too long)
+    # each member's class at landing is counted
     assert sum(summary["landing_classes"].values()) == 20
     for k in ("dataset", "geojson", "kml", "figure", "summary"):
         assert Path(summary["files"][k]).is_file()
