@@ -6,14 +6,18 @@ import pytest
 import parajax as pj
 
 
-def test_turbulence_sweep_matches_the_study(tmp_path):
+@pytest.mark.parametrize("path", ["sde", "fast"])
+def test_turbulence_sweep_matches_the_study(tmp_path, path):
     """A sweep over turbulence seeds classifies each case as the turbulence
-    study does (same seeds, same settings), case by case."""
+    study does (same seeds, same settings, the same path), case by case."""
     n = 12
+    wind = {"turbulence_scale": 30.0, "turbulence_time": 80.0, "turbulence_dt": 0.1}
+    if path == "fast":
+        wind.update(turbulence_path="fast", turbulence_step=0.5)
     spec = {
         "chunk_size": n,
         "run": {"t1": 300.0, "max_t1": 1200.0},
-        "wind": {"turbulence_scale": 30.0, "turbulence_time": 80.0, "turbulence_dt": 0.1},
+        "wind": wind,
         "grid": {
             "turbulence_intensity": {"values": [0.0, 0.12]},
             "turbulence_seed": {"start": 0, "stop": n - 1, "num": n},
@@ -32,6 +36,7 @@ def test_turbulence_sweep_matches_the_study(tmp_path):
         dt=0.1,
         t_settle=300.0,
         max_t1=1200.0,
+        path=path,  # a sweep's turbulence crosses on the SDE path unless told
     )
     counts = np.stack([np.bincount(m, minlength=len(pj.Motion)) for m in motion])
     np.testing.assert_array_equal(counts, study.counts)

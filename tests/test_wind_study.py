@@ -29,6 +29,20 @@ def test_wilson_interval_known_values():
     assert abs((hi1 - lo1) / (hi2 - lo2) - np.sqrt(10)) < 0.01
 
 
+def test_the_paths_are_recorded_and_not_mixed(tmp_path):
+    """The study's CSV records its path: a file of the fast path is not
+    resumed by an SDE study."""
+    s = pj.presets.white_wolf()
+    path = tmp_path / "study.csv"
+    kw = dict(t_turb=40.0, t_settle=300.0, max_t1=600.0, csv_path=path)
+    a = pj.turbulence_study(s, [0.1], 8, **kw)
+    assert a.settings["fast"] == 1.0 and a.counts.sum() == 8
+    with pytest.raises(ValueError, match="other settings"):
+        pj.turbulence_study(s, [0.1], 8, path="sde", **kw)
+    with pytest.raises(ValueError, match="path must be one of fast, sde"):
+        pj.turbulence_study(s, [0.1], 8, path="lanes")
+
+
 def test_study_counts_and_resumes(tmp_path):
     """Calm air leaves every flight gliding; strong turbulence throws some
     into coning. A second call with the same file reads the finished
@@ -62,6 +76,7 @@ def test_study_counts_and_resumes(tmp_path):
         (["--dt", "5"], "--dt must be in [0.0001, 1] t*, got 5"),
         (["--scale", "nan"], "--scale must be in (0, 1e+06], got nan"),
         (["--seed", "-1"], "--seed must be an integer in [0, 2^31)"),
+        (["--step", "0"], "--step must be in [0.01, 10] t*, got 0"),
     ],
 )
 def test_gust_cli_rejects_bad_input_in_one_line(argv, text):

@@ -37,7 +37,15 @@ def register(sub) -> None:
         "--scale", type=float, default=30.0, help="scale length of the isotropic turbulence, in L"
     )
     p.add_argument("--t-turb", type=float, default=200.0, help="time in turbulence, t*")
-    p.add_argument("--dt", type=float, default=0.1, help="SDE step, t*")
+    p.add_argument(
+        "--path",
+        choices=("fast", "sde"),
+        default="fast",
+        help="fast: the air sampled on a grid of --step and flown by the ensemble lanes; "
+        "sde: the SDE at the step --dt (the same statistics, other air per seed)",
+    )
+    p.add_argument("--step", type=float, default=0.5, help="the fast path's air grid, t*")
+    p.add_argument("--dt", type=float, default=0.1, help="the SDE path's step, t*")
     p.add_argument("--seed", type=int, default=0, help="first noise seed")
     p.add_argument(
         "--out",
@@ -102,6 +110,10 @@ def run(args) -> int:
             f"{math.ceil(args.t_turb / args.dt)} filter steps per flight; the limit is "
             f"{MAX_STEPS}: raise --dt to at least {args.t_turb / MAX_STEPS:.3g} or lower --t-turb"
         )
+    if not (math.isfinite(args.step) and 0.01 <= args.step <= min(10.0, args.t_turb)):
+        raise CLIError(
+            f"--step must be in [0.01, {min(10.0, args.t_turb):g}] t*, got {args.step:g}"
+        )
     if not 0 <= args.seed < 2**31:
         raise CLIError(f"--seed must be an integer in [0, 2^31), got {args.seed}")
     csv_path = None
@@ -133,6 +145,8 @@ def run(args) -> int:
             seed=args.seed,
             csv_path=csv_path,
             progress=progress,
+            path=args.path,
+            step=args.step,
         )
     except ValueError as exc:
         raise CLIError(str(exc)) from None

@@ -325,7 +325,7 @@ class SweepSpec:
                 "cannot be combined with turbulence (the history would cover the settling "
                 "in still air only); drop one of them",
             )
-        for name in ("turbulence_time", "turbulence_dt"):
+        for name in ("turbulence_time", "turbulence_dt", "turbulence_step"):
             if name in grid or name in rand:
                 where = f"grid.{name}" if name in grid else f"random.{name}"
                 raise spec_error(where, f"{name} is fixed for a sweep: give it in [wind]")

@@ -40,6 +40,7 @@ UNITS = {
             "turbulence_seed",
             "turbulence_time",
             "turbulence_dt",
+            "turbulence_step",
         ),
         "1",
     ),

@@ -34,6 +34,7 @@ WIND_KEYS = {
     "turbulence_time": ((0.0, 65536.0), True, "time in turbulence before settling, t*"),
     # the least step is parajax._wind.turbulence.MIN_TURBULENCE_DT (a test checks)
     "turbulence_dt": ((1e-4, 1.0), False, "SDE step, t*"),
+    "turbulence_step": ((0.01, 10.0), False, "the fast path's air grid, t*"),
 }
 #: defaults of the wind parameters that have one
 WIND_DEFAULTS = {
@@ -45,8 +46,13 @@ WIND_DEFAULTS = {
     "turbulence_seed": 0.0,
     "turbulence_time": 200.0,
     "turbulence_dt": 0.1,
+    "turbulence_step": 0.5,
 }
 ALONG = ("depth", "time")
+#: how a case crosses its turbulence (`parajax._wind.study.TURBULENCE_PATHS`);
+#: a sweep's default is the SDE path, which stores made before the fast
+#: path recorded implicitly
+PATHS = ("sde", "fast")
 
 
 def check_wind_value(name: str, value) -> str | None:
@@ -76,10 +82,16 @@ def parse_wind_table(table: Mapping, err, number) -> dict:
                 raise err(where, f'must be "depth" or "time", got {val!r}')
             out[key] = val
             continue
+        if key == "turbulence_path":
+            if val not in PATHS:
+                raise err(where, f'must be "sde" or "fast", got {val!r}')
+            out[key] = val
+            continue
         if key not in WIND_KEYS:
             from .._toml import suggest
 
-            raise err(where, "unknown key" + suggest(str(key), [*WIND_KEYS, "gust_along"]))
+            keys = [*WIND_KEYS, "gust_along", "turbulence_path"]
+            raise err(where, "unknown key" + suggest(str(key), keys))
         v = number(where, val)
         reason = check_wind_value(key, v)
         if reason:
@@ -116,7 +128,8 @@ def build_case_wind(wind_table: Mapping, params: Mapping, n: int):
     from .._wind.models import Gust
     from .._wind.turbulence import DrydenTurbulence
 
-    vals = {**WIND_DEFAULTS, **{k: v for k, v in wind_table.items() if k != "gust_along"}}
+    strings = ("gust_along", "turbulence_path")
+    vals = {**WIND_DEFAULTS, **{k: v for k, v in wind_table.items() if k not in strings}}
     vals.update({k: v for k, v in params.items() if k in WIND_KEYS})
     for k, v in vals.items():
         reason = check_wind_value(k, v)
@@ -146,7 +159,8 @@ def build_case_wind(wind_table: Mapping, params: Mapping, n: int):
             get("turbulence_intensity"), get("turbulence_scale"), seed=seed
         )
     # fixed values only: the spec refuses them as sweep dimensions
-    opts = {k: float(vals[k]) for k in ("turbulence_time", "turbulence_dt")}
+    opts = {k: float(vals[k]) for k in ("turbulence_time", "turbulence_dt", "turbulence_step")}
+    opts["turbulence_path"] = wind_table.get("turbulence_path", "sde")
     return gust, turb, opts
 
 
@@ -154,21 +168,11 @@ def wind_start(system, y0, gust, turb, opts):
     """The state each case starts its still-air settling from: `y0` without
     turbulence; with it, the state at the end of `turbulence_time` (a case
     that tumbled or diverged in the turbulence comes back non-finite)."""
-    import jax.numpy as jnp
-
-    from .._wind.turbulence import simulate_turbulence
+    from .._wind.study import turbulent_end
 
     if turb is None:
         return y0
-    t1 = opts["turbulence_time"]
-    flight = simulate_turbulence(
-        system,
-        y0,
-        t1,
-        turb,
-        wind=gust,
-        ts=jnp.array([t1]),
-        dt=opts["turbulence_dt"],
-        noise="steps",
-    )
-    return flight.trajectory.state[:, -1]
+    return turbulent_end(
+        system, y0, opts["turbulence_time"], turb, wind=gust, path=opts["turbulence_path"],
+        dt=opts["turbulence_dt"], step=opts["turbulence_step"],
+    )  # fmt: skip

@@ -31,7 +31,40 @@ from .turbulence import (
     simulate_turbulence,
 )
 
-__all__ = ["TurbulenceStudy", "turbulence_study", "wilson_interval", "plot_turbulence_study"]
+__all__ = [
+    "TurbulenceStudy",
+    "turbulence_study",
+    "turbulent_end",
+    "wilson_interval",
+    "plot_turbulence_study",
+    "TURBULENCE_PATHS",
+]
+
+#: how a flight crosses its turbulence: "fast" (the sampled air flown by the
+#: ensemble lanes, `simulate_turbulence_fast`) or "sde" (`simulate_turbulence`)
+TURBULENCE_PATHS = ("fast", "sde")
+
+
+def turbulent_end(system, y0, t_turb, turb, *, wind=None, path="fast", dt=0.1, step=0.5):
+    """The states (..., 12) at the end of `t_turb` t* in turbulence `turb`
+    (over an optional mean `wind`): on the fast path (air sampled on a grid
+    of `step`, the same statistics as the SDE's; docs/wind.md) or the SDE
+    path (`noise="steps"` at the fixed step `dt`). A flight that tumbled or
+    diverged comes back non-finite."""
+    if path not in TURBULENCE_PATHS:
+        raise ValueError(f"path must be one of {', '.join(TURBULENCE_PATHS)}, got {path!r}")
+    if path == "sde":
+        flight = simulate_turbulence(
+            system, y0, t_turb, turb, wind=wind, ts=jnp.array([t_turb]), dt=dt, noise="steps"
+        )
+    else:
+        from .turbulence_fast import simulate_turbulence_fast
+
+        flight = simulate_turbulence_fast(
+            system, y0, t_turb, turb, wind=wind, ts=np.array([t_turb]), step=step
+        )
+    return flight.trajectory.state[..., -1, :]
+
 
 #: the classes a study counts, in the order of its tables
 CLASSES = tuple(Motion)
@@ -107,6 +140,8 @@ def turbulence_study(
     seed: int = 0,
     csv_path: str | os.PathLike | None = None,
     progress: bool = False,
+    path: str = "fast",
+    step: float = 0.5,
 ) -> TurbulenceStudy:
     """Fly `n_flights` seeded flights through isotropic Dryden turbulence at
     each intensity and count the motions they end in.
@@ -118,7 +153,12 @@ def turbulence_study(
         scale: scale length of the turbulence, in L, the same in all three
             components (`DrydenTurbulence.isotropic`).
         t_turb: time in turbulence, t*.
-        dt: the SDE step (noise drawn per step, `noise="steps"`).
+        dt: the SDE path's step (noise drawn per step, `noise="steps"`).
+        path: "fast" (default): the air sampled exactly on a grid of `step`
+            and flown by the ensemble lanes (`simulate_turbulence_fast`, the
+            SDE's statistics, tests/test_turbulence_fast.py); "sde": the SDE
+            path at `dt`. The two draw different air for a seed.
+        step: the fast path's grid spacing, t*.
         t_settle, max_t1: first and largest horizon of the settling run in
             calm air (`simulate_until_settled`).
         seed: flight f uses the noise seed seed + f at every intensity
@@ -144,6 +184,9 @@ def turbulence_study(
     check_range("t_turb", t_turb, 0.0, T_AIR, lo_open=True)
     check_range("dt", dt, MIN_TURBULENCE_DT, min(1.0, t_turb))
     check_turbulence_step(dt, t_turb, span_name="t_turb")
+    if path not in TURBULENCE_PATHS:
+        raise ValueError(f"path must be one of {', '.join(TURBULENCE_PATHS)}, got {path!r}")
+    check_range("step", step, 0.01, min(10.0, t_turb))
     check_range("t_settle", t_settle, 0.0, 1e5, lo_open=True)
     check_range("max_t1", max_t1, t_settle, 1e6)
     if system.batch_shape != ():
@@ -157,6 +200,8 @@ def turbulence_study(
         max_t1=float(max_t1),
         n=n_flights,
         seed=int(seed),
+        fast=1.0 if path == "fast" else 0.0,
+        step=float(step),
     )
     done = _read_rows(csv_path, settings) if csv_path is not None else {}
     y0 = glide_state(system)
@@ -175,12 +220,8 @@ def turbulence_study(
         t = time.perf_counter()
         seeds = seed + np.arange(n_flights)
         turb = DrydenTurbulence.isotropic(sig, scale, seed=jnp.asarray(seeds, jnp.uint32))
-        flight = simulate_turbulence(
-            system, y0, t_turb, turb, ts=jnp.array([t_turb]), dt=dt, noise="steps"
-        )
-        traj = flight.trajectory
+        y_end = np.asarray(turbulent_end(system, y0, t_turb, turb, path=path, dt=dt, step=step))
         # tumbled or diverged in the turbulence: counted as such, not settled
-        y_end = np.asarray(traj.state[:, -1])
         ok = np.isfinite(y_end).all(axis=1)
         motion = np.full(n_flights, int(Motion.tumbling), dtype=np.int64)
         if ok.any():
@@ -195,7 +236,7 @@ def turbulence_study(
     )
 
 
-_SETTING_KEYS = ("scale", "t_turb", "dt", "t_settle", "max_t1", "n", "seed")
+_SETTING_KEYS = ("scale", "t_turb", "dt", "t_settle", "max_t1", "n", "seed", "fast", "step")
 
 
 def _header():
