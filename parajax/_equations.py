@@ -220,15 +220,23 @@ def build(ops) -> types.SimpleNamespace:
     def linear_C_N(alpha, aero):
         return aero[1] * (alpha - aero[0])
 
+    @jit
+    def normal_angle(alpha, flow):
+        """(a, Vc/sin a) for a curve with no closed form for C_N/sin alpha:
+        the angle it is read at (alpha held at SMALL_ALPHA below it) and
+        the factor its C_N(a) is multiplied by."""
+        small = alpha < small_alpha
+        a = where(small, small_alpha, alpha)
+        return a, vc_over_sin(a, small, flow)
+
     def normal_of(C_N):
         """(C_N/sin alpha) Vc of a curve with no closed form for it, alpha
         held at SMALL_ALPHA below it."""
 
         @jit
         def normal(alpha, flow, aero):
-            small = alpha < small_alpha
-            a = where(small, small_alpha, alpha)
-            return C_N(a, aero) * vc_over_sin(a, small, flow)
+            a, f = normal_angle(alpha, flow)
+            return C_N(a, aero) * f
 
         return normal
 
@@ -477,6 +485,7 @@ def build(ops) -> types.SimpleNamespace:
         make_rates=make_rates,
         alpha_out=alpha_out,
         spline=spline,
+        normal_angle=normal_angle,
         cubic_cell=cubic_cell,
         table_x=table_x,
         canopy_depth=canopy_depth,

@@ -164,6 +164,8 @@ def numba_ops(dtype) -> types.SimpleNamespace:
         sn = where(n == c0, sr, where(n == c1, cr, where(n == -c1, -cr, -sr)))
         return -cn, -sn
 
+    power = _power(ftype, where, minimum, maximum)
+
     return types.SimpleNamespace(
         name=f"numba-{np.dtype(dtype).name}",
         const=ftype,
@@ -182,7 +184,127 @@ def numba_ops(dtype) -> types.SimpleNamespace:
         fetch=fetch,
         node=node,
         find_cell=find_cell,
-        # one libm call (pow) where exp(n log x) would be two
-        power=math.pow,
+        # exp(n log x) as the JAX namespace's, in arithmetic (a lane loop
+        # stays vectorised; libm's pow is a scalar call per lane)
+        power=power,
         cos_sin_turn=cos_sin_turn,
     )
+
+
+@typing.no_type_check  # numba compiles these: no run-time type checks inside
+def _power(ftype, where, minimum, maximum):
+    """x^n = exp(n log x) for float type `ftype`, with arithmetic, selects
+    and bit casts only, so that LLVM vectorises a lane loop that calls it.
+    log is fdlibm's (e_log.c: x = m 2^k, m in [sqrt(1/2), sqrt(2)), log m
+    from s = (m - 1)/(m + 1) by its minimax polynomial in s^2), exp is
+    Cody and Waite's reduction y = k log 2 + r, |r| <= log(2)/2, with the
+    Taylor polynomial of exp(r) to r^13 (the first term left out is below
+    5e-18 of 1) and 2^k formed in two halves (so that 2^k may be
+    subnormal). Both lie within an ulp or two of libm's; the integers go
+    through the floating-point magic-number trick, as AVX2 has no vector
+    conversion between float64 and int64. log x is NaN for x < 0 or NaN,
+    -inf at 0 and inf at inf."""
+    import math
+
+    import numba
+    from numba.extending import intrinsic
+
+    f = ftype
+    fi = np.finfo(ftype)
+    wide = fi.bits == 64
+    nb_f = numba.from_dtype(np.dtype(ftype))
+    nb_i = numba.types.int64 if wide else numba.types.int32
+    mbits = fi.nmant  # 52 or 23
+    bias = fi.maxexp - 1  # 1023 or 127
+    one_bits = int(np.array([1.0], ftype).view(np.int64 if wide else np.int32)[0])
+    mmask = (1 << mbits) - 1
+    exp_bits = int(np.array([2.0**mbits], ftype).view(np.int64 if wide else np.int32)[0])
+    round_magic = f(1.5 * 2.0**mbits)
+    round_bits = int(np.array([1.5 * 2.0**mbits], ftype).view(np.int64 if wide else np.int32)[0])
+    big_exp = f(2.0**mbits + bias)
+    sub_scale, sub_k = f(2.0 ** (mbits + 2)), f(mbits + 2)
+    tiny_normal = f(fi.tiny)
+    # |k| <= 2 (maxexp - 2): each half of 2^k is a normal number
+    y_lim = f(2 * (fi.maxexp - 2) * math.log(2.0) * (1 - 1e-6))
+    zero, one, two, half, inf = f(0.0), f(1.0), f(2.0), f(0.5), f(np.inf)
+    nan = f(np.nan)
+    sqrt2 = f(math.sqrt(2.0))
+    ln2_hi, ln2_lo = f(6.93147180369123816490e-01), f(1.90821492927058770002e-10)
+    inv_ln2 = f(1.0 / math.log(2.0))
+    Lg = tuple(f(x) for x in (6.666666666666735130e-01, 3.999999999940941908e-01,
+                              2.857142874366239149e-01, 2.222219843214978396e-01,
+                              1.818357216161805012e-01, 1.531383769920937332e-01,
+                              1.479819860511658591e-01))  # fmt: skip
+    inv_fact = tuple(f(1.0 / math.factorial(k)) for k in range(14))
+
+    @intrinsic
+    def to_bits(typingctx, x):
+        if x != nb_f:
+            return None
+
+        def codegen(context, builder, sig, args):
+            return builder.bitcast(args[0], context.get_value_type(nb_i))
+
+        return nb_i(x), codegen
+
+    @intrinsic
+    def from_bits(typingctx, b):
+        if not isinstance(b, numba.types.Integer):
+            return None
+
+        def codegen(context, builder, sig, args):
+            v, ity = args[0], context.get_value_type(nb_i)
+            if b.bitwidth > nb_i.bitwidth:
+                v = builder.trunc(v, ity)
+            elif b.bitwidth < nb_i.bitwidth:
+                v = builder.sext(v, ity)
+            return builder.bitcast(v, context.get_value_type(nb_f))
+
+        return nb_f(b), codegen
+
+    jit = numba.njit(inline="always")
+
+    @jit
+    def log(x):
+        sub = x < tiny_normal
+        xs = where(sub, x * sub_scale, x)
+        b = to_bits(xs)
+        # the exponent field as a float: 2^mbits + field, less 2^mbits + bias
+        k = from_bits((b >> mbits) | exp_bits) - big_exp
+        m = from_bits((b & mmask) | one_bits)
+        up = m > sqrt2
+        m = where(up, m * half, m)
+        k = k + where(up, one, zero) - where(sub, sub_k, zero)
+        g = m - one
+        s = g / (two + g)
+        z = s * s
+        w = z * z
+        t1 = w * (Lg[1] + w * (Lg[3] + w * Lg[5]))
+        t2 = z * (Lg[0] + w * (Lg[2] + w * (Lg[4] + w * Lg[6])))
+        hfsq = half * g * g
+        r = k * ln2_hi - ((hfsq - (s * (hfsq + (t1 + t2)) + k * ln2_lo)) - g)
+        r = where(x > zero, r, where(x == zero, -inf, nan))
+        return where(x == inf, inf, r)
+
+    @jit
+    def scale2(kf):
+        """2^kf for an integer-valued kf with a normal result."""
+        return from_bits((to_bits(kf + round_magic) - (round_bits - bias)) << mbits)
+
+    @jit
+    def exp(y):
+        yc = minimum(maximum(y, -y_lim), y_lim)
+        kf = (yc * inv_ln2 + round_magic) - round_magic  # nearest integer
+        r = (yc - kf * ln2_hi) - kf * ln2_lo
+        p = inv_fact[13]
+        for i in range(12, -1, -1):
+            p = p * r + inv_fact[i]
+        k1 = np.floor(kf * half)
+        e = p * scale2(k1) * scale2(kf - k1)
+        return where(y != y, y, e)
+
+    @jit
+    def power(x, n):
+        return exp(n * log(x))
+
+    return power

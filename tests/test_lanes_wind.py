@@ -118,3 +118,44 @@ def test_a_users_wind_runs_on_jax_only():
     b = pj.simulate(system, y0, 2.0, ts=np.array([2.0]), wind=Swirl([0.1, 0.0, 0.0]), **_KW)
     np.testing.assert_array_equal(a.num_steps, b.num_steps)
     np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_lane_power_is_exp_n_log(dtype):
+    """The lanes' x^n (the power law's), exp(n log x) in arithmetic so that
+    its lane loop vectorises: within 4 ulp of NumPy's exp(n log x) in
+    float64, within (|n log x| + 4) float32 ulp of 1 of x^n in float32
+    (where n log x itself is rounded), and right at 0, inf, NaN and
+    subnormal x."""
+    import numba
+
+    from parajax._ops import numba_ops
+
+    power = numba_ops(np.dtype(dtype)).power
+
+    @numba.njit(error_model="numpy")
+    def run(x, n):
+        out = np.empty_like(x)
+        for i in range(x.shape[0]):
+            out[i] = power(x[i], n[i])
+        return out
+
+    rng = np.random.default_rng(0)
+    lo, hi = (-740.0, 700.0) if dtype == "float64" else (-7.0, 7.0)
+    x = np.exp(rng.uniform(lo, hi, 20000))
+    n = rng.uniform(0.0, 4.0, x.size)
+    if dtype == "float64":
+        ref = np.exp(n * np.log(x))
+        ok = (ref > np.finfo(np.float64).tiny) & np.isfinite(ref)
+        ulp = np.abs(run(x, n) - ref)[ok] / np.spacing(ref[ok])
+        assert ulp.max() <= 4
+    else:
+        x, n = x.astype(np.float32), n.astype(np.float32)
+        ref = np.power(x.astype(np.float64), n.astype(np.float64))
+        bound = (np.abs(np.log(ref)) + 4) * np.finfo(np.float32).eps
+        assert np.all(np.abs(run(x, n) / ref - 1) <= bound)
+    sub = 5e-324 if dtype == "float64" else 1e-45
+    special = np.array([0.0, np.inf, np.nan, 1.0, 2.0, sub, 1e300], dtype)
+    got = run(special, np.array([0.5, 0.5, 0.5, 1 / 7, 3.0, 0.25, 2.0], dtype))
+    want = np.array([0.0, np.inf, np.nan, 1.0, 8.0, float(special[5]) ** 0.25, np.inf])
+    np.testing.assert_allclose(got.astype(np.float64), want, rtol=1e-6)

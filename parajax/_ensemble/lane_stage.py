@@ -6,13 +6,15 @@ the vector field inlined. A table model and a wind each need work that
 LLVM will not vectorise inside that loop: the table's cell coefficients
 are a gather (slow on some CPUs, so LLVM keeps such a loop scalar), and a
 wind is a run-time list of parts. Their stages are then split: the stage
-inputs (one vectorised loop, the table's cell and the canopy's depth with
-them), the gathers (a scalar loop, 8 contiguous loads per lane), the wind
-(per part a branch-free loop over the lanes: a gust's vectorises, with
-`cos_sin_turn` of parajax/_ops.py; a power law's exp and log, a height
-table's search and a time series' reads are scalar) and the vector field (vectorised), which reads
-what they found. The formulas are those of parajax/_equations.py in every
-case.
+inputs (one vectorised loop, with the canopy's depth and, for a table,
+alpha, its cell and the factor Vc/sin of `normal_angle`), the cells (a
+scalar loop: 8 contiguous loads per lane and the two cubics), the wind
+(per part a branch-free loop over the lanes: a gust's and a power law's
+vectorise, with `cos_sin_turn` and `power` of parajax/_ops.py; a height
+table's search and a time series' reads are scalar) and the vector field
+(vectorised), which reads what they found and, given the curves, skips
+the arctan2 of alpha. The formulas are those of parajax/_equations.py in
+every case.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ def stage_functions(eq, curves, wind, L, A, ftype, inline):
     canopy, canopy_depth, table_x = eq.canopy, eq.canopy_depth, eq.table_x
     power_wind, table_wind, gust_shape = eq.power_wind, eq.table_wind, eq.gust_shape
     series_wind = eq.series_wind
-    find_cell = eq.ops.find_cell
+    find_cell, normal_angle = eq.ops.find_cell, eq.normal_angle
     zero = ftype(0.0)
     C = np.asarray(TSIT5_C, ftype)
     table = curves == "table"
@@ -72,6 +74,24 @@ def stage_functions(eq, curves, wind, L, A, ftype, inline):
             c = gather(tables, TR[l], int(j))
             return (AP[0, l], AP[1, l], AP[2, l], (c[0], c[1], c[2], c[3], c[4], c[5], c[6],
                                                    c[7], j))  # fmt: skip
+
+        table_C_N, table_delta = eq.aero["table"][0], eq.aero["table"][2]
+
+        @inline
+        def given_normal(alpha, flow, aero):
+            """The normal-force factor (C_N/sin alpha) Vc the cell loop formed."""
+            return aero[3][0]
+
+        @inline
+        def given_delta(alpha, aero):
+            """C_T - C_T0 the cell loop formed."""
+            return aero[3][1]
+
+        # the split stage's vector field: the curves come formed, so it
+        # reads neither alpha nor the cross-flow (LLVM drops their arctan2
+        # and square root)
+        given_rates = eq.make_rates(given_normal, given_delta)
+        given_wind_rates = eq.make_wind_rates(given_normal, given_delta)
 
     else:
 
@@ -142,8 +162,8 @@ def stage_functions(eq, curves, wind, L, A, ftype, inline):
     def air_lanes(XS, TS, WB, WK, WL, WT, WR):
         """WB = W, dW/dz1, dW/dt of every lane at its depth XS[9] and time
         TS: the parts outside, each a branch-free loop over the lanes (a
-        gust's then vectorises; a power law's exp and log and a table's
-        search are scalar)."""
+        gust's and a power law's then vectorise; a table's search and a
+        series' reads are scalar)."""
         for l in range(L):
             for c in range(9):
                 WB[c, l] = zero
@@ -282,14 +302,20 @@ def stage_functions(eq, curves, wind, L, A, ftype, inline):
             if wind:
                 XS[9, l] = canopy_depth(Y[11, l] + h * comb(K, 11, l, m), x5, x6, x7, x8, G[0, l])
             if table:
-                alpha = canopy(x0, x1, x2, x3, x4, G[0, l])[5]
+                kin = canopy(x0, x1, x2, x3, x4, G[0, l])
+                alpha = kin[5]
+                a, vs = normal_angle(alpha, (kin[2], kin[3], kin[4]))
                 JS[l] = find_cell(table_x(alpha, (AP[0, l], AP[1, l], AP[2, l])),
                                   tables[0].shape[1] // 8)  # fmt: skip
+                CG[0, l], CG[1, l], CG[2, l] = a, alpha, vs
         if table:
             for l in range(L):
-                c = gather(tables, TR[l], int(JS[l]))
-                for k in range(8):
-                    CG[k, l] = c[k]
+                j = JS[l]
+                c = gather(tables, TR[l], int(j))
+                cell = (AP[0, l], AP[1, l], AP[2, l], (c[0], c[1], c[2], c[3], c[4], c[5], c[6],
+                                                       c[7], j))  # fmt: skip
+                CG[3, l] = table_C_N(CG[0, l], cell) * CG[2, l]
+                CG[4, l] = table_delta(CG[1, l], cell)
         if wind:
             TS = X[12]
             for l in range(L):
@@ -302,16 +328,23 @@ def stage_functions(eq, curves, wind, L, A, ftype, inline):
             x5, x6, x7, x8 = XS[5, l], XS[6, l], XS[7, l], XS[8, l]
             g = (G[0, l], G[1, l], G[2, l], G[3, l], G[4, l], G[5, l])
             if table:
-                aero = (AP[0, l], AP[1, l], AP[2, l], (CG[0, l], CG[1, l], CG[2, l], CG[3, l],
-                        CG[4, l], CG[5, l], CG[6, l], CG[7, l], JS[l]))  # fmt: skip
-            else:
+                aero = (AP[0, l], AP[1, l], AP[2, l], (CG[3, l], CG[4, l]))
+                if wind:
+                    r = given_wind_rates(x0, x1, x2, x3, x4, x5, x6, x7, x8, g, aero,
+                                         (WB[0, l], WB[1, l], WB[2, l]),
+                                         (WB[3, l], WB[4, l], WB[5, l]),
+                                         (WB[6, l], WB[7, l], WB[8, l]),
+                                         (DR[0, l], DR[1, l]))  # fmt: skip
+                else:
+                    r = given_rates(x0, x1, x2, x3, x4, x5, x6, x7, x8, g, aero)
+            elif wind:
                 aero = (AP[0, l], AP[1, l], AP[2, l], tables)
-            if wind:
                 r = wind_rates(x0, x1, x2, x3, x4, x5, x6, x7, x8, g, aero,
                                (WB[0, l], WB[1, l], WB[2, l]), (WB[3, l], WB[4, l], WB[5, l]),
                                (WB[6, l], WB[7, l], WB[8, l]), (DR[0, l], DR[1, l]))  # fmt: skip
             else:
-                r = rates(x0, x1, x2, x3, x4, x5, x6, x7, x8, g, aero)
+                r = rates(x0, x1, x2, x3, x4, x5, x6, x7, x8, g, (AP[0, l], AP[1, l], AP[2, l],
+                                                                  tables))  # fmt: skip
             K[m, 0, l], K[m, 1, l], K[m, 2, l], K[m, 3, l] = r[0], r[1], r[2], r[3]
             K[m, 4, l], K[m, 5, l], K[m, 6, l], K[m, 7, l] = r[4], r[5], r[6], r[7]
             K[m, 8, l], K[m, 9, l], K[m, 10, l], K[m, 11, l] = r[8], r[9], r[10], r[11]

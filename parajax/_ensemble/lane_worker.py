@@ -64,7 +64,7 @@ def worker_code(KEY):
         DR = np.zeros((2, L), ftype)  # its apparent-mass drive (m_frac, mom)
         XS = np.zeros((10, L), ftype)  # a stage's inputs and canopy depth
         JS = np.zeros(L, ftype)  # ... its table cell
-        CG = np.zeros((8, L), ftype)  # ... that cell's coefficients
+        CG = np.zeros((5, L), ftype)  # ... its table angles and curves (`stage`)
         WB = np.zeros((9, L), ftype)  # ... the wind there: W, dW/dz1, dW/dt
         TS = np.zeros(L, ftype)  # ... its time
         WL = np.zeros((WP.shape[0], L), ftype)  # the lane's wind parameters
