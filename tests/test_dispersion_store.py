@@ -118,7 +118,7 @@ def test_the_descent_can_fly_through_the_sounding_s_own_density(tmp_path):
     ("atmosphere", "wind", "message"),
     [
         ({"density": "sounding"}, {"file": SOUNDING}, 'must be "standard" or "profile"'),
-        ({"density": "profile"}, {"speed": 3.0, "direction_deg": 0.0}, "needs a wind.file"),
+        ({"density": "profile"}, {"speed": 3.0, "direction_deg": 0.0}, "needs one wind.file"),
         ({"rho": 1.0}, {}, "key 'atmosphere.rho': unknown key"),
     ],
 )
