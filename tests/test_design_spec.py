@@ -500,3 +500,37 @@ def test_problem_vary_checks_its_variables():
         d.Problem(**fixed, vary={"payload_mass": (40.0, 80.0), "diameter": (4.0, 6.0)})
     with pytest.raises(ValueError, match=r"payload_mass lower bound must be in \(0, inf\] kg"):
         d.Problem(**fixed, vary={"payload_mass": (0.0, 80.0), "line_length": (2.0, 25.0)})
+
+
+def test_a_diameter_the_config_derives_from_is_refused_unless_varied_too(tmp_path):
+    """A config whose L comes from its hardware (lines.suspension in D0) or
+    whose canopy mass comes from its type cannot keep them fixed while the
+    design varies canopy.diameter: each is refused at the key's line."""
+    hardware = tmp_path / "hw.toml"
+    hardware.write_text(
+        'name = "hw"\n[canopy]\ntype = "flat_circular"\ndiameter = 20.0\nporosity = 0.1\n'
+        "[payload]\nmass = 1000.0\nheight = 1.2\n[lines]\nsuspension = 1.0\nriser = 1.5\n"
+        "[atmosphere]\naltitude = 1000.0\n[descent]\nC_T0 = 0.75\n"
+        "[aero]\nalpha0_deg = 20.0\nC_Na = 0.25\nC_Ta = -0.1\n",
+        encoding="utf-8",
+    )
+    spec = tmp_path / "d.toml"
+    spec.write_text(
+        f'name = "d"\nsystem = "{hardware}"\n[design]\n"canopy.diameter" = [15.0, 25.0]\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(
+        d.DesignSpecError,
+        match=r"d.toml:4: key 'design.canopy.diameter': the config derives lines.length from "
+        r"the diameter \(its hardware\)",
+    ):
+        d.load_spec(str(spec))
+    # varying the line length too lifts the first refusal; the canopy mass
+    # of its type is then the next
+    spec.write_text(
+        f'name = "d"\nsystem = "{hardware}"\n[design]\n"canopy.diameter" = [15.0, 25.0]\n'
+        '"lines.length" = [10.0, 30.0]\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(d.DesignSpecError, match="derives canopy.mass from the diameter"):
+        d.load_spec(str(spec))
