@@ -312,8 +312,7 @@ def _member(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, ato
     )
 
 
-@eqx.filter_jit
-def _chunk(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, atol, max_steps):
+def _chunk_solve(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, atol, max_steps):
     def one(phys, C_T0, y0, ts, t1, wind):
         return _member(
             phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, atol, max_steps
@@ -322,29 +321,47 @@ def _chunk(phys, C_T0, y0, ts, t1, wind, h0, h1, rho_ref, atmosphere, rtol, atol
     return jax.vmap(one)(phys, C_T0, y0, ts, t1, wind)
 
 
+def _compiled(fn):
+    """`fn` under `eqx.filter_jit`: on a CPU with `descent.CPU_COMPILER_OPTIONS`
+    (the same numbers to rounding, compiled in about two thirds of the time)."""
+    from .descent import CPU_COMPILER_OPTIONS
+
+    cpu = eqx.filter_jit(fn, compiler_options=CPU_COMPILER_OPTIONS)
+    other = eqx.filter_jit(fn)
+    return lambda *args: (cpu if jax.default_backend() == "cpu" else other)(*args)
+
+
+_chunk = _compiled(_chunk_solve)
+
+
+@eqx.filter_jit
+def _end_periods(phys, C_T0, rho):
+    """(slowest, fastest) linear period of each member's System at the
+    density `rho`, in s (NaN where it has none): `time_scales` per member."""
+    from .._linear import lateral_period, quartic_roots
+
+    sys_end = jax.vmap(lambda p, c, d: p.system(d, c))(phys, C_T0, rho)
+    V_end = jax.vmap(lambda p, c, d: p.glide_speed(d, c))(phys, C_T0, rho)
+    to_s = phys.line_length / V_end
+    im = jnp.abs(quartic_roots(sys_end).imag)
+    osc = jnp.where(im > 1e-12, 2.0 * jnp.pi / jnp.where(im > 1e-12, im, 1.0), jnp.nan)
+    lat = lateral_period(sys_end)
+    lat = jnp.where(jnp.isfinite(lat), lat, jnp.nan)
+    slowest = jnp.fmax(jnp.nanmax(osc, axis=-1), lat) * to_s
+    fastest = jnp.fmin(jnp.nanmin(osc, axis=-1), lat) * to_s
+    return slowest, fastest
+
+
 def _landing(r: dict, phys, C_T0, spacing: float) -> dict:
     """A chunk's results with the class at landing in place of `classify`'s
     raw fields: the checks of `descent_swing` (enough saved points, a last
     quarter of two slowest periods, a save interval of an eighth of the
     fastest), on each member's System at its last entry's density."""
     from .._classify import Motion
-    from .._linear import lateral_period, quartic_roots
     from .swing import LATE_FRACTION, MIN_PERIODS, MIN_SAMPLES_PER_PERIOD
 
     r = dict(r)
-    rho = jnp.asarray(r.pop("rho_last"))
-    sys_end = jax.vmap(lambda p, c, d: p.system(d, c))(phys, C_T0, rho)
-    V_end = np.asarray(jax.vmap(lambda p, c, d: p.glide_speed(d, c))(phys, C_T0, rho))
-    to_s = np.asarray(r["L"]) / V_end
-    roots = np.asarray(quartic_roots(sys_end)).reshape(len(to_s), 4)
-    im = np.abs(roots.imag)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        osc = np.where(im > 1e-12, 2.0 * math.pi / np.where(im > 1e-12, im, 1.0), np.nan)
-    lat = np.asarray(lateral_period(sys_end), dtype=float).reshape(-1)
-    lat = np.where(np.isfinite(lat), lat, np.nan)
-    with np.errstate(invalid="ignore"):
-        slowest = np.fmax(np.fmax.reduce(osc, axis=1), lat) * to_s
-        fastest = np.fmin(np.fmin.reduce(osc, axis=1), lat) * to_s
+    slowest, fastest = (np.asarray(x) for x in _end_periods(phys, C_T0, r.pop("rho_last")))
     span = LATE_FRACTION * np.asarray(r.pop("duration"))
     ok = np.asarray(r.pop("n_reached")) >= 16
     ok &= ~(np.isfinite(slowest) & (span < MIN_PERIODS * slowest))
