@@ -306,3 +306,14 @@ def traces():
         yield seen
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def leaves_equal(a, b) -> bool:
+    """Every leaf of two Systems equal, bit for bit (and the same structure)."""
+    la, ta = jax.tree.flatten(a)
+    lb, tb = jax.tree.flatten(b)
+    return ta == tb and all(
+        np.asarray(x).dtype == np.asarray(y).dtype
+        and np.array_equal(np.atleast_1d(x).view(np.uint8), np.atleast_1d(y).view(np.uint8))
+        for x, y in zip(la, lb)
+    )

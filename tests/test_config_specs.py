@@ -14,6 +14,7 @@ import jax
 import numpy as np
 import pytest
 import tomllib
+from helpers import leaves_equal
 
 import parajax as pj
 from parajax import design
@@ -23,17 +24,6 @@ from parajax.design import DesignSpecError
 
 EXAMPLES = os.path.join(os.path.dirname(pj.__file__), "examples")
 CARGO = os.path.join(EXAMPLES, "cargo.toml")
-
-
-def leaves_equal(a, b) -> bool:
-    """Every leaf of two Systems equal, bit for bit (and the same structure)."""
-    la, ta = jax.tree.flatten(a)
-    lb, tb = jax.tree.flatten(b)
-    return ta == tb and all(
-        np.asarray(x).dtype == np.asarray(y).dtype
-        and np.array_equal(np.atleast_1d(x).view(np.uint8), np.atleast_1d(y).view(np.uint8))
-        for x, y in zip(la, lb)
-    )
 
 
 def member(system, j, n=None):

@@ -11,6 +11,7 @@ import re
 import numpy as np
 import pytest
 import tomllib
+from helpers import leaves_equal
 
 from parajax import design as d
 from parajax._cli import main as cli_main
@@ -235,19 +236,6 @@ def test_unreadable_spec_raises_the_library_error(tmp_path, capsys):
 CARGO = os.path.join(EXAMPLES, "cargo.toml")
 
 
-def _leaves_equal(a, b) -> bool:
-    """Every leaf of two Systems equal, bit for bit (and the same structure)."""
-    import jax
-
-    la, ta = jax.tree.flatten(a)
-    lb, tb = jax.tree.flatten(b)
-    return ta == tb and all(
-        np.asarray(x).dtype == np.asarray(y).dtype
-        and np.array_equal(np.atleast_1d(x).view(np.uint8), np.atleast_1d(y).view(np.uint8))
-        for x, y in zip(la, lb)
-    )
-
-
 def _config_spec(tmp_path, design: str, extra: str = "", name="v.toml"):
     path = tmp_path / name
     path.write_text(f'name = "v"\nsystem = "{CARGO}"\n{extra}[design]\n{design}')
@@ -286,7 +274,7 @@ def test_spec_varying_payload_mass_and_altitude_gives_load_configs_system(tmp_pa
     # the keys not varied stay at the config's: L, porosity, canopy, C_T0
     assert problem.L_bounds == (10.0, 10.0) and problem.porosity_bounds == (0.1, 0.1)
     # at the config's own values: load_config's System, bit for bit
-    assert _leaves_equal(problem.system(1000.0, 1000.0), base)
+    assert leaves_equal(problem.system(1000.0, 1000.0), base)
     # elsewhere: the config with those values, to rounding (the density is the
     # standard atmosphere's, traced)
     other = pj.load_config(_edited_cargo(tmp_path, **{"payload.mass": 1200.0}))
@@ -307,7 +295,7 @@ def test_spec_varying_payload_mass_and_altitude_gives_load_configs_system(tmp_pa
     spec = _config_spec(tmp_path, 'lines.length = [5.0, 40.0]\n"payload.mass" = [800.0, 1500.0]\n')
     problem, _, _ = d.load_spec(spec)
     assert problem.variables == ("line_length", "payload_mass")
-    assert _leaves_equal(problem.system(10.0, 1000.0), base)
+    assert leaves_equal(problem.system(10.0, 1000.0), base)
 
 
 def _fd_check(problem, objective, points, rel=1e-5):
